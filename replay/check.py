@@ -1,0 +1,163 @@
+"""Structural and semantic checks of one episode file (``reel log check``).
+
+Structure: MCAP magic, a summary section, every chunk's CRC, every message decodable
+with its own schema. Ours: the ``roboreel.episode`` record is present and valid, agrees
+with ``episode/info`` and the file name, and every topic carries the type the topic
+registry gives it. Each problem says where it is and how to fix it.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, EpisodeMetadata, EpisodeMetadataError
+from roboreel.schemas.registry import REGISTRY, TopicRegistry
+
+from .episode_reader import EpisodeReader, EpisodeReadError
+from .salvage import SalvageEnd, iter_salvaged
+
+
+@dataclass(frozen=True)
+class Problem:
+    severity: str  # "error" | "warning"
+    where: str
+    what: str
+    fix: str = ""
+
+    def as_dict(self) -> dict[str, str]:
+        return asdict(self)
+
+
+def check_episode(path: str | Path, *, registry: TopicRegistry = REGISTRY) -> list[Problem]:
+    """Every problem found in ``path``; an empty list means the episode is sound."""
+    path = Path(path)
+    problems: list[Problem] = []
+    try:
+        reader = EpisodeReader(path)
+    except (EpisodeReadError, OSError) as exc:
+        return [Problem("error", str(path), str(exc), "the file is not an MCAP episode")]
+    with reader:
+        problems += _check_structure(path, reader)
+        problems += _check_messages(reader)
+        problems += _check_metadata(path, reader)
+        problems += _check_topics(reader, registry)
+    return problems
+
+
+def _check_structure(path: Path, reader: EpisodeReader) -> list[Problem]:
+    problems = []
+    if not reader.indexed:
+        problems.append(
+            Problem(
+                "error", str(path), "no summary section: the writer never closed this file", f"reel log recover {path}"
+            )
+        )
+    end = SalvageEnd(0, 0, False)
+    with open(path, "rb") as f:
+        for _ in iter_salvaged(f, end):
+            pass
+    if not end.complete:
+        problems.append(
+            Problem("error", f"byte {end.good_bytes}", end.error or "data ends early", f"reel log recover {path}")
+        )
+    return problems
+
+
+def _check_messages(reader: EpisodeReader) -> list[Problem]:
+    failures: Counter[str] = Counter()
+    first: dict[str, str] = {}
+    decodable = [t.topic for t in reader.topics() if t.decodable]
+    for raw in reader.iter_raw(decodable):
+        try:
+            reader.decode(raw)
+        except Exception as exc:
+            failures[raw.topic] += 1
+            first.setdefault(raw.topic, f"log_time {raw.log_time}: {exc}")
+    problems = [
+        Problem(
+            "error",
+            topic,
+            f"{n} messages do not decode as {reader.type_name(topic)} (first at {first[topic]})",
+            "the writer and the schema disagree; re-record or rewrite this topic",
+        )
+        for topic, n in failures.items()
+    ]
+    problems += [Problem("warning", topic, f"not decodable: {why}") for topic, why in reader.undecodable.items()]
+    return problems
+
+
+def _check_metadata(path: Path, reader: EpisodeReader) -> list[Problem]:
+    record = reader.metadata_records().get(METADATA_NAME)
+    has_info = INFO_TOPIC in {t.topic for t in reader.topics()}
+    if record is None and not has_info:
+        return [
+            Problem(
+                "warning",
+                str(path),
+                "not a roboreel episode (no roboreel.episode metadata)",
+                "foreign MCAP files can be read and viewed, but not indexed as episodes",
+            )
+        ]
+    problems = []
+    if record is None:
+        problems.append(
+            Problem(
+                "error", METADATA_NAME, "metadata record missing (episode was not closed)", f"reel log recover {path}"
+            )
+        )
+        return problems
+    try:
+        meta = EpisodeMetadata.from_record(record)
+    except (EpisodeMetadataError, ValueError) as exc:
+        return [Problem("error", METADATA_NAME, f"invalid metadata: {exc}", "rewrite the episode with valid metadata")]
+    stem = path.name.removesuffix(".part").removesuffix(".mcap")
+    if meta.episode_id != stem:
+        problems.append(
+            Problem(
+                "warning",
+                METADATA_NAME,
+                f"episode_id {meta.episode_id!r} differs from file name {stem!r}",
+                f"rename the file to {meta.episode_id}.mcap",
+            )
+        )
+    if has_info:
+        info = next(reader.messages([INFO_TOPIC])).message
+        if info.episode_id != meta.episode_id:
+            problems.append(
+                Problem(
+                    "error",
+                    INFO_TOPIC,
+                    f"episode/info says {info.episode_id!r}, metadata says {meta.episode_id!r}",
+                    "the file mixes two episodes",
+                )
+            )
+    else:
+        problems.append(Problem("warning", INFO_TOPIC, "missing: a crash would leave no description of this episode"))
+    return problems
+
+
+def _check_topics(reader: EpisodeReader, registry: TopicRegistry) -> list[Problem]:
+    problems = []
+    for info in reader.topics():
+        pattern = registry.lookup(info.topic)
+        if pattern is None:
+            problems.append(
+                Problem(
+                    "warning",
+                    info.topic,
+                    f"topic not in the registry ({info.type_name})",
+                    "register it with TopicRegistry.register if roboreel should know it",
+                )
+            )
+        elif pattern.type_name != info.type_name:
+            problems.append(
+                Problem(
+                    "error",
+                    info.topic,
+                    f"carries {info.type_name}, the registry says {pattern.type_name}",
+                    "fix the producer of this topic",
+                )
+            )
+    return problems

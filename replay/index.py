@@ -1,0 +1,151 @@
+"""The dataset index: one row per episode file of a directory, as a polars table.
+
+The files are the truth and the index is a cache (DESIGN.md section 4): ``index.parquet``
+holds, for every file, its size and modification time; a scan re-reads only the files
+that are new or changed and drops those that are gone, so indexing a large dataset
+again is cheap. An unreadable file or a ``.part`` left by a crash becomes a row with a
+``status`` saying so, never an exception that hides the other episodes.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+import polars as pl
+from roboreel.schemas.episode_meta import INFO_TOPIC, OUTCOME_TOPIC
+
+from .episode_reader import EpisodeReader
+
+INDEX_FILE = "index.parquet"
+INDEX_VERSION = 1
+_EPISODE_TOPICS = (INFO_TOPIC, OUTCOME_TOPIC)
+
+TOPIC_STRUCT = pl.Struct({"topic": pl.String, "type": pl.String, "count": pl.Int64})
+SCHEMA = {
+    "episode_id": pl.String,
+    "task_id": pl.String,
+    "source": pl.String,
+    "outcome": pl.String,
+    "robot": pl.String,
+    "operator": pl.String,
+    "seed": pl.Int64,
+    "language_instruction": pl.String,
+    "created_ns": pl.Int64,
+    "duration_s": pl.Float64,
+    "messages": pl.Int64,
+    "topics": pl.List(TOPIC_STRUCT),
+    "status": pl.String,  # ok | incomplete | foreign | unreadable
+    "error": pl.String,
+    "size_bytes": pl.Int64,
+    "mtime_ns": pl.Int64,
+    "path": pl.String,
+    "index_version": pl.Int64,
+}
+
+
+def _episode_files(directory: Path) -> list[Path]:
+    return sorted(p for pattern in ("*.mcap", "*.mcap.part") for p in directory.glob(pattern))
+
+
+def describe_file(path: Path) -> dict:
+    """The index row of one file."""
+    stat = path.stat()
+    row: dict = dict.fromkeys(SCHEMA)
+    row.update(
+        path=str(path.resolve()),
+        size_bytes=stat.st_size,
+        mtime_ns=stat.st_mtime_ns,
+        index_version=INDEX_VERSION,
+        episode_id=path.name.removesuffix(".part").removesuffix(".mcap"),
+        topics=[],
+        messages=0,
+        error="",
+    )
+    try:
+        with EpisodeReader(path) as reader:
+            topics = reader.topics()
+            meta = reader.metadata
+            data_topics = [t for t in topics if t.topic not in _EPISODE_TOPICS and t.count]
+            start = min((t.start_ns for t in data_topics), default=0)
+            end = max((t.end_ns for t in data_topics), default=0)
+            row.update(
+                topics=[{"topic": t.topic, "type": t.type_name, "count": t.count} for t in topics],
+                messages=sum(t.count for t in topics),
+                duration_s=(end - start) / 1e9,
+            )
+            if not reader.indexed:
+                row.update(status="incomplete", error=f"not closed; run `reel log recover {path}`")
+            else:
+                row["status"] = "ok" if meta is not None else "foreign"
+            if meta is not None:
+                row.update(
+                    episode_id=meta.episode_id,
+                    task_id=meta.task_id,
+                    source=meta.source,
+                    outcome=meta.outcome,
+                    robot=meta.robot,
+                    operator=meta.operator,
+                    seed=meta.seed,
+                    language_instruction=meta.language_instruction,
+                    created_ns=meta.created_ns,
+                )
+    except Exception as exc:
+        row.update(status="unreadable", error=f"{type(exc).__name__}: {exc}")
+    return row
+
+
+def _load_cache(cache: Path) -> pl.DataFrame | None:
+    try:
+        frame = pl.read_parquet(cache)
+    except Exception:
+        return None
+    if dict(frame.schema) != SCHEMA or (len(frame) and frame["index_version"].min() != INDEX_VERSION):
+        return None
+    return frame
+
+
+def scan(directory: str | Path, *, use_cache: bool = True) -> pl.DataFrame:
+    """Index every episode in ``directory`` (not recursive), reusing ``index.parquet`` where valid."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise NotADirectoryError(f"{directory} is not a directory of episodes")
+    cache_path = directory / INDEX_FILE
+    cached = _load_cache(cache_path) if use_cache and cache_path.exists() else None
+    known: dict[str, dict] = {}
+    if cached is not None:
+        known = {row["path"]: row for row in cached.iter_rows(named=True)}
+    rows = []
+    changed = cached is None
+    for path in _episode_files(directory):
+        stat = path.stat()
+        previous = known.pop(str(path.resolve()), None)
+        if previous and previous["size_bytes"] == stat.st_size and previous["mtime_ns"] == stat.st_mtime_ns:
+            rows.append(previous)
+        else:
+            rows.append(describe_file(path))
+            changed = True
+    changed = changed or bool(known)  # files that disappeared
+    frame = pl.DataFrame(rows, schema=SCHEMA, orient="row") if rows else pl.DataFrame(schema=SCHEMA)
+    if changed and use_cache:
+        _write_cache(frame, cache_path)
+    return frame
+
+
+def _write_cache(frame: pl.DataFrame, cache_path: Path) -> None:
+    tmp = cache_path.with_name(cache_path.name + ".tmp")
+    try:
+        frame.write_parquet(tmp)
+        os.replace(tmp, cache_path)
+    except OSError:
+        tmp.unlink(missing_ok=True)  # a read-only dataset is still indexable, just not cached
+
+
+def topic_counts(frame: pl.DataFrame, topics: Iterable[str] | None = None) -> pl.DataFrame:
+    """A wide view: one column per topic with its message count (0 where absent)."""
+    exploded = frame.select("path", "topics").explode("topics").unnest("topics").drop_nulls("topic")
+    if topics is not None:
+        exploded = exploded.filter(pl.col("topic").is_in(list(topics)))
+    wide = exploded.pivot(on="topic", index="path", values="count", aggregate_function="sum")
+    return frame.select("episode_id", "path").join(wide, on="path", how="left").fill_null(0)
