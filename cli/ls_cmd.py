@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 import polars as pl
+
 from roboreel.replay.index import scan
 
 from .render import console, human_bytes, print_json, table

@@ -30,6 +30,7 @@ from google.protobuf.message import Message
 from mcap.well_known import MessageEncoding
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
+
 from roboreel.schemas.codec import message_time_ns, set_ns
 from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, OUTCOME_TOPIC, EpisodeMetadata
 from roboreel.schemas.mcap_io import LIBRARY, register_protobuf_schema, set_chunk_compression

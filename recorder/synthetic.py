@@ -19,6 +19,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+
 from roboreel.schemas import codec
 from roboreel.schemas.episode_meta import EpisodeMetadata
 from roboreel.schemas.messages import (

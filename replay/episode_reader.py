@@ -26,6 +26,7 @@ from mcap.records import Channel, Chunk, ChunkIndex, Message, MessageIndex, Meta
 from mcap.stream_reader import get_chunk_data_stream
 from mcap.summary import Summary
 from mcap_protobuf.decoder import DecoderFactory
+
 from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, OUTCOME_TOPIC, EpisodeMetadata
 from roboreel.schemas.messages import MESSAGE_TYPES
 

@@ -13,7 +13,8 @@ from collections.abc import Callable, Iterable
 from typing import Any
 
 import polars as pl
-from roboreel.schemas.codec import array, to_ns
+
+from roboreel.schemas.codec import array, message_time_ns, to_ns
 
 from .episode_reader import EpisodeMessage
 
@@ -134,7 +135,7 @@ def messages_to_frame(type_name: str, messages: Iterable[EpisodeMessage]) -> pl.
             {
                 "log_time": m.log_time,
                 "publish_time": m.publish_time,
-                "timestamp": to_ns(m.message.timestamp),
+                "timestamp": message_time_ns(m.message) or m.publish_time,
                 **flatten(m.message),
             }
         )

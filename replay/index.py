@@ -14,6 +14,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 import polars as pl
+
 from roboreel.schemas.episode_meta import INFO_TOPIC, OUTCOME_TOPIC
 
 from .episode_reader import EpisodeReader

@@ -16,6 +16,7 @@ from pathlib import Path
 from mcap.records import Attachment, Channel, Chunk, Message, Metadata, Schema
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
+
 from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, OUTCOME_TOPIC, EpisodeMetadata
 from roboreel.schemas.mcap_io import LIBRARY, compression_from_name, set_chunk_compression
 from roboreel.schemas.messages import EpisodeInfo, EpisodeOutcome

@@ -35,11 +35,16 @@ def sample_messages() -> dict[str, object]:
     seg = np.arange(48, dtype="<i4").reshape(6, 8)
     action = m.Action(space="ee_delta", values=[0.01, -0.02, 0.03, 0.0, 0.1, -0.1], gripper=1.0, source="teleop")
     codec.set_ns(action.obs_stamp, T0 - 5)
-    policy = m.PolicyOutput(action=action, skill_index=2, subgoal=codec.tensor(np.ones(4, np.float32)),
-                            attention=codec.tensor(np.eye(3)))
+    policy = m.PolicyOutput(
+        action=action, skill_index=2, subgoal=codec.tensor(np.ones(4, np.float32)), attention=codec.tensor(np.eye(3))
+    )
     codec.set_ns(policy.obs_stamp, T0 - 5)
-    sim = m.SimState(qpos=codec.tensor(np.linspace(0, 1, 16)), qvel=codec.tensor(np.linspace(1, 2, 15)),
-                     act=codec.tensor(np.zeros(2)), time=1.25)
+    sim = m.SimState(
+        qpos=codec.tensor(np.linspace(0, 1, 16)),
+        qvel=codec.tensor(np.linspace(1, 2, 15)),
+        act=codec.tensor(np.zeros(2)),
+        time=1.25,
+    )
     sim.extra["mocap_pos"].CopyFrom(codec.tensor(np.ones((1, 3))))
     objects = m.ObjectStates(frame_id="world")
     cube = objects.objects.add(name="cube_1")
@@ -49,8 +54,9 @@ def sample_messages() -> dict[str, object]:
     segment = m.SkillSegment(episode_id="ep", skill_index=3, label="grasp")
     codec.set_ns(segment.start, T0)
     codec.set_ns(segment.end, T0 + 10**9)
-    teleop = m.TeleopCommand(device="spacemouse", vx=0.5, vy=-0.5, vz=0.1, wx=0.2, wy=0.0, wz=-0.3,
-                             buttons=["gripper"], gripper=1.0)
+    teleop = m.TeleopCommand(
+        device="spacemouse", vx=0.5, vy=-0.5, vz=0.1, wx=0.2, wy=0.0, wz=-0.3, buttons=["gripper"], gripper=1.0
+    )
     cloud = m.PointCloud(frame_id="agentview", point_stride=12, data=np.ones((4, 3), np.float32).tobytes())
     cloud.fields.add(name="x", offset=0, type=7)
     out = {
@@ -65,16 +71,21 @@ def sample_messages() -> dict[str, object]:
         "panda/object_states": objects,
         "panda/task_status": status,
         "panda/log": m.Log(level=2, message="hello", name="robot"),
-        "panda/cameras/agentview/rgb": m.RawImage(frame_id="agentview", width=8, height=6, encoding="rgb8",
-                                                  step=24, data=rgb.tobytes()),
-        "panda/cameras/agentview/rgb/compressed": m.CompressedImage(frame_id="agentview", format="jpeg",
-                                                                    data=b"\xff\xd8fakejpeg\xff\xd9"),
-        "panda/cameras/agentview/depth": m.RawImage(frame_id="agentview", width=8, height=6, encoding="16UC1",
-                                                    step=16, data=depth.tobytes()),
-        "panda/cameras/agentview/segmentation": m.RawImage(frame_id="agentview", width=8, height=6,
-                                                           encoding="32SC1", step=32, data=seg.tobytes()),
-        "panda/cameras/agentview/calibration": m.CameraCalibration(frame_id="agentview", width=8, height=6,
-                                                                   K=[1, 0, 4, 0, 1, 3, 0, 0, 1]),
+        "panda/cameras/agentview/rgb": m.RawImage(
+            frame_id="agentview", width=8, height=6, encoding="rgb8", step=24, data=rgb.tobytes()
+        ),
+        "panda/cameras/agentview/rgb/compressed": m.CompressedImage(
+            frame_id="agentview", format="jpeg", data=b"\xff\xd8fakejpeg\xff\xd9"
+        ),
+        "panda/cameras/agentview/depth": m.RawImage(
+            frame_id="agentview", width=8, height=6, encoding="16UC1", step=16, data=depth.tobytes()
+        ),
+        "panda/cameras/agentview/segmentation": m.RawImage(
+            frame_id="agentview", width=8, height=6, encoding="32SC1", step=32, data=seg.tobytes()
+        ),
+        "panda/cameras/agentview/calibration": m.CameraCalibration(
+            frame_id="agentview", width=8, height=6, K=[1, 0, 4, 0, 1, 3, 0, 0, 1]
+        ),
         "panda/cameras/agentview/points": cloud,
         "video/cameras/phone/tracks": cloud,
         "teleop/command": teleop,

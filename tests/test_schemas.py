@@ -18,8 +18,17 @@ def test_committed_generated_code_is_fresh(capsys):
 
 def test_own_types_live_in_package_roboreel():
     ours = {name for name in MESSAGE_TYPES if name.startswith("roboreel.")}
-    required = {"EpisodeInfo", "EpisodeOutcome", "Action", "TeleopCommand", "SimState", "ObjectStates",
-                "TaskStatus", "PolicyOutput", "SkillSegment"}
+    required = {
+        "EpisodeInfo",
+        "EpisodeOutcome",
+        "Action",
+        "TeleopCommand",
+        "SimState",
+        "ObjectStates",
+        "TaskStatus",
+        "PolicyOutput",
+        "SkillSegment",
+    }
     assert {f"roboreel.{n}" for n in required} <= ours
 
 
@@ -70,17 +79,32 @@ def test_timestamps_are_int_nanoseconds():
 
 
 def test_metadata_round_trips_through_record_and_info():
-    meta = EpisodeMetadata(episode_id="ep-1", task_id="t", language_instruction="pick it", source="teleop",
-                           operator="ana", seed=7, extra={"k": "v"})
+    meta = EpisodeMetadata(
+        episode_id="ep-1",
+        task_id="t",
+        language_instruction="pick it",
+        source="teleop",
+        operator="ana",
+        seed=7,
+        extra={"k": "v"},
+    )
     assert EpisodeMetadata.from_record(meta.to_record()) == meta
     assert EpisodeMetadata.from_info(meta.to_info(), meta.outcome) == meta
-    assert set(meta.to_record()) >= {"episode_id", "task_id", "language_instruction", "robot", "source", "operator",
-                                     "outcome", "package_versions", "seed"}
+    assert set(meta.to_record()) >= {
+        "episode_id",
+        "task_id",
+        "language_instruction",
+        "robot",
+        "source",
+        "operator",
+        "outcome",
+        "package_versions",
+        "seed",
+    }
     assert "mcap" in meta.package_versions
 
 
-@pytest.mark.parametrize("bad", [{"source": "dream"}, {"outcome": "maybe"}, {"episode_id": ""},
-                                 {"episode_id": "a/b"}])
+@pytest.mark.parametrize("bad", [{"source": "dream"}, {"outcome": "maybe"}, {"episode_id": ""}, {"episode_id": "a/b"}])
 def test_metadata_rejects_values_outside_the_design(bad):
     with pytest.raises(EpisodeMetadataError):
         EpisodeMetadata(**{"episode_id": "ep", **bad})
