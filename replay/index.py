@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable
+from dataclasses import fields
 from pathlib import Path
 
 import polars as pl
 
-from roboreel.schemas.episode_meta import INFO_TOPIC, OUTCOME_TOPIC
+from roboreel.schemas.episode_meta import INFO_TOPIC, OUTCOME_TOPIC, EpisodeMetadata
 
 from .episode_reader import EpisodeReader
 
@@ -44,6 +45,10 @@ SCHEMA = {
     "path": pl.String,
     "index_version": pl.Int64,
 }
+
+
+# Index columns copied as they are from EpisodeMetadata.
+_METADATA_COLUMNS = tuple(f.name for f in fields(EpisodeMetadata) if f.name in SCHEMA)
 
 
 def _episode_files(directory: Path) -> list[Path]:
@@ -81,17 +86,7 @@ def describe_file(path: Path) -> dict:
             else:
                 row["status"] = "ok" if meta is not None else "foreign"
             if meta is not None:
-                row.update(
-                    episode_id=meta.episode_id,
-                    task_id=meta.task_id,
-                    source=meta.source,
-                    outcome=meta.outcome,
-                    robot=meta.robot,
-                    operator=meta.operator,
-                    seed=meta.seed,
-                    language_instruction=meta.language_instruction,
-                    created_ns=meta.created_ns,
-                )
+                row.update({name: getattr(meta, name) for name in _METADATA_COLUMNS})
     except Exception as exc:
         row.update(status="unreadable", error=f"{type(exc).__name__}: {exc}")
     return row
