@@ -5,7 +5,7 @@ Why it is built this way:
 * The file is written as ``<id>.mcap.part`` and renamed only when closed, so a reader
   never mistakes a half-written episode for a finished one, and ``reel log recover``
   knows which files need it.
-* Messages are buffered per *lane* (compressible / already compressed) and each lane is
+* Messages are buffered per *lane* (state / bulk arrays / already compressed) and each lane is
   written as its own MCAP chunk when it reaches ``chunk_size`` bytes or has held data for
   ``chunk_seconds``. A background thread enforces the time bound even when no new message
   arrives, so a killed recorder loses at most about ``chunk_seconds`` of data.
@@ -34,7 +34,7 @@ from mcap.writer import Writer as McapWriter
 from roboreel.schemas.codec import message_time_ns, set_ns
 from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, OUTCOME_TOPIC, EpisodeMetadata
 from roboreel.schemas.mcap_io import LIBRARY, register_protobuf_schema, set_chunk_compression
-from roboreel.schemas.messages import MESSAGE_TYPES, PRECOMPRESSED_TYPES, EpisodeOutcome
+from roboreel.schemas.messages import MESSAGE_TYPES, EpisodeOutcome, lane_of
 from roboreel.schemas.registry import REGISTRY, TopicRegistry
 
 PART_SUFFIX = ".part"
@@ -110,9 +110,12 @@ class EpisodeWriter:
         self._lock = threading.Lock()
         self._channels: dict[str, _Channel] = {}
         self._schemas: dict[str, int] = {}
+        # Small state messages, bulk raw arrays and precompressed frames never share a chunk, so
+        # reading a state topic never decompresses images and images are never compressed twice.
         self._lanes = {
-            False: _Lane(CompressionType.ZSTD),
-            True: _Lane(CompressionType.NONE),
+            "state": _Lane(CompressionType.ZSTD),
+            "bulk": _Lane(CompressionType.ZSTD),
+            "precompressed": _Lane(CompressionType.NONE),
         }
         self._failure: EpisodeWriteError | None = None
         self._closed = False
@@ -175,23 +178,25 @@ class EpisodeWriter:
         publish_time: int | None = None,
     ) -> None:
         """Append an encoded message of type ``type_name``; times default to now."""
-        now = time.time_ns()
-        log_time = now if log_time is None else log_time
-        publish_time = log_time if publish_time is None else publish_time
+        if log_time is None:
+            log_time = time.time_ns()
+        if publish_time is None:
+            publish_time = log_time
+        size = len(data) + 31  # Message record overhead
         with self._lock:
             self._raise_if_unusable()
             channel = self._channels.get(topic) or self._add_channel(topic, type_name)
             if channel.type_name != type_name:
                 self._registry.check(topic, type_name)  # raises, naming both types
             lane = channel.lane
+            if lane.pending and lane.nbytes + size > self._chunk_size:
+                self._flush_lane(lane)  # cut before, not after, the message that would overflow
             if not lane.pending:
                 lane.opened_at = time.monotonic()
             lane.pending.append((channel.id, log_time, publish_time, data, channel.sequence))
             channel.sequence += 1
             channel.count += 1
-            lane.nbytes += len(data) + 31  # Message record overhead
-            if lane.nbytes >= self._chunk_size:
-                self._flush_lane(lane)
+            lane.nbytes += size
 
     def _add_channel(self, topic: str, type_name: str) -> _Channel:
         self._registry.check(topic, type_name)
@@ -202,7 +207,7 @@ class EpisodeWriter:
             channel_id = self._mcap.register_channel(topic, MessageEncoding.Protobuf, schema_id)
         except OSError as exc:
             self._fail(exc, "write")
-        lane = self._lanes[type_name in PRECOMPRESSED_TYPES]
+        lane = self._lanes[lane_of(type_name)]
         channel = self._channels[topic] = _Channel(channel_id, type_name, lane)
         return channel
 

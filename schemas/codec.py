@@ -6,6 +6,8 @@ All times are int64 nanoseconds (DESIGN.md section 3); protobuf messages carry t
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from google.protobuf.message import Message
 from google.protobuf.timestamp_pb2 import Timestamp
@@ -28,11 +30,17 @@ def timestamp(ns: int) -> Timestamp:
     return set_ns(Timestamp(), ns)
 
 
+@lru_cache(maxsize=256)
+def _has_timestamp(message_type: type) -> bool:
+    return "timestamp" in message_type.DESCRIPTOR.fields_by_name
+
+
 def message_time_ns(message: Message) -> int | None:
     """The message's own capture time, or None if its type has no ``timestamp`` field."""
-    if "timestamp" not in message.DESCRIPTOR.fields_by_name:
+    if not _has_timestamp(type(message)):
         return None
-    return to_ns(message.timestamp)  # type: ignore[attr-defined]
+    stamp = message.timestamp  # type: ignore[attr-defined]
+    return stamp.seconds * _NS + stamp.nanos
 
 
 def tensor(array: np.ndarray | list | tuple, dtype: str | None = None) -> Tensor:

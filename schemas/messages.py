@@ -59,8 +59,18 @@ MESSAGE_TYPES: dict[str, MessageType] = {
 
 #: Payloads that are already compressed: chunk compression would only burn CPU on them.
 PRECOMPRESSED_TYPES: frozenset[str] = frozenset({"foxglove.CompressedImage", "foxglove.CompressedVideo"})
+#: Large raw arrays (frames, clouds): kept out of state chunks so state reads stay cheap.
+BULK_TYPES: frozenset[str] = frozenset({"foxglove.RawImage", "foxglove.PointCloud"})
+
+
+def lane_of(type_name: str) -> str:
+    """Which chunk stream an episode writer puts a message type in: state, bulk or precompressed."""
+    if type_name in PRECOMPRESSED_TYPES:
+        return "precompressed"
+    return "bulk" if type_name in BULK_TYPES else "state"
 
 __all__ = [
+    "BULK_TYPES",
     "MESSAGE_TYPES",
     "PRECOMPRESSED_TYPES",
     "Action",
@@ -89,4 +99,5 @@ __all__ = [
     "TaskStatus",
     "TeleopCommand",
     "Tensor",
+    "lane_of",
 ]

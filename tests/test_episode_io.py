@@ -86,25 +86,28 @@ def test_serialized_writes_are_stored_byte_for_byte(tmp_path, samples):
         assert raw.data == data and raw.publish_time == T0 - 7 and raw.type_name == "foxglove.JointStates"
 
 
-def test_images_skip_compression_and_state_is_zstd(tmp_path, samples):
+def test_lanes_keep_states_images_and_jpegs_in_separate_chunks(tmp_path, samples):
+    jpeg, raw = "panda/cameras/agentview/rgb/compressed", "panda/cameras/agentview/rgb"
     with EpisodeWriter(tmp_path, _meta(), chunk_size=4096) as w:
         for i in range(50):
-            w.write(
-                "panda/cameras/agentview/rgb/compressed",
-                samples["panda/cameras/agentview/rgb/compressed"],
-                log_time=T0 + i,
-            )
-            w.write("panda/joint_states", samples["panda/joint_states"], log_time=T0 + i)
+            for topic in (jpeg, raw, "panda/joint_states", "panda/action"):
+                w.write(topic, samples[topic], log_time=T0 + i)
     with open(tmp_path / "ep.mcap", "rb") as f:
         summary = make_reader(f).get_summary()
     topic_of = {c.id: c.topic for c in summary.channels.values()}
+    kinds = set()
     for chunk in summary.chunk_indexes:
-        topics = {topic_of[c] for c in chunk.message_index_offsets}
-        if "panda/cameras/agentview/rgb/compressed" in topics:
-            assert chunk.compression == "" and topics == {"panda/cameras/agentview/rgb/compressed"}
+        topics = frozenset(topic_of[c] for c in chunk.message_index_offsets)
+        if chunk.chunk_start_offset > summary.chunk_indexes[4].chunk_start_offset:  # past the schema records
+            assert chunk.uncompressed_size <= 4096, "chunk_size bounds the chunks"
+        if jpeg in topics:
+            assert (chunk.compression, topics) == ("", {jpeg}), "JPEG frames are stored as they are"
+        elif raw in topics:
+            assert (chunk.compression, topics) == ("zstd", {raw}), "raw frames never share chunks with states"
         else:
-            assert chunk.compression == "zstd"
-    assert len(summary.chunk_indexes) > 2, "chunk_size bounds the chunks"
+            assert chunk.compression == "zstd" and raw not in topics
+        kinds.add(topics)
+    assert len(summary.chunk_indexes) > 3 and len(kinds) >= 3
 
 
 def test_time_bound_flushes_without_new_messages(tmp_path, samples):
