@@ -1,0 +1,21 @@
+"""The benchmarks keep running: a quick pass of each checks it completes and reports every target.
+
+Speed itself is judged by the benchmarks' printed ratios (`make bench`), not here.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_log_io_benchmark_quick_run_reports_every_target(tmp_path):
+    done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "log_io.py"), "--quick", "--dir", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    targets = [line for line in done.stdout.splitlines() if line.endswith(("PASS", "FAIL"))]
+    assert sum("writer ratio" in t for t in targets) == 6 and sum("reader ratio" in t for t in targets) == 6
+    assert sum(t.startswith("latest_at p95") for t in targets) == 2
