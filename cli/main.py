@@ -7,7 +7,7 @@ import os
 import sys
 from importlib import metadata
 
-from . import log_cmd, ls_cmd
+from . import log_cmd, ls_cmd, task_cmd
 from .render import errors
 
 # Errors a user can act on: print the message, no traceback.
@@ -23,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     log_cmd.add_parser(sub)
     ls_cmd.add_parser(sub)
+    task_cmd.add_parser(sub)
     return parser
 
 

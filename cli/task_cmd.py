@@ -1,0 +1,135 @@
+"""``reel task``: list, show and check tasks, and measure the scripted experts."""
+
+from __future__ import annotations
+
+import argparse
+
+from rich.progress import Progress
+
+from roboreel.control.tasks.builtin import BUILTIN, SUITES
+from roboreel.control.tasks.registry import get_task
+from roboreel.control.tasks.variants import VARIANTS, apply_variant
+
+from .render import console, print_json, table
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    task = subparsers.add_parser(
+        "task",
+        help="list, show and check tasks; measure scripted experts",
+        description="Built-in tasks, LIBERO BDDL files and our YAML/TOML task files.",
+    )
+    sub = task.add_subparsers(dest="task_command", metavar="COMMAND", required=True)
+    ls = sub.add_parser("list", help="the built-in tasks and suites")
+    ls.add_argument("--json", action="store_true")
+    ls.set_defaults(run=run_list)
+    show = sub.add_parser(
+        "show",
+        help="a task's objects, regions, init and goal predicates",
+        description="Show a built-in task, or load a .bddl/.yaml/.toml file and show it.",
+    )
+    show.add_argument("task", help="built-in task name or task file")
+    show.add_argument("--json", action="store_true")
+    show.set_defaults(run=run_show)
+    check = sub.add_parser(
+        "check",
+        help="reset a task under many seeds and report every predicate",
+        description="Reset the task SEEDS times; print each init predicate's truth and each goal "
+        "predicate's value. Exits 1 if an init predicate is false after any reset.",
+    )
+    check.add_argument("task", help="built-in task name or task file")
+    check.add_argument("--seeds", type=int, default=20)
+    check.add_argument("--variant", choices=VARIANTS)
+    check.add_argument("--json", action="store_true")
+    check.set_defaults(run=run_check)
+
+
+def run_list(args: argparse.Namespace) -> int:
+    specs = {name: make() for name, make in BUILTIN.items()}
+    if args.json:
+        print_json({"tasks": {n: s.language for n, s in specs.items()}, "suites": SUITES})
+        return 0
+    console.print(
+        table(
+            "built-in tasks",
+            ["task", "instruction", "objects", "goal"],
+            [(n, s.language, len(s.objects), " & ".join(map(str, s.goal))) for n, s in specs.items()],
+        )
+    )
+    for suite, names in SUITES.items():
+        console.print(f"suite [bold]{suite}[/]: {len(names)} tasks sharing one scene")
+    return 0
+
+
+def run_show(args: argparse.Namespace) -> int:
+    spec = get_task(args.task)
+    if args.json:
+        from roboreel.control.tasks.loader import task_to_dict
+
+        print_json(task_to_dict(spec))
+        return 0
+    console.print(f"[bold]{spec.name}[/]  ({spec.source})\n{spec.language}")
+    console.print(
+        table(
+            "fixtures and objects",
+            ["name", "category", "kind"],
+            [(e.name, e.category, "fixture") for e in spec.fixtures]
+            + [(e.name, e.category, "object") for e in spec.objects],
+        )
+    )
+    console.print(
+        table(
+            "regions",
+            ["region", "target", "ranges (x0 y0 x1 y1)", "yaw"],
+            [
+                (
+                    r.name,
+                    r.target,
+                    " ".join(str(list(b)) for b in r.ranges) or "defined by target",
+                    " ".join(str(list(y)) for y in r.yaw_ranges),
+                )
+                for r in spec.regions
+            ],
+        )
+    )
+    console.print(
+        table(
+            "predicates",
+            ["when", "predicate"],
+            [("init", str(p)) for p in spec.init] + [("goal", str(p)) for p in spec.goal],
+        )
+    )
+    return 0
+
+
+def run_check(args: argparse.Namespace) -> int:
+    from roboreel.control.env import EnvConfig, PandaEnv
+
+    spec = get_task(args.task)
+    task, config = apply_variant(spec, EnvConfig(), args.variant)
+    env = PandaEnv(task, config)
+    rows, failures = [], 0
+    with Progress(console=console, transient=True) as progress:
+        bar = progress.add_task(f"resetting {spec.name}", total=args.seeds)
+        for seed in range(args.seeds):
+            env.reset(seed)
+            init, goal = env.init_values(), env.goal_values()
+            failures += not all(init.values())
+            rows.append({"seed": seed, "init": init, "goal": goal})
+            progress.advance(bar)
+    if args.json:
+        print_json({"task": spec.name, "seeds": args.seeds, "init_failures": failures, "resets": rows})
+        return 1 if failures else 0
+    predicates = list(rows[0]["init"]) + list(rows[0]["goal"]) if rows else []
+    console.print(
+        table(
+            f"{spec.name}: {args.seeds} resets",
+            ["seed", *predicates],
+            [(r["seed"], *("yes" if v else "NO" for v in (*r["init"].values(), *r["goal"].values()))) for r in rows],
+        )
+    )
+    verdict = (
+        "[green]all init predicates held[/]" if not failures else f"[red]{failures} resets broke an init predicate[/]"
+    )
+    console.print(f"{spec.name}: {verdict} (init columns first, then goal)")
+    return 1 if failures else 0

@@ -1,0 +1,99 @@
+"""Waypoint following for scripted experts, in the same action space a policy uses.
+
+Experts act like an operator with perfect state: each step they read the simulator,
+compute an ``ee_delta`` toward the current waypoint (speed-limited, randomised per
+episode so demonstrations differ in timing) and send it through the very controller and
+safety filter a policy would use. So every expert action is a valid training label.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from ..controller import Command
+from ..env import PandaEnv
+
+
+def rotvec_from_matrix(rot: np.ndarray) -> np.ndarray:
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rot.flatten())
+    vel = np.zeros(3)
+    mujoco.mju_quat2Vel(vel, quat, 1.0)
+    return vel
+
+
+def yaw_matrix(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@dataclass
+class MotionStyle:
+    """Per-episode randomness: speed and how long the gripper waits."""
+
+    speed: float = 0.03  # m per policy step
+    turn: float = 0.25  # rad per policy step
+    grip_wait: int = 6  # steps to let the fingers close or open
+    tolerance: float = 0.006
+
+    @classmethod
+    def sample(cls, rng: np.random.Generator) -> MotionStyle:
+        return cls(
+            speed=float(rng.uniform(0.022, 0.035)), turn=float(rng.uniform(0.2, 0.3)), grip_wait=int(rng.integers(5, 9))
+        )
+
+
+class Mover:
+    """Yields commands that bring the TCP to poses; the caller steps the environment."""
+
+    def __init__(self, env: PandaEnv, style: MotionStyle, down: np.ndarray) -> None:
+        self.env = env
+        self.style = style
+        self.down = down  # TCP orientation (base frame) pointing the fingers at the table, yaw 0
+        self.gripper = -1.0
+
+    def orientation(self, yaw: float) -> np.ndarray:
+        return yaw_matrix(yaw) @ self.down
+
+    def to(
+        self,
+        pos: np.ndarray,
+        yaw: float,
+        *,
+        max_steps: int = 80,
+        tolerance: float | None = None,
+        speed: float | None = None,
+    ) -> Iterator[Command]:
+        """Move the TCP to ``pos`` (base frame) with the fingers down, rotated by ``yaw``."""
+        tol = tolerance or self.style.tolerance
+        step = speed or self.style.speed
+        target_rot = self.orientation(yaw)
+        for _ in range(max_steps):
+            tcp = self.env.tcp_pose()
+            error = pos - tcp[:3, 3]
+            rot_error = rotvec_from_matrix(target_rot @ tcp[:3, :3].T)
+            if np.linalg.norm(error) < tol and np.linalg.norm(rot_error) < 0.05:
+                return
+            translation = error if np.linalg.norm(error) <= step else error * (step / np.linalg.norm(error))
+            turn = np.linalg.norm(rot_error)
+            rotation = rot_error if turn <= self.style.turn else rot_error * (self.style.turn / turn)
+            yield Command("ee_delta", np.concatenate([translation, rotation]), self.gripper)
+
+    def grip(self, value: float, steps: int | None = None) -> Iterator[Command]:
+        """Open (-1) or close (1) the gripper and hold still while it moves."""
+        self.gripper = value
+        for _ in range(steps or self.style.grip_wait):
+            yield Command("ee_delta", np.zeros(6), value)
+
+    def hold(self, steps: int) -> Iterator[Command]:
+        for _ in range(steps):
+            yield Command("ee_delta", np.zeros(6), self.gripper)
+
+
+def closest_equivalent_yaw(yaw: float, reference: float, period: float = np.pi) -> float:
+    """The yaw equal to ``yaw`` modulo ``period`` (a parallel gripper is symmetric) nearest ``reference``."""
+    return reference + (yaw - reference + period / 2) % period - period / 2

@@ -1,0 +1,97 @@
+"""A scripted expert for any task: the goal predicates, in order, each done by one skill.
+
+``On``/``In`` become pick-and-place, ``Open``/``Close`` a drawer pull or push,
+``TurnOn``/``TurnOff`` a push of the knob's lever, ``Up`` a pick and hold. A predicate
+already true is skipped. Tasks whose goal is a final state reached through a sequence
+(``kitchen``) carry an explicit plan.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..controller import Command
+from ..env import PandaEnv
+from ..tasks.builtin import KITCHEN_PLAN
+from ..tasks.predicates import PredicateEvaluator, resolve_articulation, resolve_place
+from ..tasks.spec import Predicate, TaskSpec
+from .motion import MotionStyle, Mover
+from .skills import SkillFailed, Skills
+
+PLANS: dict[str, tuple[Predicate, ...]] = {"kitchen": KITCHEN_PLAN}
+SETTLE_STEPS = 10
+
+
+def plan_for(task: TaskSpec) -> tuple[Predicate, ...]:
+    return PLANS.get(task.name, task.goal)
+
+
+class ScriptedExpert:
+    def __init__(self, env: PandaEnv, rng: np.random.Generator) -> None:
+        self.env = env
+        self.rng = rng
+        env.controller.kinematics.set_joints(env.observe()["joint_pos"])
+        down = env.tcp_pose()[:3, :3]
+        self.mover = Mover(env, MotionStyle.sample(rng), down)
+        self.skills = Skills(env, self.mover, rng)
+
+    def commands(self) -> Iterator[Command]:
+        env = self.env
+        for predicate in plan_for(env.task):
+            check = PredicateEvaluator(env.model, env.task, env.scene.parts, (predicate,))
+            check.remember_start(env.data)
+            if predicate.name != "Up" and all(check.values(env.data)):
+                continue
+            yield from self._skill(predicate)
+        yield from self.mover.hold(SETTLE_STEPS)
+
+    def _skill(self, p: Predicate) -> Iterator[Command]:
+        env, parts = self.env, self.env.scene.parts
+        if p.name in ("On", "In"):
+            obj = parts[p.args[0]]
+            place = resolve_place(env.model, env.task, parts, p.args[1], contain=p.name == "In")
+            yield from self.skills.pick(obj)
+            yield from self.skills.place(obj, place, inside=p.name == "In")
+        elif p.name == "Up":
+            yield from self.skills.pick(parts[p.args[0]])
+        else:
+            art = resolve_articulation(env.model, env.task, parts, p.args[0]).articulation
+            opening = p.name in ("Open", "TurnOn")
+            if art.kind == "drawer":
+                yield from self.skills.pull_open(art, opening)
+            elif art.kind in ("knob", "button"):
+                yield from self.skills.turn(art, opening)
+            else:
+                raise SkillFailed(f"no scripted skill operates a {art.kind} yet ({p})")
+
+
+@dataclass(frozen=True)
+class ExpertResult:
+    seed: int
+    success: bool
+    steps: int
+    failure: str = ""
+
+
+def run_expert(env: PandaEnv, seed: int, *, max_steps: int = 900,
+               on_step: Callable[[Command, dict, dict], None] | None = None) -> ExpertResult:
+    """Reset with ``seed`` and let the expert act until its plan ends (or ``max_steps``)."""
+    env.reset(seed)
+    expert = ScriptedExpert(env, np.random.default_rng(seed + 10_000))
+    steps, failure = 0, ""
+    try:
+        for command in expert.commands():
+            obs, info = env.step(command)
+            steps += 1
+            if on_step is not None:
+                on_step(command, obs, info)
+            if steps >= max_steps:
+                failure = f"ran out of steps ({max_steps})"
+                break
+    except SkillFailed as exc:
+        failure = str(exc)
+    success = env.success()
+    return ExpertResult(seed, success, steps, "" if success else failure or "goal not reached")

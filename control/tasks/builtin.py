@@ -1,0 +1,267 @@
+"""roboreel's built-in tasks: single skills, a long-horizon kitchen, and two lifelong suites.
+
+Coordinates are metres on the main table's top, relative to its centre (x away from the
+robot, whose base stands 0.56 m behind the centre; y to the robot's left). Every region
+stays inside the Panda's comfortable reach. The suites follow LIBERO: ``suite_goal``
+keeps one fixed layout and changes the goal; ``suite_object`` keeps one scene and
+changes which object goes into the basket.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from .spec import Entity, Predicate, Region, TaskSpec
+
+TABLE = "main_table"
+Box = tuple[float, float, float, float]
+
+
+def _region(local: str, box: Box, yaw: tuple[float, float] = (0.0, 0.0), target: str = TABLE) -> Region:
+    return Region(f"{target}_{local}", target, local, (box,), (yaw,))
+
+
+def _p(name: str, *args: str) -> Predicate:
+    return Predicate(name, args)
+
+
+def _task(
+    name: str,
+    language: str,
+    objects: dict[str, str],
+    fixtures: dict[str, str],
+    regions: list[Region],
+    init: list[Predicate],
+    goal: list[Predicate],
+    interest: tuple[str, ...] = (),
+) -> TaskSpec:
+    return TaskSpec(
+        name=name,
+        language=language,
+        fixtures=(Entity(TABLE, "table"), *(Entity(n, c) for n, c in fixtures.items())),
+        objects=tuple(Entity(n, c) for n, c in objects.items()),
+        regions=tuple(regions),
+        objects_of_interest=interest or tuple(objects),
+        init=tuple(init),
+        goal=tuple(goal),
+        source="builtin",
+    )
+
+
+def _on_table(name: str) -> Predicate:
+    return _p("On", name, f"{TABLE}_{name}_region")
+
+
+def pick_place_cube() -> TaskSpec:
+    return _task(
+        "pick_place_cube",
+        "put the red cube on the plate",
+        {"cube_1": "red_cube", "plate_1": "plate"},
+        {},
+        [
+            _region("cube_1_region", (-0.12, -0.18, -0.02, -0.06), (-0.8, 0.8)),
+            _region("plate_1_region", (-0.05, 0.08, 0.05, 0.16)),
+        ],
+        [_on_table("cube_1"), _on_table("plate_1")],
+        [_p("On", "cube_1", "plate_1")],
+    )
+
+
+def stack_blocks() -> TaskSpec:
+    return _task(
+        "stack_blocks",
+        "stack the red block on the green block",
+        {"red_block_1": "red_cube", "green_block_1": "green_cube"},
+        {},
+        [
+            _region("red_block_1_region", (-0.12, -0.16, -0.02, -0.06), (-0.8, 0.8)),
+            _region("green_block_1_region", (-0.06, 0.05, 0.04, 0.14), (-0.8, 0.8)),
+        ],
+        [_on_table("red_block_1"), _on_table("green_block_1")],
+        [_p("On", "red_block_1", "green_block_1")],
+    )
+
+
+def bowl_on_plate() -> TaskSpec:
+    return _task(
+        "bowl_on_plate",
+        "put the black bowl on the plate",
+        {"akita_black_bowl_1": "akita_black_bowl", "plate_1": "plate"},
+        {},
+        [
+            _region("akita_black_bowl_1_region", (-0.12, -0.18, -0.04, -0.08)),
+            _region("plate_1_region", (-0.04, 0.08, 0.04, 0.16)),
+        ],
+        [_on_table("akita_black_bowl_1"), _on_table("plate_1")],
+        [_p("On", "akita_black_bowl_1", "plate_1")],
+    )
+
+
+CABINET_REGION = _region("wooden_cabinet_1_region", (0.14, -0.26, 0.16, -0.24), (3.14159, 3.14159))
+
+
+def _cabinet_task(name: str, language: str, init_open: bool) -> TaskSpec:
+    drawer = "wooden_cabinet_1_top_region"
+    drawer_region = Region(drawer, "wooden_cabinet_1", "top_region")
+    init = [_on_table("wooden_cabinet_1")] + ([_p("Open", drawer)] if init_open else [_p("Close", drawer)])
+    goal = [_p("Close", drawer)] if init_open else [_p("Open", drawer)]
+    return _task(
+        name,
+        language,
+        {},
+        {"wooden_cabinet_1": "wooden_cabinet"},
+        [CABINET_REGION, drawer_region],
+        init,
+        goal,
+        interest=("wooden_cabinet_1",),
+    )
+
+
+def open_drawer() -> TaskSpec:
+    return _cabinet_task("open_drawer", "open the top drawer of the cabinet", init_open=False)
+
+
+def close_drawer() -> TaskSpec:
+    return _cabinet_task("close_drawer", "close the top drawer of the cabinet", init_open=True)
+
+
+def kitchen() -> TaskSpec:
+    """Turn the stove on, cook the ingredient in the pot, serve it, turn the stove off."""
+    stove, pot, food = "flat_stove_1", "pot_1", "butter_1"
+    return _task(
+        "kitchen",
+        "turn on the stove, put the pot on it, put the butter in the pot, "
+        "move the pot to the serving area and turn off the stove",
+        {pot: "pot", food: "butter"},
+        {stove: "flat_stove"},
+        [
+            _region("flat_stove_1_region", (0.0, -0.24, 0.02, -0.22), (0.0, 0.0)),
+            _region("pot_1_region", (-0.12, 0.0, -0.08, 0.06)),
+            _region("butter_1_region", (-0.16, 0.16, -0.1, 0.22), (-0.5, 0.5)),
+            _region("serving_region", (0.0, 0.12, 0.1, 0.24)),
+            Region("flat_stove_1_cook_region", stove, "cook_region"),
+        ],
+        [_on_table(stove), _on_table(pot), _on_table(food), _p("TurnOff", stove)],
+        [_p("In", food, pot), _p("On", pot, f"{TABLE}_serving_region"), _p("TurnOff", stove)],
+        interest=(stove, pot, food),
+    )
+
+
+#: The expert's plan for kitchen: its goal is the final state, the plan is the seed's sequence.
+KITCHEN_PLAN = (
+    _p("TurnOn", "flat_stove_1"),
+    _p("On", "pot_1", "flat_stove_1_cook_region"),
+    _p("In", "butter_1", "pot_1"),
+    _p("On", "pot_1", f"{TABLE}_serving_region"),
+    _p("TurnOff", "flat_stove_1"),
+)
+
+# --- suite_goal: one fixed layout, ten goals ---------------------------------------------
+_GOAL_OBJECTS = {
+    "akita_black_bowl_1": "akita_black_bowl",
+    "plate_1": "plate",
+    "red_cube_1": "red_cube",
+    "porcelain_mug_1": "porcelain_mug",
+    "basket_1": "basket",
+}
+_GOAL_FIXTURES = {"wooden_cabinet_1": "wooden_cabinet", "flat_stove_1": "flat_stove"}
+_GOAL_REGIONS = [
+    _region("akita_black_bowl_1_region", (-0.10, -0.05, -0.09, -0.04)),
+    _region("plate_1_region", (0.0, 0.1, 0.01, 0.11)),
+    _region("red_cube_1_region", (-0.16, 0.04, -0.15, 0.05)),
+    _region("porcelain_mug_1_region", (-0.16, -0.16, -0.15, -0.15)),
+    _region("basket_1_region", (0.02, 0.26, 0.03, 0.27)),
+    _region("wooden_cabinet_1_region", (0.2, -0.3, 0.2, -0.3), (3.14159, 3.14159)),
+    _region("flat_stove_1_region", (0.06, -0.02, 0.06, -0.02)),
+    _region("serving_region", (-0.05, 0.15, 0.05, 0.2)),
+    Region("wooden_cabinet_1_top_region", "wooden_cabinet_1", "top_region"),
+    Region("wooden_cabinet_1_top_side", "wooden_cabinet_1", "top_side"),
+    Region("flat_stove_1_cook_region", "flat_stove_1", "cook_region"),
+    Region("basket_1_contain_region", "basket_1", "contain_region"),
+]
+SUITE_GOAL_GOALS = {
+    "put_bowl_on_plate": ("put the black bowl on the plate", [_p("On", "akita_black_bowl_1", "plate_1")]),
+    "put_cube_on_plate": ("put the red cube on the plate", [_p("On", "red_cube_1", "plate_1")]),
+    "put_cube_in_basket": ("put the red cube in the basket", [_p("In", "red_cube_1", "basket_1_contain_region")]),
+    "put_mug_on_plate": ("put the mug on the plate", [_p("On", "porcelain_mug_1", "plate_1")]),
+    "put_bowl_in_basket": (
+        "put the black bowl in the basket",
+        [_p("In", "akita_black_bowl_1", "basket_1_contain_region")],
+    ),
+    "open_top_drawer": ("open the top drawer of the cabinet", [_p("Open", "wooden_cabinet_1_top_region")]),
+    "turn_on_stove": ("turn on the stove", [_p("TurnOn", "flat_stove_1")]),
+    "put_cube_on_stove": ("put the red cube on the stove", [_p("On", "red_cube_1", "flat_stove_1_cook_region")]),
+    "put_mug_in_serving_area": (
+        "move the mug to the serving area",
+        [_p("On", "porcelain_mug_1", f"{TABLE}_serving_region")],
+    ),
+    "put_cube_on_cabinet": (
+        "put the red cube on top of the cabinet",
+        [_p("On", "red_cube_1", "wooden_cabinet_1_top_side")],
+    ),
+}
+
+
+def _suite_goal_task(key: str) -> TaskSpec:
+    language, goal = SUITE_GOAL_GOALS[key]
+    init = [_on_table(n) for n in (*_GOAL_OBJECTS, *_GOAL_FIXTURES)]
+    init += [_p("Close", "wooden_cabinet_1_top_region"), _p("TurnOff", "flat_stove_1")]
+    return _task(f"suite_goal/{key}", language, _GOAL_OBJECTS, _GOAL_FIXTURES, _GOAL_REGIONS, init, goal)
+
+
+# --- suite_object: one scene, ten objects to put into the basket ---------------------------
+SUITE_OBJECTS = (
+    "alphabet_soup",
+    "cream_cheese",
+    "salad_dressing",
+    "bbq_sauce",
+    "ketchup",
+    "tomato_sauce",
+    "butter",
+    "milk",
+    "chocolate_pudding",
+    "orange_juice",
+)
+_GRID = [(-0.2 + 0.09 * (i % 5), -0.24 + 0.12 * (i // 5)) for i in range(10)]
+
+
+def _suite_object_task(category: str) -> TaskSpec:
+    objects = {f"{c}_1": c for c in SUITE_OBJECTS} | {"basket_1": "basket"}
+    regions = [
+        _region(f"{c}_1_region", (x - 0.01, y - 0.01, x + 0.01, y + 0.01), (-0.3, 0.3))
+        for c, (x, y) in zip(SUITE_OBJECTS, _GRID, strict=True)
+    ]
+    regions += [
+        _region("basket_1_region", (-0.02, 0.2, 0.02, 0.24)),
+        Region("basket_1_contain_region", "basket_1", "contain_region"),
+    ]
+    init = [_on_table(n) for n in objects]
+    goal = [_p("In", f"{category}_1", "basket_1_contain_region")]
+    return _task(
+        f"suite_object/pick_{category}",
+        f"pick up the {category.replace('_', ' ')} and place it in the basket",
+        objects,
+        {},
+        regions,
+        init,
+        goal,
+        interest=(f"{category}_1", "basket_1"),
+    )
+
+
+BUILTIN: dict[str, Callable[[], TaskSpec]] = {
+    "pick_place_cube": pick_place_cube,
+    "stack_blocks": stack_blocks,
+    "bowl_on_plate": bowl_on_plate,
+    "open_drawer": open_drawer,
+    "close_drawer": close_drawer,
+    "kitchen": kitchen,
+}
+SUITES: dict[str, list[str]] = {
+    "suite_goal": [f"suite_goal/{k}" for k in SUITE_GOAL_GOALS],
+    "suite_object": [f"suite_object/pick_{c}" for c in SUITE_OBJECTS],
+}
+for _key in SUITE_GOAL_GOALS:
+    BUILTIN[f"suite_goal/{_key}"] = lambda k=_key: _suite_goal_task(k)
+for _category in SUITE_OBJECTS:
+    BUILTIN[f"suite_object/pick_{_category}"] = lambda c=_category: _suite_object_task(c)

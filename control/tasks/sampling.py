@@ -1,0 +1,189 @@
+"""Sampling a task's initial layout from its init predicates, with overlap rejection.
+
+Fixtures are placed first (they are mocap bodies), the state is propagated so their
+sites are where they will be, then objects are placed on areas (uniform in the region's
+boxes and yaw ranges), on other objects (stacked, bottom first), or inside region sites.
+A candidate whose footprint overlaps an already placed part on the same support is
+rejected; a layout that cannot be completed is retried from scratch, and after that a
+clear error says which part found no room where.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from ..world.geometry import TOP_BELOW
+from ..world.parts import Part
+from .predicates import Area, Site, resolve_articulation, resolve_place
+from .spec import Predicate, TaskSpec, TaskSpecError
+
+TRIES_PER_PART = 200
+LAYOUT_TRIES = 50
+MARGIN = 0.01  # m between footprints
+PLACEMENT_SPREAD = 0.08  # m: how far outside its demo region the "placement" variant samples
+
+
+class LayoutError(TaskSpecError):
+    """No layout satisfies the init predicates."""
+
+
+@dataclass(frozen=True)
+class Placement:
+    part: str
+    pos: np.ndarray  # bottom centre, world
+    yaw: float
+    support: str  # the part it stands on or in (overlaps are checked per support)
+
+
+def yaw_quat(yaw: float) -> np.ndarray:
+    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+def _site_frame(data: mujoco.MjData, site: int) -> tuple[np.ndarray, np.ndarray]:
+    return data.site_xpos[site].copy(), data.site_xmat[site].reshape(3, 3).copy()
+
+
+def _site_yaw(rot: np.ndarray) -> float:
+    return float(np.arctan2(rot[1, 0], rot[0, 0]))
+
+
+class LayoutSampler:
+    def __init__(self, model: mujoco.MjModel, task: TaskSpec, parts: dict[str, Part], *, widen: bool = False) -> None:
+        self.model = model
+        self.task = task
+        self.parts = parts
+        self.widen = widen
+        self.place_preds = [p for p in task.init if p.name in ("On", "In")]
+        self.joint_preds = [p for p in task.init if p.name in ("Open", "Close", "TurnOn", "TurnOff")]
+        for p in self.place_preds:
+            if p.args[0] not in parts:
+                raise TaskSpecError(f"init {p} places {p.args[0]!r}, which is not a fixture or object of the task")
+        self._places = {
+            str(p): resolve_place(model, task, parts, p.args[1], contain=p.name == "In") for p in self.place_preds
+        }
+        self._joints = {str(p): resolve_articulation(model, task, parts, p.args[0]) for p in self.joint_preds}
+
+    def apply(self, data: mujoco.MjData, rng: np.random.Generator) -> list[Placement]:
+        """Place everything in ``data`` (fixtures, objects, articulations); returns the placements."""
+        last_error = ""
+        for _ in range(LAYOUT_TRIES):
+            try:
+                return self._try(data, rng)
+            except _NoRoom as exc:
+                last_error = str(exc)
+        raise LayoutError(
+            f"task {self.task.name!r}: no valid initial layout after {LAYOUT_TRIES} tries; "
+            f"last failure: {last_error}. Widen the region's ranges or remove objects."
+        )
+
+    def _try(self, data: mujoco.MjData, rng: np.random.Generator) -> list[Placement]:
+        placed: list[Placement] = []
+        fixtures = [p for p in self.place_preds if not self.parts[p.args[0]].movable]
+        objects = [p for p in self.place_preds if self.parts[p.args[0]].movable]
+        for pred in fixtures:
+            placed.append(self._place(data, pred, placed, rng))
+            self._set_pose(data, placed[-1])
+        mujoco.mj_forward(self.model, data)
+        for pred in self._stack_order(objects):
+            placed.append(self._place(data, pred, placed, rng))
+            self._set_pose(data, placed[-1])
+            mujoco.mj_forward(self.model, data)
+        for pred in self.joint_preds:
+            joint = self._joints[str(pred)]
+            art = joint.articulation
+            opening = pred.name in ("Open", "TurnOn")
+            data.qpos[joint.qpos] = art.open_at + 0.02 if opening else min(0.0, art.closed_at)
+        mujoco.mj_forward(self.model, data)
+        return placed
+
+    def _stack_order(self, preds: list[Predicate]) -> list[Predicate]:
+        """Objects standing on other objects come after what they stand on."""
+        order: list[Predicate] = []
+        pending = list(preds)
+        while pending:
+            ready = [p for p in pending if p.args[1] not in {q.args[0] for q in pending}]
+            if not ready:
+                raise TaskSpecError(f"init predicates stack objects in a cycle: {', '.join(map(str, pending))}")
+            order += ready
+            pending = [p for p in pending if p not in ready]
+        return order
+
+    def _place(self, data: mujoco.MjData, pred: Predicate, placed: list[Placement], rng) -> Placement:
+        name, where = pred.args
+        part = self.parts[name]
+        place = self._places[str(pred)]
+        for _ in range(TRIES_PER_PART):
+            candidate = self._candidate(data, name, where, place, rng)
+            if not self._overlaps(candidate, part, placed):
+                return candidate
+        raise _NoRoom(f"{name} found no free spot in {where}")
+
+    def _candidate(self, data, name: str, where: str, place: Site | Area, rng) -> Placement:
+        if isinstance(place, Area):
+            origin, rot = _site_frame(data, place.support_site)
+            surface = TOP_BELOW - self.model.site_size[place.support_site][2]
+            x0, y0, x1, y1 = place.boxes[rng.integers(len(place.boxes))]
+            local = self._sample_box(rng, x0, y0, x1, y1)
+            pos = origin + rot @ np.array([local[0], local[1], surface])
+            region = next(r for r in self.task.regions if r.name == where)
+            yaw_lo, yaw_hi = region.yaw_ranges[rng.integers(len(region.yaw_ranges))] if region.yaw_ranges else (0, 0)
+            yaw = _site_yaw(rot) + float(rng.uniform(yaw_lo, yaw_hi))
+            return Placement(name, pos, yaw, region.target)
+        origin, rot = _site_frame(data, place.id)
+        half = self.model.site_size[place.id]
+        # Top sites reach TOP_BELOW under their surface; region sites start at their floor.
+        is_top = self._is_top_site(place.id)
+        z = -half[2] + (TOP_BELOW if is_top else 0.0)
+        pos = origin + rot @ np.array([0.0, 0.0, z])
+        return Placement(name, pos, _site_yaw(rot), self._support_of(where))
+
+    def _is_top_site(self, site: int) -> bool:
+        name = self.model.site(site).name
+        return any(part.top_site == name for part in self.parts.values())
+
+    def _support_of(self, where: str) -> str:
+        """The part a region or part name stands for, physically."""
+        region = next((r for r in self.task.regions if r.name == where), None)
+        return region.target if region is not None else where
+
+    def _sample_box(self, rng, x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
+        if not self.widen:
+            return np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])
+        s = PLACEMENT_SPREAD
+        while True:  # outside the demo box, within the spread around it
+            point = np.array([rng.uniform(x0 - s, x1 + s), rng.uniform(y0 - s, y1 + s)])
+            if not (x0 <= point[0] <= x1 and y0 <= point[1] <= y1):
+                return point
+
+    def _overlaps(self, candidate: Placement, part: Part, placed: list[Placement]) -> bool:
+        for other in placed:
+            if other.support != candidate.support:
+                continue  # only parts sharing a surface can collide at layout
+            gap = np.linalg.norm(candidate.pos[:2] - other.pos[:2])
+            if gap < part.footprint + self.parts[other.part].footprint + MARGIN:
+                return True
+        return False
+
+    def _set_pose(self, data: mujoco.MjData, placement: Placement) -> None:
+        part = self.parts[placement.part]
+        body = self.model.body(part.body)
+        quat = yaw_quat(placement.yaw)
+        if part.movable:
+            joint = self.model.joint(f"{part.name}_joint")
+            adr, dof = joint.qposadr[0], joint.dofadr[0]
+            data.qpos[adr : adr + 3] = placement.pos + np.array([0, 0, 0.002])  # drop from 2 mm, not from inside
+            data.qpos[adr + 3 : adr + 7] = quat
+            data.qvel[dof : dof + 6] = 0.0
+        else:
+            mocap = body.mocapid[0]
+            if mocap < 0:
+                raise TaskSpecError(f"fixture {part.name} is not a mocap body; it cannot be placed at reset")
+            data.mocap_pos[mocap] = placement.pos
+            data.mocap_quat[mocap] = quat
+
+
+class _NoRoom(Exception):
+    pass
