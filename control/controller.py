@@ -2,14 +2,16 @@
 
 At the policy rate, a task-space command (``ee_delta`` or ``ee_pose``) becomes joint
 targets through one PLACO IK solve from the measured joints; ``joint_position`` commands
-skip IK. At the physics rate, joint-impedance torques with deoxys' gains plus gravity
-compensation track those targets. Everything passes the safety filter first.
+skip IK. At the physics rate, MuJoCo's impedance servos (deoxys' gains, gravity
+compensated, see ``world.robot``) track those targets. Everything passes the safety
+filter first.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from . import panda
@@ -46,18 +48,14 @@ def rotation_matrix(rotvec: np.ndarray) -> np.ndarray:
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    """(w, x, y, z) to a 3x3 rotation matrix; the quaternion need not be normalised."""
+    mat = np.empty(9)
+    mujoco.mju_quat2Mat(mat, q / np.linalg.norm(q))
+    return mat.reshape(3, 3)
 
 
 class JointImpedanceController:
-    """Turns commands into joint targets (policy rate) and targets into torques (physics rate)."""
+    """Turns commands into the joint targets the impedance servos track."""
 
     def __init__(self, safety: SafetyFilter | None = None, *, binary_gripper: bool = False) -> None:
         self.kinematics = PandaKinematics()
@@ -84,7 +82,8 @@ class JointImpedanceController:
         if cmd.space == "joint_position":
             target = values
         else:
-            target = self.kinematics.solve(q, self._tcp_target(cmd.space, values, q))
+            self.kinematics.set_joints(q)
+            target = self.kinematics.solve_from_current(self._tcp_target(cmd.space, values))
         self.joint_target = self.safety.clamp_joints(target)
         grip = self.safety.gripper(cmd.gripper)
         if self.binary_gripper:
@@ -92,10 +91,11 @@ class JointImpedanceController:
         self.finger_target = panda.FINGER_OPEN * (1.0 - grip) / 2.0
         return True
 
-    def _tcp_target(self, space: str, values: np.ndarray, q: np.ndarray) -> np.ndarray:
-        current = self.tcp_pose(q)
+    def _tcp_target(self, space: str, values: np.ndarray) -> np.ndarray:
+        """The 4x4 TCP target; the kinematics already hold the measured joints."""
         target = np.eye(4)
         if space == "ee_delta":
+            current = self.kinematics.tcp_pose()
             translation, rotation = self.safety.clamp_delta(values[:3], values[3:6])
             target[:3, 3] = current[:3, 3] + translation
             target[:3, :3] = rotation_matrix(rotation) @ current[:3, :3]
@@ -104,8 +104,3 @@ class JointImpedanceController:
             target[:3, :3] = quat_to_matrix(values[3:7])
         target[:3, 3] = self.safety.clamp_position(target[:3, 3])
         return target
-
-    def torques(self, q: np.ndarray, dq: np.ndarray, gravity: np.ndarray) -> np.ndarray:
-        """Joint-impedance torques toward the current target, with gravity compensation, saturated."""
-        tau = panda.KP * (self.joint_target - q) - panda.KD * dq + gravity
-        return np.clip(tau, -panda.EFFORT, panda.EFFORT)

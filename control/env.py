@@ -2,7 +2,8 @@
 
 A gymnasium-like API over one compiled scene: ``reset(seed)`` samples the layout and
 lets it settle with the robot holding its home pose; ``step(action)`` applies one policy
-step (20 Hz by default) as 25 physics steps (500 Hz) of joint-impedance control.
+step (20 Hz by default) as 25 physics steps (500 Hz) of joint-impedance control, which
+MuJoCo's actuators compute (see ``world.robot``).
 ``get_state``/``set_state`` capture the whole simulation (MuJoCo's integration state plus
 the controller's targets), so the same actions from a restored state give the same
 trajectory, bit for bit.
@@ -86,8 +87,8 @@ class PandaEnv:
         self.controller.reset(panda.HOME)
         self.controller.safety.report = SafetyReport()
         self.placements = self.sampler.apply(self.data, rng)
-        for _ in range(round(SETTLE_SECONDS * self.config.physics_hz)):
-            self._physics_step()
+        self._apply_targets()
+        mujoco.mj_step(self.model, self.data, nstep=round(SETTLE_SECONDS * self.config.physics_hz))
         self.data.time = 0.0
         mujoco.mj_forward(self.model, self.data)
         self.goal.remember_start(self.data)
@@ -96,8 +97,8 @@ class PandaEnv:
 
     def step(self, command: Command) -> tuple[dict[str, np.ndarray], dict]:
         accepted = self.controller.command(command, self.data.qpos[self._arm_q].copy())
-        for _ in range(self.substeps):
-            self._physics_step()
+        self._apply_targets()
+        mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         mujoco.mj_forward(self.model, self.data)  # observations of the state reached, not of the last substep
         self.steps += 1
         goal = self.goal.values(self.data)
@@ -109,16 +110,9 @@ class PandaEnv:
         }
         return self.observe(), info
 
-    def _physics_step(self) -> None:
-        # step1 computes the current state's dynamics (gravity in qfrc_bias) before torques are
-        # chosen; the torques therefore depend on the state alone, which makes restores exact.
-        d = self.data
-        mujoco.mj_step1(self.model, d)
-        d.ctrl[self._arm_act] = self.controller.torques(
-            d.qpos[self._arm_q], d.qvel[self._arm_dof], d.qfrc_bias[self._arm_dof]
-        )
-        d.ctrl[self._grip_act] = self.controller.finger_target
-        mujoco.mj_step2(self.model, d)
+    def _apply_targets(self) -> None:
+        self.data.ctrl[self._arm_act] = self.controller.joint_target
+        self.data.ctrl[self._grip_act] = self.controller.finger_target
 
     # --- observations ----------------------------------------------------------------------
     def tcp_pose(self) -> np.ndarray:

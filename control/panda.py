@@ -32,7 +32,7 @@ FINGER_OPEN = 0.04  # metres per finger
 class IKSettings:
     dt: float = 0.05  # the policy period: velocity limits apply over it
     iterations: int = 3
-    posture_weight: float = 1e-3
+    posture_weight: float = 1e-5  # only steers the null space: heavier weights cost millimetres
     orientation_weight: float = 1.0
 
 
@@ -63,7 +63,8 @@ class PandaKinematics:
         self.robot.update_kinematics()
 
     def joints(self) -> np.ndarray:
-        return np.array([self.robot.get_joint(name) for name in ARM_JOINTS])
+        # PLACO's state vector: 7 floating-base coordinates, then the joints in URDF order.
+        return np.array(self.robot.state.q[7:14])
 
     def tcp_pose(self) -> np.ndarray:
         """4x4 pose of the TCP in the robot base frame, at the current joints."""
@@ -72,6 +73,10 @@ class PandaKinematics:
     def solve(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Joint targets that move the TCP from joints ``q`` toward the 4x4 ``target`` within one period."""
         self.set_joints(q)
+        return self.solve_from_current(target)
+
+    def solve_from_current(self, target: np.ndarray) -> np.ndarray:
+        """As ``solve``, from the joints last set (saves setting them twice per step)."""
         self.tcp_task.T_world_frame = target
         for _ in range(self.settings.iterations):
             self.solver.solve(True)

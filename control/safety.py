@@ -8,6 +8,7 @@ after IK, to the joint limits. What was done is counted so the episode can repor
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,9 +48,13 @@ class SafetyFilter:
     def __init__(self, limits: SafetyLimits | None = None) -> None:
         self.limits = limits or SafetyLimits()
         self.report = SafetyReport()
+        self._box_min = np.array(self.limits.workspace_min)
+        self._box_max = np.array(self.limits.workspace_max)
+        self._joint_min = panda.LOWER + self.limits.joint_margin
+        self._joint_max = panda.UPPER - self.limits.joint_margin
 
     def check_finite(self, values: np.ndarray, gripper: float) -> None:
-        if not (np.all(np.isfinite(values)) and np.isfinite(gripper)):
+        if not (math.isfinite(float(values.sum())) and math.isfinite(gripper)):  # a NaN or inf poisons the sum
             self.report.count("non-finite value", rejected=True)
             raise CommandRejected(f"command has NaN or inf: values={values.tolist()} gripper={gripper}")
 
@@ -68,19 +73,20 @@ class SafetyFilter:
         return out[0], out[1]
 
     def clamp_position(self, position: np.ndarray) -> np.ndarray:
-        clamped = np.clip(position, self.limits.workspace_min, self.limits.workspace_max)
-        if not np.array_equal(clamped, position):
-            self.report.count("workspace box", rejected=False)
-        return clamped
+        return self._clamp(position, self._box_min, self._box_max, "workspace box")
 
     def clamp_joints(self, q: np.ndarray) -> np.ndarray:
-        margin = self.limits.joint_margin
-        clamped = np.clip(q, panda.LOWER + margin, panda.UPPER - margin)
-        if not np.array_equal(clamped, q):
-            self.report.count("joint limits", rejected=False)
-        return clamped
+        return self._clamp(q, self._joint_min, self._joint_max, "joint limits")
+
+    def _clamp(self, value: np.ndarray, lower: np.ndarray, upper: np.ndarray, reason: str) -> np.ndarray:
+        # np.clip costs several microseconds on arrays this small; this runs every policy step.
+        if (value < lower).any() or (value > upper).any():
+            self.report.count(reason, rejected=False)
+            return np.minimum(np.maximum(value, lower), upper)
+        return value
 
     def gripper(self, value: float) -> float:
         if not -1.0 <= value <= 1.0:
             self.report.count("gripper range", rejected=False)
-        return float(np.clip(value, -1.0, 1.0))
+            return min(max(value, -1.0), 1.0)
+        return float(value)

@@ -8,15 +8,21 @@ registry gives it. Each problem says where it is and how to fix it.
 
 from __future__ import annotations
 
+import struct
+import zlib
 from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
+
+from mcap.opcode import Opcode
 
 from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, EpisodeMetadata, EpisodeMetadataError
 from roboreel.schemas.registry import REGISTRY, TopicRegistry
 
 from .episode_reader import EpisodeReader, EpisodeReadError
 from .salvage import SalvageEnd, iter_salvaged
+
+_FOOTER_RECORD = 1 + 8 + 8 + 8 + 4  # opcode, length, summary start, summary offset start, CRC
 
 
 @dataclass(frozen=True)
@@ -38,11 +44,25 @@ def check_episode(path: str | Path, *, registry: TopicRegistry = REGISTRY) -> li
         reader = EpisodeReader(path)
     except (EpisodeReadError, OSError) as exc:
         return [Problem("error", str(path), str(exc), "the file is not an MCAP episode")]
+    stages = (
+        ("structure", lambda: _check_structure(path, reader)),
+        ("messages", lambda: _check_messages(reader)),
+        ("metadata", lambda: _check_metadata(path, reader)),
+        ("topics", lambda: _check_topics(reader, registry)),
+    )
     with reader:
-        problems += _check_structure(path, reader)
-        problems += _check_messages(reader)
-        problems += _check_metadata(path, reader)
-        problems += _check_topics(reader, registry)
+        for stage, run in stages:
+            try:
+                problems += run()
+            except Exception as exc:  # a damaged file must produce findings, not a traceback
+                problems.append(
+                    Problem(
+                        "error",
+                        f"{path} ({stage})",
+                        f"unreadable: {type(exc).__name__}: {exc}",
+                        f"reel log recover {path} -o FIXED.mcap keeps the readable chunks",
+                    )
+                )
     return problems
 
 
@@ -62,7 +82,33 @@ def _check_structure(path: Path, reader: EpisodeReader) -> list[Problem]:
         problems.append(
             Problem("error", f"byte {end.good_bytes}", end.error or "data ends early", f"reel log recover {path}")
         )
+    elif reader.indexed and not _summary_crc_matches(path):
+        problems.append(
+            Problem(
+                "error",
+                "summary section",
+                "CRC mismatch: the index of the file is damaged",
+                f"reel log recover {path} -o FIXED.mcap rebuilds it from the data",
+            )
+        )
     return problems
+
+
+def _summary_crc_matches(path: Path) -> bool:
+    """Check the footer's CRC over the summary section (the mcap reader does not)."""
+    with open(path, "rb") as f:
+        f.seek(-(_FOOTER_RECORD + 8), 2)
+        footer_start = f.tell()
+        record = f.read(_FOOTER_RECORD)
+        opcode, _length, summary_start, summary_offset_start, crc = struct.unpack("<BQQQI", record)
+        if opcode != Opcode.FOOTER or crc == 0 or summary_start == 0:
+            return True  # no summary, or written without a CRC: nothing to check
+        f.seek(summary_start)
+        summary = f.read(footer_start - summary_start)
+    computed = zlib.crc32(
+        struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), zlib.crc32(summary)
+    )
+    return computed == crc
 
 
 def _check_messages(reader: EpisodeReader) -> list[Problem]:

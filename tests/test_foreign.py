@@ -98,10 +98,11 @@ def test_non_mcap_and_empty_files_are_clear_errors(tmp_path, capsys):
     assert scan(tmp_path)["status"].to_list() == ["unreadable"]
 
 
-def test_corrupt_chunk_is_found_by_check(synthetic_dir):
-    path = synthetic_dir / "ep-0.mcap"
-    data = bytearray(path.read_bytes())
-    data[len(data) // 3] ^= 0xFF  # flip bits inside a chunk
+@pytest.mark.parametrize("where", [0.2, 0.35, 0.5, 0.65, 0.8, 0.95])
+def test_corrupt_bytes_are_reported_never_raised(synthetic_dir, where):
+    data = bytearray((synthetic_dir / "ep-0.mcap").read_bytes())
+    for i in range(int(len(data) * where), int(len(data) * where) + 8):
+        data[i] ^= 0xFF  # flip a run of bytes: a chunk body, a length, an index entry, whatever lies there
     broken = synthetic_dir / "broken.mcap"
     broken.write_bytes(bytes(data))
     problems = check_episode(broken)

@@ -69,9 +69,20 @@ class Mover:
         speed: float | None = None,
     ) -> Iterator[Command]:
         """Move the TCP to ``pos`` (base frame) with the fingers down, rotated by ``yaw``."""
+        yield from self.to_pose(pos, self.orientation(yaw), max_steps=max_steps, tolerance=tolerance, speed=speed)
+
+    def to_pose(
+        self,
+        pos: np.ndarray,
+        target_rot: np.ndarray,
+        *,
+        max_steps: int = 80,
+        tolerance: float | None = None,
+        speed: float | None = None,
+    ) -> Iterator[Command]:
+        """Move the TCP to ``pos`` with orientation ``target_rot`` (both in the base frame)."""
         tol = tolerance or self.style.tolerance
         step = speed or self.style.speed
-        target_rot = self.orientation(yaw)
         for _ in range(max_steps):
             tcp = self.env.tcp_pose()
             error = pos - tcp[:3, 3]

@@ -32,6 +32,14 @@ def raised(point: np.ndarray, dz: float) -> np.ndarray:
     return point + np.array([0.0, 0.0, dz])
 
 
+def _horizontal_grasp(pointing: np.ndarray) -> np.ndarray:
+    """TCP orientation with the hand pointing along horizontal ``pointing`` and the fingers closing vertically."""
+    z = pointing / np.linalg.norm(pointing)
+    y = np.array([0.0, 0.0, 1.0])
+    x = np.cross(y, z)
+    return np.column_stack([x, y, z])
+
+
 def _yaw_of(rot: np.ndarray) -> float:
     return float(np.arctan2(rot[1, 0], rot[0, 0]))
 
@@ -119,25 +127,33 @@ class Skills:
         return joint.id, joint.qposadr[0]
 
     def pull_open(self, art: Articulation, opening: bool) -> Iterator[Command]:
-        """Drawers: grasp the handle from above and pull (or push, closing) along the slide axis."""
+        """Drawers: grasp the handle from the front and pull it out, or push it in with closed fingers.
+
+        The handle is a horizontal bar on the drawer's front; the hand points into the
+        cabinet with the fingers closing vertically across the bar (see ``world.fixtures``).
+        """
         jid, adr = self._joint(art)
-        axis = self.d.xaxis[jid].copy()
+        out = self.d.xaxis[jid].copy()  # the drawer slides out along this (world) axis
+        out[2] = 0.0
+        out /= np.linalg.norm(out)
+        rot = _horizontal_grasp(-out)
         handle = self._world_to_base(self._site_pos(art.handle_site))
-        yaw = self._gripper_yaw_for_finger_axis(axis)
-        goal = art.open_at + 0.04 if opening else min(art.closed_at - 0.005, 0.0)
-        yield from self.mover.grip(-1.0, 2)
-        yield from self.mover.to(raised(handle, APPROACH), yaw, tolerance=0.01)
-        yield from self.mover.to(handle, yaw, speed=0.012, max_steps=60)
-        yield from self.mover.grip(1.0)
+        goal = art.open_at + 0.04 if opening else art.closed_at - 0.008
+        standoff = float(self.rng.uniform(0.07, 0.09))
+        yield from self.mover.grip(-1.0 if opening else 1.0, 2)
+        yield from self.mover.to_pose(handle + out * standoff, rot, tolerance=0.008)
+        contact = handle + out * (0.0 if opening else 0.012)
+        yield from self.mover.to_pose(contact, rot, speed=0.012, max_steps=50, tolerance=0.004)
+        if opening:
+            yield from self.mover.grip(1.0)
         for _ in range(60):
             q = float(self.d.qpos[adr])
             if (opening and q >= goal) or (not opening and q <= goal):
                 break
-            now = self.env.tcp_pose()[:3, 3]
-            step = np.clip(goal - q, -0.02, 0.02)
-            yield from self.mover.to(now + axis * step, yaw, max_steps=1, speed=0.02)
+            step = float(np.clip(goal - q, -0.02, 0.02)) + (0.0 if opening else -0.01)
+            yield from self.mover.to_pose(self.env.tcp_pose()[:3, 3] + out * step, rot, max_steps=1, speed=0.025)
         yield from self.mover.grip(-1.0)
-        yield from self.mover.to(raised(self.env.tcp_pose()[:3, 3], 0.1), yaw, tolerance=0.02)
+        yield from self.mover.to_pose(self.env.tcp_pose()[:3, 3] + out * 0.08, rot, tolerance=0.015)
 
     def turn(self, art: Articulation, on: bool) -> Iterator[Command]:
         """Knobs with a lever: push the lever's tip around the knob's axis with the closed fingers."""

@@ -135,10 +135,10 @@ def kitchen() -> TaskSpec:
         {pot: "pot", food: "butter"},
         {stove: "flat_stove"},
         [
-            _region("flat_stove_1_region", (0.0, -0.24, 0.02, -0.22), (0.0, 0.0)),
-            _region("pot_1_region", (-0.12, 0.0, -0.08, 0.06)),
-            _region("butter_1_region", (-0.16, 0.16, -0.1, 0.22), (-0.5, 0.5)),
-            _region("serving_region", (0.0, 0.12, 0.1, 0.24)),
+            _region("flat_stove_1_region", (0.04, -0.23, 0.06, -0.21), (3.14159, 3.14159)),
+            _region("pot_1_region", (-0.13, 0.15, -0.11, 0.17), (-0.2, 0.2)),
+            _region("butter_1_region", (-0.2, -0.14, -0.16, -0.1), (-0.5, 0.5)),
+            _region("serving_region", (0.06, 0.12, 0.12, 0.2)),
             Region("flat_stove_1_cook_region", stove, "cook_region"),
         ],
         [_on_table(stove), _on_table(pot), _on_table(food), _p("TurnOff", stove)],
@@ -166,14 +166,14 @@ _GOAL_OBJECTS = {
 }
 _GOAL_FIXTURES = {"wooden_cabinet_1": "wooden_cabinet", "flat_stove_1": "flat_stove"}
 _GOAL_REGIONS = [
-    _region("akita_black_bowl_1_region", (-0.10, -0.05, -0.09, -0.04)),
-    _region("plate_1_region", (0.0, 0.1, 0.01, 0.11)),
-    _region("red_cube_1_region", (-0.16, 0.04, -0.15, 0.05)),
-    _region("porcelain_mug_1_region", (-0.16, -0.16, -0.15, -0.15)),
-    _region("basket_1_region", (0.02, 0.26, 0.03, 0.27)),
-    _region("wooden_cabinet_1_region", (0.2, -0.3, 0.2, -0.3), (3.14159, 3.14159)),
-    _region("flat_stove_1_region", (0.06, -0.02, 0.06, -0.02)),
-    _region("serving_region", (-0.05, 0.15, 0.05, 0.2)),
+    _region("akita_black_bowl_1_region", (-0.125, -0.155, -0.115, -0.145)),
+    _region("plate_1_region", (-0.175, 0.015, -0.165, 0.025)),
+    _region("red_cube_1_region", (-0.005, -0.125, 0.005, -0.115), (-0.2, 0.2)),
+    _region("porcelain_mug_1_region", (-0.225, -0.305, -0.215, -0.295)),
+    _region("basket_1_region", (-0.155, 0.315, -0.145, 0.325)),
+    _region("wooden_cabinet_1_region", (0.145, -0.335, 0.155, -0.325), (3.14159, 3.14159)),
+    _region("flat_stove_1_region", (0.115, 0.075, 0.125, 0.085), (3.14159, 3.14159)),
+    _region("serving_region", (0.08, 0.32, 0.12, 0.36)),
     Region("wooden_cabinet_1_top_region", "wooden_cabinet_1", "top_region"),
     Region("wooden_cabinet_1_top_side", "wooden_cabinet_1", "top_side"),
     Region("flat_stove_1_cook_region", "flat_stove_1", "cook_region"),
@@ -222,17 +222,18 @@ SUITE_OBJECTS = (
     "chocolate_pudding",
     "orange_juice",
 )
-_GRID = [(-0.2 + 0.09 * (i % 5), -0.24 + 0.12 * (i // 5)) for i in range(10)]
+# Three columns, four rows, 13 cm apart: the widest carton clears its neighbours and the fingers fit between.
+_GRID = [(-0.2 + 0.13 * (i % 3), -0.32 + 0.13 * (i // 3)) for i in range(10)]
 
 
 def _suite_object_task(category: str) -> TaskSpec:
     objects = {f"{c}_1": c for c in SUITE_OBJECTS} | {"basket_1": "basket"}
     regions = [
-        _region(f"{c}_1_region", (x - 0.01, y - 0.01, x + 0.01, y + 0.01), (-0.3, 0.3))
+        _region(f"{c}_1_region", (x - 0.003, y - 0.003, x + 0.003, y + 0.003), (-0.3, 0.3))
         for c, (x, y) in zip(SUITE_OBJECTS, _GRID, strict=True)
     ]
     regions += [
-        _region("basket_1_region", (-0.02, 0.2, 0.02, 0.24)),
+        _region("basket_1_region", (-0.105, 0.295, -0.095, 0.305)),
         Region("basket_1_contain_region", "basket_1", "contain_region"),
     ]
     init = [_on_table(n) for n in objects]

@@ -80,6 +80,7 @@ class LayoutSampler:
         )
 
     def _try(self, data: mujoco.MjData, rng: np.random.Generator) -> list[Placement]:
+        mujoco.mj_forward(self.model, data)  # supports' sites must be where the supports are
         placed: list[Placement] = []
         fixtures = [p for p in self.place_preds if not self.parts[p.args[0]].movable]
         objects = [p for p in self.place_preds if self.parts[p.args[0]].movable]

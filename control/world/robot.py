@@ -1,9 +1,12 @@
-"""The Panda as MuJoCo bodies: the example-robot-data URDF, torque motors and a gripper.
+"""The Panda as MuJoCo bodies: the example-robot-data URDF, impedance actuators and a gripper.
 
-The arm gets one torque motor per joint (gain 1, saturated at the joint's effort limit)
-because the joint-impedance law runs in our controller, where it can be logged and
-replayed; the gripper is a position servo on finger 1 with finger 2 tied to it by a
-joint equality (URDF's mimic, which MuJoCo does not import).
+The joint-impedance law (deoxys' gains, DESIGN.md section 5) runs inside MuJoCo at the
+physics rate: each arm joint has a servo ``tau = kp (q* - q) - kd dq`` saturated at the
+joint's effort limit, and the arm's bodies are gravity-compensated (MuJoCo's ``gravcomp``).
+MuJoCo integrates the damping implicitly (``implicitfast``) and no Python runs between
+physics steps, which is what keeps the full loop far faster than real time. The gripper
+is a position servo on finger 1 with finger 2 tied to it by a joint equality (URDF's
+mimic, which MuJoCo does not import).
 """
 
 from __future__ import annotations
@@ -50,7 +53,7 @@ class RobotNames:
 
     @property
     def arm_actuators(self) -> list[str]:
-        return [j + "_motor" for j in self.arm_joints]
+        return [j + "_servo" for j in self.arm_joints]
 
     @property
     def gripper_actuator(self) -> str:
@@ -60,26 +63,33 @@ class RobotNames:
 def add_panda(scene: mujoco.MjSpec, base_pos: tuple[float, float, float], names: RobotNames = RobotNames()) -> None:
     """Attach the Panda at ``base_pos`` (facing +x), with its actuators."""
     robot = mujoco.MjSpec.from_string(panda_description().mujoco_urdf())
+    for body in robot.bodies:
+        body.gravcomp = 1.0
     frame = scene.worldbody.add_frame(pos=list(base_pos))
     scene.attach(robot, frame=frame, prefix=names.prefix)
-    for joint, actuator, effort in zip(names.arm_joints, names.arm_actuators, panda.EFFORT, strict=True):
-        motor = scene.add_actuator(name=actuator, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        motor.gainprm[0] = 1.0
-        motor.ctrlrange = [-effort, effort]
-        motor.ctrllimited = True
+    arm = zip(names.arm_joints, names.arm_actuators, panda.KP, panda.KD, panda.EFFORT, panda.LOWER, panda.UPPER,
+              strict=True)
+    for joint, actuator, kp, kd, effort, lower, upper in arm:
+        _servo(scene, actuator, joint, kp, kd, effort, (lower, upper))
     finger1, finger2 = names.finger_joints
-    grip = scene.add_actuator(name=names.gripper_actuator, target=finger1, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-    grip.gainprm[0] = GRIPPER_KP
-    grip.biastype = mujoco.mjtBias.mjBIAS_AFFINE
-    grip.biasprm[1] = -GRIPPER_KP
-    grip.biasprm[2] = -GRIPPER_KV
-    grip.ctrlrange = [0.0, panda.FINGER_OPEN]
-    grip.ctrllimited = True
-    grip.forcerange = [-GRIPPER_FORCE, GRIPPER_FORCE]
-    grip.forcelimited = True
+    _servo(scene, names.gripper_actuator, finger1, GRIPPER_KP, GRIPPER_KV, GRIPPER_FORCE, (0.0, panda.FINGER_OPEN))
     tie = scene.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1=finger2, name2=finger1)
     tie.data[1] = 1.0  # q2 = q1
     tie.solref = [0.005, 1.0]
+
+
+def _servo(scene: mujoco.MjSpec, name: str, joint: str, kp: float, kd: float, force: float,
+           ctrl_range: tuple[float, float]) -> None:
+    """A position servo with damping, saturated at ``force``: ctrl is the joint target."""
+    servo = scene.add_actuator(name=name, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    servo.gainprm[0] = kp
+    servo.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+    servo.biasprm[1] = -kp
+    servo.biasprm[2] = -kd
+    servo.ctrlrange = list(ctrl_range)
+    servo.ctrllimited = True
+    servo.forcerange = [-force, force]
+    servo.forcelimited = True
 
 
 def joint_addresses(model: mujoco.MjModel, joints: list[str]) -> tuple[np.ndarray, np.ndarray]:
