@@ -42,6 +42,18 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     check.add_argument("--variant", choices=VARIANTS)
     check.add_argument("--json", action="store_true")
     check.set_defaults(run=run_check)
+    expert = sub.add_parser(
+        "expert-check",
+        help="run the scripted expert over many seeds; print its success rate",
+        description="Run the task's scripted expert from SEEDS seeded resets and print each "
+        "outcome and the success rate. Exits 1 below --min-rate.",
+    )
+    expert.add_argument("task", help="built-in task name, suite name (all its tasks) or task file")
+    expert.add_argument("--seeds", type=int, default=100)
+    expert.add_argument("--jobs", type=int, default=1, help="worker processes")
+    expert.add_argument("--min-rate", type=float, default=0.95)
+    expert.add_argument("--json", action="store_true")
+    expert.set_defaults(run=run_expert_check)
 
 
 def run_list(args: argparse.Namespace) -> int:
@@ -133,3 +145,69 @@ def run_check(args: argparse.Namespace) -> int:
     )
     console.print(f"{spec.name}: {verdict} (init columns first, then goal)")
     return 1 if failures else 0
+
+
+def _expert_batch(job: tuple[str, list[int]]) -> list[dict]:
+    from roboreel.control.env import PandaEnv
+    from roboreel.control.experts.planner import run_expert
+
+    name, seeds = job
+    env = PandaEnv(get_task(name))
+    out = []
+    for seed in seeds:
+        result = run_expert(env, seed)
+        out.append(
+            {"task": name, "seed": seed, "success": result.success, "steps": result.steps, "failure": result.failure}
+        )
+    env.close()
+    return out
+
+
+def run_expert_check(args: argparse.Namespace) -> int:
+    import multiprocessing
+
+    names = SUITES.get(args.task, [args.task])
+    get_task(names[0])  # fail early on a bad name
+    chunk = max(1, args.seeds // max(1, args.jobs * 4))
+    jobs = [(n, list(range(s, min(s + chunk, args.seeds)))) for n in names for s in range(0, args.seeds, chunk)]
+    results: list[dict] = []
+    with Progress(console=console, transient=True) as progress:
+        bar = progress.add_task(f"expert on {args.task}", total=len(names) * args.seeds)
+        if args.jobs > 1:
+            with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
+                for batch in pool.imap_unordered(_expert_batch, jobs):
+                    results += batch
+                    progress.advance(bar, len(batch))
+        else:
+            for job in jobs:
+                batch = _expert_batch(job)
+                results += batch
+                progress.advance(bar, len(batch))
+    rates = {n: sum(r["success"] for r in results if r["task"] == n) / args.seeds for n in names}
+    worst = min(rates.values())
+    if args.json:
+        print_json({"task": args.task, "seeds": args.seeds, "success_rate": rates, "results": results})
+        return 0 if worst >= args.min_rate else 1
+    failures = sorted((r for r in results if not r["success"]), key=lambda r: (r["task"], r["seed"]))
+    if failures:
+        console.print(
+            table(
+                "failed episodes",
+                ["task", "seed", "steps", "why"],
+                [(r["task"], r["seed"], r["steps"], r["failure"]) for r in failures],
+            )
+        )
+    console.print(
+        table(
+            f"scripted expert, {args.seeds} seeds",
+            ["task", "success rate", "mean steps"],
+            [
+                (n, f"{rates[n]:.0%}", round(sum(r["steps"] for r in results if r["task"] == n) / args.seeds))
+                for n in names
+            ],
+            right=["success rate", "mean steps"],
+        )
+    )
+    verdict = "[green]PASS[/]" if worst >= args.min_rate else "[red]below[/]"
+    console.print(f"success rate {min(rates.values()):.0%} (worst task) {verdict} the {args.min_rate:.0%} target")
+    return 0 if worst >= args.min_rate else 1

@@ -88,7 +88,8 @@ class JointImpedanceController:
         grip = self.safety.gripper(cmd.gripper)
         if self.binary_gripper:
             grip = 1.0 if grip > 0 else -1.0
-        self.finger_target = panda.FINGER_OPEN * (1.0 - grip) / 2.0
+        closing = (grip + 1.0) / 2.0  # 0 open .. 1 closed
+        self.finger_target = panda.FINGER_OPEN + closing * (panda.FINGER_SQUEEZE - panda.FINGER_OPEN)
         return True
 
     def _tcp_target(self, space: str, values: np.ndarray) -> np.ndarray:

@@ -26,6 +26,9 @@ VELOCITY = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])
 LOWER = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
 UPPER = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
 FINGER_OPEN = 0.04  # metres per finger
+#: The "closed" finger target lies beyond the joint limit, so a grasped object is squeezed with the
+#: gripper's full force (like the real hand's grasp command) rather than by a spring that weakens as it closes.
+FINGER_SQUEEZE = -0.035
 
 
 @dataclass

@@ -18,8 +18,10 @@ from ..env import PandaEnv
 from ..tasks.builtin import KITCHEN_PLAN
 from ..tasks.predicates import PredicateEvaluator, resolve_articulation, resolve_place
 from ..tasks.spec import Predicate, TaskSpec
+from . import drawers, knobs
+from .context import SkillContext, SkillFailed
 from .motion import MotionStyle, Mover
-from .skills import SkillFailed, Skills
+from .pick_place import PickPlace
 
 PLANS: dict[str, tuple[Predicate, ...]] = {"kitchen": KITCHEN_PLAN}
 SETTLE_STEPS = 10
@@ -36,7 +38,8 @@ class ScriptedExpert:
         env.controller.kinematics.set_joints(env.observe()["joint_pos"])
         down = env.tcp_pose()[:3, :3]
         self.mover = Mover(env, MotionStyle.sample(rng), down)
-        self.skills = Skills(env, self.mover, rng)
+        self.ctx = SkillContext(env, self.mover, rng)
+        self.pick_place = PickPlace(self.ctx)
 
     def commands(self) -> Iterator[Command]:
         env = self.env
@@ -53,17 +56,17 @@ class ScriptedExpert:
         if p.name in ("On", "In"):
             obj = parts[p.args[0]]
             place = resolve_place(env.model, env.task, parts, p.args[1], contain=p.name == "In")
-            yield from self.skills.pick(obj)
-            yield from self.skills.place(obj, place, inside=p.name == "In")
+            yield from self.pick_place.pick(obj)
+            yield from self.pick_place.place(obj, place, inside=p.name == "In")
         elif p.name == "Up":
-            yield from self.skills.pick(parts[p.args[0]])
+            yield from self.pick_place.pick(parts[p.args[0]])
         else:
             art = resolve_articulation(env.model, env.task, parts, p.args[0]).articulation
             opening = p.name in ("Open", "TurnOn")
             if art.kind == "drawer":
-                yield from self.skills.pull_open(art, opening)
+                yield from drawers.pull_open(self.ctx, art, opening)
             elif art.kind in ("knob", "button"):
-                yield from self.skills.turn(art, opening)
+                yield from knobs.turn(self.ctx, art, opening)
             else:
                 raise SkillFailed(f"no scripted skill operates a {art.kind} yet ({p})")
 
@@ -76,9 +79,19 @@ class ExpertResult:
     failure: str = ""
 
 
-def run_expert(env: PandaEnv, seed: int, *, max_steps: int = 900,
-               on_step: Callable[[Command, dict, dict], None] | None = None) -> ExpertResult:
-    """Reset with ``seed`` and let the expert act until its plan ends (or ``max_steps``)."""
+STEPS_PER_SKILL = 350
+
+
+def run_expert(
+    env: PandaEnv,
+    seed: int,
+    *,
+    max_steps: int | None = None,
+    on_step: Callable[[Command, dict, dict], None] | None = None,
+) -> ExpertResult:
+    """Reset with ``seed`` and let the expert act until its plan ends (or ``max_steps``, by default
+    ``STEPS_PER_SKILL`` per step of the plan)."""
+    max_steps = max_steps or STEPS_PER_SKILL * len(plan_for(env.task))
     env.reset(seed)
     expert = ScriptedExpert(env, np.random.default_rng(seed + 10_000))
     steps, failure = 0, ""

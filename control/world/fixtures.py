@@ -258,7 +258,7 @@ class Cabinet:
         return _fixture(
             name,
             self.category,
-            math.hypot(self.depth, self.width) / 2,
+            math.hypot(self.depth / 2 + BAR_STANDOFF + BAR_RADIUS, self.width / 2),  # closed, handles included
             carcass.height,
             top,
             {**regions, **sides},
@@ -355,6 +355,7 @@ class Microwave:
     height: float = 0.26
     board: float = 0.015
     panel: float = 0.10  # control panel width (y)
+    door: float = 0.02  # door thickness
 
     def __call__(
         self, spec: mujoco.MjSpec, name: str, pos: tuple[float, float, float], yaw: float, rgba: tuple | None = None
@@ -383,7 +384,7 @@ class Microwave:
         return _fixture(
             name,
             "microwave",
-            math.hypot(hx, hy),
+            math.hypot(hx + self.door + BAR_STANDOFF + BAR_RADIUS, hy),  # door closed, handle included
             self.height,
             top,
             {"heating_region": heat, **sides},
@@ -393,7 +394,7 @@ class Microwave:
 
     def _door(self, microwave: mujoco.MjsBody, name: str, length: float) -> Articulation:
         """A door of ``length`` (y) from the hinge at the front -y corner; opens with positive angle."""
-        thick = 0.02
+        thick = self.door
         body = microwave.add_body(name=f"{name}_door", pos=[self.depth / 2, -self.width / 2, 0.0])
         joint = _joint(body, f"{name}_door_joint", _HINGE, (0.0, 0.0, -1.0), 1.9, 0.3, 0.3, 0.01)
         geoms = [

@@ -19,7 +19,8 @@ the finger pads should centre for a top-down grasp, ``extra["grasp_width"]`` (di
 between the faces the fingers close on, <= 7 cm) and ``extra["grasp_yaw"]`` (gripper yaw
 in the object frame; fingers close along ``(-sin(yaw), cos(yaw))``, see ``geometry``).
 Masses are those of the real things, lightened where a full one would strain a
-70 N friction grasp (a wine bottle is 0.6 kg, not 1.3 kg).
+70 N friction grasp (a wine bottle is 0.6 kg, not 1.3 kg); with the Panda's finger
+geometry every object lifts from its hint with 35 N of squeeze or less (most with 5 N).
 """
 
 from __future__ import annotations
@@ -218,7 +219,7 @@ class HandledPot:
                 body, (self.handle_length / 2, self.handle_width / 2, HANDLE_BAR / 2), (x_mid, 0.0, z), self.handle_rgba
             )
         )
-        hint = GraspHint((c.half_x + 0.6 * self.handle_length, 0.0, z), self.handle_width, 0.0)
+        hint = GraspHint((c.half_x + 0.5 * self.handle_length, 0.0, z), self.handle_width, 0.0)
         top = _container_top(body, name, c)
         footprint = c.outer_radius + self.handle_length
         return _finish(body, name, self.category, geoms, self.mass, hint, top, footprint, c.height)
@@ -378,7 +379,7 @@ def pot(radius: float = 0.075, height: float = 0.08, rgba: RGBA = METAL, mass: f
     return HandledPot("pot", Container(radius, radius, height, 0.005, 0.006, segments=12), 0.12, mass, rgba)
 
 
-def frying_pan(radius: float = 0.10, rgba: RGBA = DARK, mass: float = 0.4) -> HandledPot:
+def frying_pan(radius: float = 0.10, rgba: RGBA = DARK, mass: float = 0.3) -> HandledPot:
     """A shallow pan with a 15 cm handle."""
     return HandledPot("pan", Container(radius, radius, 0.04, 0.005, 0.006, segments=16), 0.15, mass, rgba)
 

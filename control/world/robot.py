@@ -20,8 +20,8 @@ from .. import panda
 from ..assets import panda as panda_description
 
 PREFIX = "robot/"
-GRIPPER_KP = 1000.0
-GRIPPER_KV = 50.0
+GRIPPER_KP = 2000.0
+GRIPPER_KV = 500.0  # fingers close at about 0.14 m/s: fast enough, and they do not tunnel through thin handles
 GRIPPER_FORCE = 70.0  # newtons, the Panda hand's continuous force
 
 
@@ -72,7 +72,16 @@ def add_panda(scene: mujoco.MjSpec, base_pos: tuple[float, float, float], names:
     for joint, actuator, kp, kd, effort, lower, upper in arm:
         _servo(scene, actuator, joint, kp, kd, effort, (lower, upper))
     finger1, finger2 = names.finger_joints
-    _servo(scene, names.gripper_actuator, finger1, GRIPPER_KP, GRIPPER_KV, GRIPPER_FORCE, (0.0, panda.FINGER_OPEN))
+    _servo(scene, names.gripper_actuator, finger1, GRIPPER_KP, GRIPPER_KV, GRIPPER_FORCE,
+           (panda.FINGER_SQUEEZE, panda.FINGER_OPEN))
+    for finger in ("panda_leftfinger", "panda_rightfinger"):
+        for pad in scene.body(names.prefix + finger).geoms:
+            # Stiff, high-friction pads that win contact-parameter mixing: soft defaults let 70 N sink them in.
+            pad.priority = 1
+            pad.condim = 4
+            pad.friction = [1.5, 0.01, 0.0001]
+            pad.solref = [0.004, 1.0]
+            pad.solimp = [0.95, 0.99, 0.001, 0.5, 2.0]
     tie = scene.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1=finger2, name2=finger1)
     tie.data[1] = 1.0  # q2 = q1
     tie.solref = [0.005, 1.0]

@@ -1,0 +1,43 @@
+"""Knobs with a lever (a stove's): push the lever's tip around the knob's axis."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+
+from ..controller import Command
+from ..world.parts import Articulation
+from .context import SkillContext, raised
+
+
+def turn(ctx: SkillContext, art: Articulation, on: bool) -> Iterator[Command]:
+    """Knobs with a lever: push the lever's tip around the knob's axis with the closed fingers."""
+    jid, adr = ctx.joint(art)
+    pivot = ctx.world_to_base(ctx.d.xanchor[jid].copy())
+    tip = ctx.world_to_base(ctx.site_pos(art.handle_site))
+    radius_vec = tip - pivot
+    radius_vec[2] = 0.0
+    radius = float(np.linalg.norm(radius_vec))
+    start = float(np.arctan2(radius_vec[1], radius_vec[0]))
+    sign = 1.0 if on else -1.0  # increasing joint angle turns it on
+    geometric = sign * (1.0 if ctx.d.xaxis[jid][2] >= 0 else -1.0)  # which way that is about +z
+    target = (art.open_at + 0.25) if on else (art.closed_at - 0.15)
+    sweep = target - float(ctx.d.qpos[adr])
+    yaw = ctx.gripper_yaw_for_finger_axis(np.array([np.cos(start), np.sin(start), 0.0]))
+    height = tip[2]
+    behind = start - geometric * 0.45  # start the push from behind the lever
+    approach = pivot + radius * np.array([np.cos(behind), np.sin(behind), 0.0])
+    approach[2] = height
+    yield from ctx.mover.grip(1.0, 3)
+    yield from ctx.mover.to(raised(approach, 0.08), yaw, tolerance=0.01)
+    yield from ctx.mover.to(approach, yaw, speed=0.012, max_steps=50)
+    angles = np.linspace(behind, start + geometric * (abs(sweep) + 0.1), 24)
+    for angle in angles:
+        point = pivot + radius * np.array([np.cos(angle), np.sin(angle), 0.0])
+        point[2] = height
+        yield from ctx.mover.to(point, yaw, max_steps=2, speed=0.02)
+        q = float(ctx.d.qpos[adr])
+        if (on and q >= target) or (not on and q <= target):
+            break
+    yield from ctx.mover.to(raised(ctx.env.tcp_pose()[:3, 3], 0.08), yaw, tolerance=0.02)
