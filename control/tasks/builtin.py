@@ -171,7 +171,7 @@ _GOAL_REGIONS = [
     _region("red_cube_1_region", (-0.005, -0.125, 0.005, -0.115), (-0.2, 0.2)),
     _region("porcelain_mug_1_region", (-0.225, -0.305, -0.215, -0.295)),
     _region("basket_1_region", (-0.155, 0.315, -0.145, 0.325)),
-    _region("wooden_cabinet_1_region", (0.145, -0.335, 0.155, -0.325), (3.14159, 3.14159)),
+    _region("wooden_cabinet_1_region", (0.145, -0.375, 0.155, -0.365), (3.14159, 3.14159)),
     _region("flat_stove_1_region", (0.115, 0.075, 0.125, 0.085), (3.14159, 3.14159)),
     _region("serving_region", (0.08, 0.32, 0.12, 0.36)),
     Region("wooden_cabinet_1_top_region", "wooden_cabinet_1", "top_region"),
