@@ -49,10 +49,9 @@ ours *against a baseline measured in the same run*:
   toward the home pose so the arm stays in the workspace) and a gripper that toggles every
   2 s. RTF = simulated seconds (steps / 20) / wall seconds spent inside ``env.step`` (the
   command generation between steps is not timed). The baselines on the same model and the
-  same post-reset state: bare MuJoCo (``mj_step`` only, 25 per policy step, the controls
-  left at the reset's holding torques, no controller), and the env's own physics substeps
-  without IK or observation (``env._physics_step``, i.e. ``mj_step1``, our torque law,
-  ``mj_step2``), so the cost of each layer is visible. Target: RTF >= 20x.
+  same states: bare MuJoCo (``mj_step`` only, 25 per policy step, replaying the env's states
+  with its servo targets held: the impedance law runs in MuJoCo's actuators), so the cost of
+  IK, safety filter and observation is visible. Target: RTF >= 20x.
 
 The exit code is 0 whatever the results (this is a report) unless something fails.
 """
@@ -438,19 +437,18 @@ class LoopResult:
 
 
 def bench_loop(sizes: Sizes) -> tuple[list[LoopResult], str]:
-    from roboreel.control.env import EnvState, PandaEnv
+    from roboreel.control.env import PandaEnv
     from roboreel.control.tasks.registry import get_task
 
     env = PandaEnv(get_task("pick_place_cube"))
     model, n, substeps = env.model, sizes.env_steps, env.substeps
-    physics_step = getattr(env, "_physics_step", None)  # private: the row is skipped if it is renamed
     tcp_id = model.body(env.scene.robot.tcp_body).id
     bare_data = mujoco.MjData(model)
     kind = mujoco.mjtState.mjSTATE_INTEGRATION
-    clock, step, forward, set_state = time.perf_counter, mujoco.mj_step, mujoco.mj_forward, mujoco.mj_setState
-    env_best = bare_best = physics_best = float("inf")
+    clock, step, set_state = time.perf_counter, mujoco.mj_step, mujoco.mj_setState
+    env_best = bare_best = float("inf")
     accepted = 0
-    bare_dev_mm = physics_dev = 0.0
+    bare_dev_mm = 0.0
     for rep in range(sizes.env_repeats):
         rng = np.random.default_rng(SEED + rep)
         noise = rng.standard_normal((n, 6)) * np.r_[[DELTA_TRANSLATION] * 3, [DELTA_ROTATION] * 3]
@@ -504,38 +502,9 @@ def bench_loop(sizes: Sizes) -> tuple[list[LoopResult], str]:
         bare_best = min(bare_best, wall)
         bare_dev_mm = float(deviation.mean() * 1e3)
 
-        # The env's own substeps alone (our torque law, no IK, no observation), same states and targets.
-        if physics_step is not None:
-            wall = 0.0
-            worst = 0.0
-            gc.collect()
-            gc.disable()
-            try:
-                for i in range(n):
-                    after = states[i + 1]
-                    env.set_state(EnvState(states[i].mujoco, after.joint_target, after.finger_target))
-                    start = clock()
-                    for _ in range(substeps):
-                        physics_step()
-                    forward(model, env.data)
-                    wall += clock() - start
-                    worst = max(worst, float(np.abs(env.get_state().mujoco - after.mujoco).max()))
-            finally:
-                gc.enable()
-            physics_best = min(physics_best, wall)
-            physics_dev = worst
     results = [
-        LoopResult("PandaEnv.step (IK, safety, torque law, observe)", n, env_best, f"{accepted}/{n} commands accepted")
+        LoopResult("PandaEnv.step (IK, safety, servos, observe)", n, env_best, f"{accepted}/{n} commands accepted")
     ]
-    if physics_step is not None:
-        results.append(
-            LoopResult(
-                f"env substeps only ({substeps} x _physics_step + mj_forward)",
-                n,
-                physics_best,
-                "same trajectory, bit for bit" if physics_dev == 0.0 else f"max state deviation {physics_dev:.1e}",
-            )
-        )
     results.append(
         LoopResult(
             f"bare MuJoCo ({substeps} x mj_step, controls held)",

@@ -61,12 +61,12 @@ class PandaKinematics:
         self.posture.configure("posture", "soft", self.settings.posture_weight)
 
     def set_joints(self, q: np.ndarray) -> None:
-        for name, value in zip(ARM_JOINTS, q, strict=True):
-            self.robot.set_joint(name, float(value))
+        # Writing PLACO's state vector directly (7 floating-base coordinates, then the arm joints in URDF
+        # order) costs a third of seven set_joint calls; this runs every policy step.
+        self.robot.state.q[7:14] = q
         self.robot.update_kinematics()
 
     def joints(self) -> np.ndarray:
-        # PLACO's state vector: 7 floating-base coordinates, then the joints in URDF order.
         return np.array(self.robot.state.q[7:14])
 
     def tcp_pose(self) -> np.ndarray:

@@ -1,0 +1,56 @@
+"""Cameras render RGB, metric depth and part segmentation, with calibration that projects the world right."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+
+from roboreel.control.env import EnvConfig, PandaEnv
+from roboreel.control.tasks.registry import get_task
+from roboreel.control.world.cameras import CAMERA_NAMES
+
+SIZE = 64
+
+
+@pytest.fixture(scope="module")
+def env():
+    env = PandaEnv(get_task("pick_place_cube"), EnvConfig(cameras=CAMERA_NAMES, image_size=SIZE))
+    env.reset(0)
+    yield env
+    env.close()
+
+
+def test_every_camera_gives_rgb_depth_and_segmentation(env):
+    obs = env.observe()
+    for camera in CAMERA_NAMES:
+        rgb, depth, seg = obs[f"{camera}/rgb"], obs[f"{camera}/depth"], obs[f"{camera}/segmentation"]
+        assert rgb.shape == (SIZE, SIZE, 3) and rgb.dtype == np.uint8 and rgb.std() > 5
+        assert depth.shape == (SIZE, SIZE) and depth.dtype == np.float32
+        assert 0.02 < float(np.median(depth)) < 5.0, "depth is in metres"
+        assert seg.shape == (SIZE, SIZE) and seg.dtype == np.int32
+
+
+@pytest.mark.parametrize("camera", ["agentview", "side"])
+def test_calibration_projects_the_cube_onto_its_own_pixels(env, camera):
+    frame = env.render(camera)
+    cube_id = env.scene.part_ids["cube_1"]
+    assert (frame.segmentation == cube_id).any(), f"the cube is visible in {camera}"
+    centre = env.data.body(env.scene.parts["cube_1"].body).xpos + np.array([0, 0, 0.02])
+    world_to_cam = np.linalg.inv(frame.extrinsics)
+    p = world_to_cam[:3, :3] @ centre + world_to_cam[:3, 3]
+    assert p[2] > 0, "OpenCV convention: +z forward"
+    u, v = (frame.intrinsics @ (p / p[2]))[:2]
+    ys, xs = np.nonzero(frame.segmentation == cube_id)
+    assert abs(u - xs.mean()) < 3 and abs(v - ys.mean()) < 3
+    assert abs(frame.depth[int(v), int(u)] - p[2]) < 0.05, "depth at the cube's pixel is its distance along z"
+
+
+def test_segmentation_ids_name_parts(env):
+    frame = env.render("agentview")
+    visible = set(np.unique(frame.segmentation)) - {0}
+    names = {i: n for n, i in env.scene.part_ids.items()}
+    assert {"main_table", "cube_1", "plate_1"} <= {names[i] for i in visible}
