@@ -80,7 +80,7 @@ class JointImpedanceController:
         except CommandRejected:
             return False
         if cmd.space == "joint_position":
-            target = values
+            target = self.safety.clamp_joint_step(values, q, self.kinematics.settings.dt)
         else:
             self.kinematics.set_joints(q)
             target = self.kinematics.solve_from_current(self._tcp_target(cmd.space, values))

@@ -78,6 +78,12 @@ class SafetyFilter:
     def clamp_joints(self, q: np.ndarray) -> np.ndarray:
         return self._clamp(q, self._joint_min, self._joint_max, "joint limits")
 
+    def clamp_joint_step(self, target: np.ndarray, q: np.ndarray, dt: float) -> np.ndarray:
+        """Joint targets no farther from ``q`` than the joints' velocity limits allow in ``dt`` (IK obeys
+        these itself; joint-space commands bypass IK, so they are held to them here)."""
+        reach = panda.VELOCITY * dt
+        return q + self._clamp(target - q, -reach, reach, "joint velocity")
+
     def _clamp(self, value: np.ndarray, lower: np.ndarray, upper: np.ndarray, reason: str) -> np.ndarray:
         # np.clip costs several microseconds on arrays this small; this runs every policy step.
         if (value < lower).any() or (value > upper).any():

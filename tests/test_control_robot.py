@@ -76,6 +76,15 @@ def test_out_of_box_target_is_clamped():
     assert safety.report.reasons["translation step"] == 1
 
 
+def test_joint_commands_obey_velocity_limits():
+    ctrl = JointImpedanceController()
+    far = panda.HOME + 1.0
+    assert ctrl.command(Command("joint_position", far, 0.0), panda.HOME)
+    step = ctrl.joint_target - panda.HOME
+    np.testing.assert_allclose(np.abs(step), panda.VELOCITY * ctrl.kinematics.settings.dt)
+    assert ctrl.safety.report.reasons["joint velocity"] == 1
+
+
 def test_commands_are_validated():
     with pytest.raises(ValueError, match="unknown action space"):
         Command("twist", np.zeros(6), 0.0)
