@@ -7,8 +7,20 @@ from collections.abc import Iterator
 import numpy as np
 
 from ..controller import Command
+from ..world.fixtures import BAR_RADIUS, BAR_STANDOFF
 from ..world.parts import Articulation
-from .context import SkillContext, horizontal_grasp
+from .context import SkillContext, SkillFailed, horizontal_grasp
+
+#: Approach-and-slide tries before giving up: a grasp that slips off the bar is retried from a fresh approach.
+ATTEMPTS = 3
+#: The hand has lost the bar it pulls when the TCP is this far from the handle's centre (m).
+SLIPPED = 0.025
+#: How far past the threshold to take the drawer (m), so it stays Open / Closed once released.
+OVERSHOOT_OPEN, OVERSHOOT_CLOSE = 0.04, 0.008
+#: How far the closed fingertips reach ahead of the TCP, and half their stacked height (m).
+FINGERTIP_REACH, FINGERTIP_HALF = 0.0095, 0.015
+#: Pushing, the fingertips pass under the bar with this much clearance and press the drawer's front.
+PUSH_CLEARANCE = 0.008
 
 
 def pull_open(ctx: SkillContext, art: Articulation, opening: bool) -> Iterator[Command]:
@@ -16,26 +28,55 @@ def pull_open(ctx: SkillContext, art: Articulation, opening: bool) -> Iterator[C
 
     The handle is a horizontal bar on the drawer's front; the hand points into the
     cabinet with the fingers closing vertically across the bar (see ``world.fixtures``).
+    Each step aims a little ahead of where the handle is now (not of where the TCP is),
+    so the hand stays centred on the bar instead of drifting off it as the arm sags.
+    A push presses the closed fingertips on the drawer's front just under the bar, not
+    on the round bar itself: there the arm's sag wedges the fingers under the bar, and
+    pressing up against it they drag the drawer out again on the way back. Under the
+    bar, a sag only takes them further from it; they stay closed until the hand has
+    backed away, since an opened upper finger could hook the bar.
     """
     jid, adr = ctx.joint(art)
     out = ctx.d.xaxis[jid].copy()  # the drawer slides out along this (world) axis
     out[2] = 0.0
     out /= np.linalg.norm(out)
     rot = horizontal_grasp(-out)
-    handle = ctx.world_to_base(ctx.site_pos(art.handle_site))
-    goal = art.open_at + 0.04 if opening else art.closed_at - 0.008
-    standoff = float(ctx.rng.uniform(0.07, 0.09))
-    yield from ctx.mover.grip(-1.0 if opening else 1.0, 2)
-    yield from ctx.mover.to_pose(handle + out * standoff, rot, tolerance=0.008)
-    contact = handle + out * (0.0 if opening else 0.012)
-    yield from ctx.mover.to_pose(contact, rot, speed=0.012, max_steps=50, tolerance=0.004)
+    direction = 1.0 if opening else -1.0
+    goal = art.open_at + OVERSHOOT_OPEN if opening else art.closed_at - OVERSHOOT_CLOSE
+    threshold = art.open_at if opening else art.closed_at
     if opening:
-        yield from ctx.mover.grip(1.0)
-    for _ in range(60):
-        q = float(ctx.d.qpos[adr])
-        if (opening and q >= goal) or (not opening and q <= goal):
-            break
-        step = float(np.clip(goal - q, -0.02, 0.02)) + (0.0 if opening else -0.01)
-        yield from ctx.mover.to_pose(ctx.env.tcp_pose()[:3, 3] + out * step, rot, max_steps=1, speed=0.025)
-    yield from ctx.mover.grip(-1.0)
-    yield from ctx.mover.to_pose(ctx.env.tcp_pose()[:3, 3] + out * 0.08, rot, tolerance=0.015)
+        contact = np.zeros(3)  # the TCP on the bar's centre
+    else:  # the fingertips on the drawer's front, under the bar
+        contact = -out * (BAR_STANDOFF - FINGERTIP_REACH)
+        contact[2] = -(BAR_RADIUS + FINGERTIP_HALF + PUSH_CLEARANCE)
+    grip = 1.0 if opening else -1.0  # what the fingers do at the bar: close on it, or stay closed
+
+    def remaining(target: float) -> float:
+        """How far (m) the drawer still has to go to ``target``, positive along ``direction``."""
+        return direction * (target - float(ctx.d.qpos[adr]))
+
+    def handle() -> np.ndarray:
+        return ctx.world_to_base(ctx.site_pos(art.handle_site))
+
+    def slipped() -> bool:
+        return opening and float(np.linalg.norm(ctx.env.tcp_pose()[:3, 3] - handle())) > SLIPPED
+
+    for _ in range(ATTEMPTS):
+        standoff = float(ctx.rng.uniform(0.07, 0.09))
+        yield from ctx.mover.grip(-grip, 2)
+        yield from ctx.mover.to_pose(handle() + contact + out * standoff, rot, tolerance=0.008)
+        yield from ctx.mover.to_pose(handle() + contact, rot, speed=0.012, max_steps=50, tolerance=0.004)
+        if opening:
+            yield from ctx.mover.grip(1.0)
+        for _ in range(60):
+            if remaining(goal) <= 0.0 or slipped():
+                break
+            step = direction * min(remaining(goal), 0.02)
+            yield from ctx.mover.to_pose(handle() + contact + out * step, rot, max_steps=1, speed=0.025)
+        if opening:
+            yield from ctx.mover.grip(-1.0)
+        yield from ctx.mover.to_pose(ctx.env.tcp_pose()[:3, 3] + out * 0.08, rot, tolerance=0.015)
+        if remaining(threshold) <= 0.0:
+            yield from ctx.mover.grip(-1.0, 2)
+            return
+    raise SkillFailed(f"{art.joint} stuck at {float(ctx.d.qpos[adr]):.3f} after {ATTEMPTS} tries")
