@@ -72,6 +72,7 @@ from importlib import metadata as importlib_metadata
 import mujoco
 import numpy as np
 import placo
+from report import pass_mark, version
 from rich.console import Console
 from rich.table import Table
 
@@ -546,21 +547,12 @@ def loop_table(results: list[LoopResult], repeats: int) -> Table:
 
 
 # --- report ----------------------------------------------------------------------------------
-def _pass(ok: bool) -> str:
-    return "[green]PASS[/green]" if ok else "[red]FAIL[/red]"
-
-
-def _version(name: str) -> str:
-    try:
-        return importlib_metadata.version(name)
-    except importlib_metadata.PackageNotFoundError:
-        return "not installed"
 
 
 def run(sizes: Sizes, console: Console) -> None:
     console.print(
-        f"python {platform.python_version()}, placo {_version('placo')}, mujoco {_version('mujoco')}, "
-        f"mink {_version('mink')}, qpsolvers {_version('qpsolvers')}, numpy {_version('numpy')}, "
+        f"python {platform.python_version()}, placo {version('placo')}, mujoco {version('mujoco')}, "
+        f"mink {version('mink')}, qpsolvers {version('qpsolvers')}, numpy {version('numpy')}, "
         f"{os.cpu_count()} CPUs",
         highlight=False,
     )
@@ -615,9 +607,9 @@ def run(sizes: Sizes, console: Console) -> None:
     console.print("\n[bold]Targets[/bold]")
     bare_ik = ik[1]
     ratio = ours_ik.mean_us / bare_ik.mean_us
-    console.print(f"IK step ours/bare {ratio:.2f}x <= {IK_TARGET:g}x: {_pass(ratio <= IK_TARGET)}", highlight=False)
+    console.print(f"IK step ours/bare {ratio:.2f}x <= {IK_TARGET:g}x: {pass_mark(ratio <= IK_TARGET)}", highlight=False)
     console.print(
-        f"real-time factor {env.rtf:.1f}x >= {RTF_TARGET:g}x: {_pass(env.rtf >= RTF_TARGET)}", highlight=False
+        f"real-time factor {env.rtf:.1f}x >= {RTF_TARGET:g}x: {pass_mark(env.rtf >= RTF_TARGET)}", highlight=False
     )
 
 

@@ -66,7 +66,6 @@ import tempfile
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
-from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import BinaryIO
 
@@ -79,6 +78,7 @@ from mcap.writer import Writer as McapWriter
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.schema import register_schema
 from mcap_protobuf.writer import Writer as ProtobufWriter
+from report import pass_mark, version
 from rich.console import Console
 from rich.table import Table
 
@@ -540,15 +540,6 @@ def _mbps(nbytes: int, seconds: float) -> str:
     return f"{nbytes / MB / seconds:,.1f}"
 
 
-def _pass(ok: bool) -> str:
-    return "[green]PASS[/green]" if ok else "[red]FAIL[/red]"
-
-
-def _version(name: str) -> str:
-    try:
-        return importlib_metadata.version(name)
-    except importlib_metadata.PackageNotFoundError:
-        return "?"
 
 
 def throughput_table(results: list[tuple[Case, list[Pair]]], repeats: int) -> Table:
@@ -621,8 +612,8 @@ def run(sizes: Sizes, directory: Path, console: Console) -> None:
             f"(a {seek_gb:g} GB seek file plus throughput files): free space or pass --dir elsewhere"
         )
     console.print(
-        f"python {platform.python_version()}, mcap {_version('mcap')}, mcap-protobuf-support "
-        f"{_version('mcap-protobuf-support')}, protobuf {_version('protobuf')}, zstandard {_version('zstandard')}, "
+        f"python {platform.python_version()}, mcap {version('mcap')}, mcap-protobuf-support "
+        f"{version('mcap-protobuf-support')}, protobuf {version('protobuf')}, zstandard {version('zstandard')}, "
         f"{os.cpu_count()} CPUs, scratch {directory} ({free / GB:.0f} GB free)",
         highlight=False,
     )
@@ -691,14 +682,14 @@ def run(sizes: Sizes, directory: Path, console: Console) -> None:
         for p in pairs:
             kind, goal = ("writer", WRITER_TARGET) if p.operation.startswith("write") else ("reader", READER_TARGET)
             console.print(
-                f"{kind} ratio ({name}, {p.operation}) {p.ratio:.2f} >= {goal}: {_pass(p.ratio >= goal)}",
+                f"{kind} ratio ({name}, {p.operation}) {p.ratio:.2f} >= {goal}: {pass_mark(p.ratio >= goal)}",
                 highlight=False,
             )
     for r in seeks:
         p95 = float(np.percentile(r.ours_ms, 95))
         console.print(
             f"latest_at p95 ({r.topic}, {size / GB:.2f} GB) {p95:.2f} ms <= {SEEK_TARGET_MS:g} ms: "
-            f"{_pass(p95 <= SEEK_TARGET_MS)}",
+            f"{pass_mark(p95 <= SEEK_TARGET_MS)}",
             highlight=False,
         )
 
