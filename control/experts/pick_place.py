@@ -1,4 +1,11 @@
-"""Pick-and-place: grasp an object from above at its grasp hint, carry it, set it down on or in a place."""
+"""Pick-and-place: grasp an object from above at its grasp hint, carry it, set it down on or in a place.
+
+Every transfer goes up, across and down: the hand (empty or carrying) first rises to a
+height at which it passes over every part near its straight path (tall cartons in a
+grocery grid, a basket's wall, a cabinet), then travels level, then descends onto the
+grasp or the drop point. Where the object hangs from the TCP is measured after the
+grasp, so objects held off-centre (a bowl by its rim, a pot by its handle) land centred.
+"""
 
 from __future__ import annotations
 
@@ -13,14 +20,29 @@ from ..world.parts import Part
 from .context import SkillContext, SkillFailed, raised, yaw_of
 
 APPROACH = 0.12  # m above a grasp or place point
-LIFT = 0.16  # m above the table top when carrying
+LIFT = 0.16  # m above the table top, at least, when travelling
 PLACE_CLEARANCE = 0.015  # m between an object's bottom and the surface when it is let go
+# m kept between what hangs under the TCP and the tops of the parts it passes over: under a load the
+# servoed TCP sags a couple of centimetres below its target while it travels.
+CLEARANCE = 0.06
+FINGERS_BELOW_TCP = 0.025  # m from the TCP (the pads' centre) down to the open fingertips
+HAND_RADIUS = 0.05  # m: half the open hand's extent, for the parts an empty hand passes over
+TRAVEL_SPEEDUP = 1.0  # level travel at the style's speed: faster carries shook cubes loose and onto plate rims
+PICK_LIFT = 0.08  # m the hand rises after closing, to check the object came along (travel then rises further)
+SLOW_ZONE = 0.04  # m above a grasp or drop point where the descent slows down
+SLOW_SPEED = 0.015  # m per commanded step in that last stretch
+MAX_STEP = 0.05  # m per policy step, the safety filter's translation limit
+SERVO_RESPONSE = 0.25  # fraction of a commanded ee_delta the impedance-servoed TCP covers per step
+
+
+def _steps_for(distance: float, speed: float) -> int:
+    """A step budget for a move: the servos lag, so the TCP covers about a quarter of each commanded step."""
+    return int(distance / (speed * SERVO_RESPONSE)) + 30
 
 
 class PickPlace:
     def __init__(self, ctx: SkillContext) -> None:
         self.ctx = ctx
-        self.held_offset = 0.0
 
     def pick(self, part: Part) -> Iterator[Command]:
         site = part.grasp_sites["grasp"]
@@ -32,32 +54,75 @@ class PickPlace:
         along = rot @ np.array([np.cos(gy), np.sin(gy), 0.0])  # across the fingers: a small offset is harmless
         grasp = self.ctx.world_to_base(self.ctx.site_pos(site)) + along * float(self.ctx.rng.uniform(-0.006, 0.006))
         grasp[2] += float(self.ctx.rng.uniform(-0.004, 0.002))
-        self.held_offset = float(self.ctx.d.site(site).xpos[2] - self.ctx.d.xpos[body][2])
         yield from self.ctx.mover.grip(-1.0, 2)
-        yield from self.ctx.mover.to(raised(grasp, APPROACH), yaw, tolerance=0.01)
-        yield from self.ctx.mover.to(grasp, yaw, speed=0.015, max_steps=60)
+        tcp = self.ctx.env.tcp_pose()[:3, 3]
+        height = self._pass_over(tcp[:2], grasp[:2], FINGERS_BELOW_TCP, HAND_RADIUS, exclude=())
+        yield from self._travel(grasp, max(height, grasp[2] + APPROACH), yaw)
+        yield from self._descend(grasp, yaw)
+        start_z = float(self.ctx.d.site(site).xpos[2])
         yield from self.ctx.mover.grip(1.0)
-        lift = grasp.copy()
-        lift[2] = max(grasp[2] + 0.1, LIFT)
-        yield from self.ctx.mover.to(lift, yaw, tolerance=0.015, speed=0.02)
-        if self.ctx.d.xpos[body][2] < self.ctx.base[2] + 0.03 and not self._held(part):
+        yield from self._vertical(raised(grasp, PICK_LIFT), yaw, speed=self.ctx.mover.style.speed, tolerance=0.015)
+        # The grasp point, not the origin: a pot held by its handle may tilt a little as it comes up.
+        if self.ctx.d.site(site).xpos[2] - start_z < PICK_LIFT / 2:
             raise SkillFailed(f"{part.name} was not lifted")
-
-    def _held(self, part: Part) -> bool:
-        body = self.ctx.body_id(part)
-        return bool(self.ctx.d.xpos[body][2] - self.ctx.base[2] > 0.03)
 
     def place(self, part: Part, place: Site | Area, inside: bool) -> Iterator[Command]:
         target = self._place_point(place, inside)
-        yaw = yaw_of(self.ctx.env.tcp_pose()[:3, :3] @ self.ctx.mover.down.T)
-        drop = self.ctx.world_to_base(target) + np.array([0.0, 0.0, self.held_offset + PLACE_CLEARANCE])
+        tcp = self.ctx.env.tcp_pose()
+        yaw = yaw_of(tcp[:3, :3] @ self.ctx.mover.down.T)
+        # Where the object hangs from the TCP now, measured rather than assumed from the grasp hint: objects
+        # grasped off-centre or that slipped in the fingers would otherwise land that far from the target.
+        # The yaw is held while placing, so the offset stays.
+        origin = self.ctx.world_to_base(self.ctx.d.xpos[self.ctx.body_id(part)])
+        held = tcp[:3, 3] - origin
+        drop = self.ctx.world_to_base(target) + held + np.array([0.0, 0.0, PLACE_CLEARANCE])
         drop[:2] += self.ctx.rng.uniform(-0.008, 0.008, 2)
-        above = drop.copy()
-        above[2] = max(drop[2] + APPROACH * 0.8, LIFT)
-        yield from self.ctx.mover.to(above, yaw, tolerance=0.012)
-        yield from self.ctx.mover.to(drop, yaw, speed=0.015, max_steps=60)
+        target_xy = drop[:2] - held[:2]
+        height = self._pass_over(origin[:2], target_xy, held[2], part.footprint, exclude=(part.name,))
+        yield from self._travel(drop, max(height, drop[2] + APPROACH * 0.8), yaw)
+        yield from self._descend(drop, yaw)
         yield from self.ctx.mover.grip(-1.0)
-        yield from self.ctx.mover.to(raised(drop, 0.1), yaw, tolerance=0.02)
+        yield from self._vertical(raised(drop, 0.1), yaw, speed=0.02, tolerance=0.02)
+
+    def _travel(self, goal: np.ndarray, height: float, yaw: float) -> Iterator[Command]:
+        """Rise to ``height`` (base frame), travel level to above ``goal``, and stop there (the caller descends)."""
+        mover = self.ctx.mover
+        speed = min(mover.style.speed * TRAVEL_SPEEDUP, MAX_STEP)
+        tcp = self.ctx.env.tcp_pose()[:3, 3]
+        if tcp[2] < height - 0.01:
+            yield from self._vertical(np.array([tcp[0], tcp[1], height]), yaw, speed=mover.style.speed, tolerance=0.01)
+        above = np.array([goal[0], goal[1], height])
+        distance = float(np.linalg.norm(above - self.ctx.env.tcp_pose()[:3, 3]))
+        yield from mover.to(above, yaw, tolerance=0.01, speed=speed, max_steps=_steps_for(distance, speed))
+
+    def _descend(self, goal: np.ndarray, yaw: float) -> Iterator[Command]:
+        """Down onto a grasp or drop point: at the style's speed, then gently for the last few centimetres."""
+        yield from self._vertical(raised(goal, SLOW_ZONE), yaw, speed=self.ctx.mover.style.speed, tolerance=0.01)
+        yield from self._vertical(goal, yaw, speed=SLOW_SPEED)
+
+    def _vertical(
+        self, goal: np.ndarray, yaw: float, *, speed: float, tolerance: float | None = None
+    ) -> Iterator[Command]:
+        """A slow straight move (a descent onto a grasp or drop point, a lift) with a budget for its length."""
+        distance = float(np.linalg.norm(goal - self.ctx.env.tcp_pose()[:3, 3]))
+        yield from self.ctx.mover.to(goal, yaw, speed=speed, tolerance=tolerance, max_steps=_steps_for(distance, speed))
+
+    def _pass_over(
+        self, start: np.ndarray, end: np.ndarray, hanging: float, radius: float, exclude: tuple[str, ...]
+    ) -> float:
+        """TCP height (base frame) at which whatever hangs ``hanging`` below the TCP, ``radius`` wide, moving
+        from ``start`` to ``end`` (xy, base frame) clears every part whose footprint comes near that path."""
+        top = LIFT - hanging  # nothing to clear: the usual travel height
+        segment = end - start
+        length2 = float(segment @ segment) or 1.0
+        for other in self.ctx.env.scene.parts.values():
+            if other.name in exclude:
+                continue
+            pos = self.ctx.world_to_base(self.ctx.d.xpos[self.ctx.body_id(other)])
+            t = float(np.clip((pos[:2] - start) @ segment / length2, 0.0, 1.0))
+            if np.linalg.norm(pos[:2] - (start + t * segment)) < other.footprint + radius:
+                top = max(top, pos[2] + other.height)
+        return top + CLEARANCE + hanging
 
     def _place_point(self, place: Site | Area, inside: bool) -> np.ndarray:
         """World point where the held object's bottom should come to rest."""

@@ -79,7 +79,7 @@ class ExpertResult:
     failure: str = ""
 
 
-STEPS_PER_SKILL = 350
+STEPS_PER_SKILL = 500  # a safety net: every move has its own budget from its length
 
 
 def run_expert(

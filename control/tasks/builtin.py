@@ -136,7 +136,8 @@ def kitchen() -> TaskSpec:
         {stove: "flat_stove"},
         [
             _region("flat_stove_1_region", (0.04, -0.23, 0.06, -0.21), (3.14159, 3.14159)),
-            _region("pot_1_region", (-0.13, 0.15, -0.11, 0.17), (-0.2, 0.2)),
+            # Handle toward the robot: on the stove an outward handle would sit beyond the Panda's reach.
+            _region("pot_1_region", (-0.13, 0.15, -0.11, 0.17), (2.94, 3.34)),
             _region("butter_1_region", (-0.2, -0.14, -0.16, -0.1), (-0.5, 0.5)),
             _region("serving_region", (0.06, 0.12, 0.12, 0.2)),
             Region("flat_stove_1_cook_region", stove, "cook_region"),
@@ -167,13 +168,13 @@ _GOAL_OBJECTS = {
 _GOAL_FIXTURES = {"wooden_cabinet_1": "wooden_cabinet", "flat_stove_1": "flat_stove"}
 _GOAL_REGIONS = [
     _region("akita_black_bowl_1_region", (-0.125, -0.155, -0.115, -0.145)),
-    _region("plate_1_region", (-0.175, 0.015, -0.165, 0.025)),
-    _region("red_cube_1_region", (-0.005, -0.125, 0.005, -0.115), (-0.2, 0.2)),
+    _region("plate_1_region", (-0.195, 0.035, -0.185, 0.045)),
+    _region("red_cube_1_region", (-0.045, -0.085, -0.035, -0.075), (-0.2, 0.2)),
     _region("porcelain_mug_1_region", (-0.225, -0.305, -0.215, -0.295)),
-    _region("basket_1_region", (-0.155, 0.315, -0.145, 0.325)),
+    _region("basket_1_region", (-0.165, 0.335, -0.155, 0.345)),
     _region("wooden_cabinet_1_region", (0.145, -0.375, 0.155, -0.365), (3.14159, 3.14159)),
-    _region("flat_stove_1_region", (0.115, 0.075, 0.125, 0.085), (3.14159, 3.14159)),
-    _region("serving_region", (0.08, 0.32, 0.12, 0.36)),
+    _region("flat_stove_1_region", (0.125, 0.115, 0.135, 0.125), (3.14159, 3.14159)),
+    _region("serving_region", (0.06, 0.3, 0.14, 0.38)),
     Region("wooden_cabinet_1_top_region", "wooden_cabinet_1", "top_region"),
     Region("wooden_cabinet_1_top_side", "wooden_cabinet_1", "top_side"),
     Region("flat_stove_1_cook_region", "flat_stove_1", "cook_region"),
@@ -195,9 +196,9 @@ SUITE_GOAL_GOALS = {
         "move the mug to the serving area",
         [_p("On", "porcelain_mug_1", f"{TABLE}_serving_region")],
     ),
-    "put_cube_on_cabinet": (
-        "put the red cube on top of the cabinet",
-        [_p("On", "red_cube_1", "wooden_cabinet_1_top_side")],
+    "put_bowl_on_stove": (
+        "put the black bowl on the stove",
+        [_p("On", "akita_black_bowl_1", "flat_stove_1_cook_region")],
     ),
 }
 
@@ -223,13 +224,16 @@ SUITE_OBJECTS = (
     "orange_juice",
 )
 # Three columns, four rows, 13 cm apart: the widest carton clears its neighbours and the fingers fit between.
+# Objects turned about 45 degrees: a top-down hand is 20 cm long across its fingers, and along the grid's
+# diagonals its neighbours are 18 cm away instead of 13.
+GRID_YAW = (0.6, 1.0)
 _GRID = [(-0.2 + 0.13 * (i % 3), -0.32 + 0.13 * (i // 3)) for i in range(10)]
 
 
 def _suite_object_task(category: str) -> TaskSpec:
     objects = {f"{c}_1": c for c in SUITE_OBJECTS} | {"basket_1": "basket"}
     regions = [
-        _region(f"{c}_1_region", (x - 0.003, y - 0.003, x + 0.003, y + 0.003), (-0.3, 0.3))
+        _region(f"{c}_1_region", (x - 0.003, y - 0.003, x + 0.003, y + 0.003), GRID_YAW)
         for c, (x, y) in zip(SUITE_OBJECTS, _GRID, strict=True)
     ]
     regions += [

@@ -36,7 +36,7 @@ def look_at_quat(eye: np.ndarray, target: np.ndarray, up: np.ndarray = _UP) -> n
 
 def add_cameras(spec: mujoco.MjSpec, hand_body: str, look_at: np.ndarray, jitter: np.ndarray | None = None) -> None:
     """Add agentview (front, facing the robot), side and eye_in_hand; ``jitter`` rotates the fixed ones (rad)."""
-    placements = {"agentview": np.array([1.0, 0.0, 1.45]), "side": np.array([0.05, -1.0, 1.35])}
+    placements = {"agentview": np.array([1.0, 0.0, 1.45]), "side": np.array([0.05, 1.0, 1.35])}
     for name, eye in placements.items():
         if jitter is not None:
             eye = look_at + _rotate_z(eye - look_at, float(jitter[0])) + np.array([0, 0, jitter[1]])

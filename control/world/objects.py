@@ -374,7 +374,7 @@ def bowl_drainer(
     return Vessel("bowl_drainer", Container(size[0] / 2, size[1] / 2, size[2], 0.006, 0.008), mass, rgba, "left_right")
 
 
-def pot(radius: float = 0.075, height: float = 0.08, rgba: RGBA = METAL, mass: float = 0.4) -> HandledPot:
+def pot(radius: float = 0.075, height: float = 0.08, rgba: RGBA = METAL, mass: float = 0.25) -> HandledPot:
     """A saucepan with a 12 cm handle."""
     return HandledPot("pot", Container(radius, radius, height, 0.005, 0.006, segments=12), 0.12, mass, rgba)
 

@@ -1,0 +1,53 @@
+"""Scripted experts solve their tasks (>= 95%), differ between seeds, and act through the policy interface.
+
+The full 100-seed measurement is `reel task expert-check NAME` (quoted in the issue notes); here each
+core task runs 20 seeds and each suite task a few, to keep the suite inside its time budget.
+The kitchen expert is not yet reliable (it is tracked in the issue, not passed off here).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from roboreel.control.env import PandaEnv
+from roboreel.control.experts.planner import run_expert
+from roboreel.control.tasks.builtin import SUITES
+from roboreel.control.tasks.registry import get_task
+
+CORE = ["pick_place_cube", "stack_blocks", "bowl_on_plate", "open_drawer", "close_drawer"]
+SUITE_TASKS = SUITES["suite_goal"] + SUITES["suite_object"]
+
+
+def _rate(name: str, seeds: range) -> tuple[float, list]:
+    env = PandaEnv(get_task(name))
+    results = [run_expert(env, seed) for seed in seeds]
+    env.close()
+    return sum(r.success for r in results) / len(results), [r for r in results if not r.success]
+
+
+@pytest.mark.parametrize("name", CORE)
+def test_core_task_experts_reach_95_percent(name):
+    rate, failures = _rate(name, range(20))
+    assert rate >= 0.95, f"{name}: {rate:.0%}, failures: {failures}"
+
+
+@pytest.mark.parametrize("name", SUITE_TASKS)
+def test_suite_task_experts_succeed(name):
+    rate, failures = _rate(name, range(3))
+    assert rate == 1.0, f"{name}: {failures}"
+
+
+def test_demonstrations_differ_between_seeds_and_use_the_policy_action_space():
+    env = PandaEnv(get_task("pick_place_cube"))
+    traces = []
+    for seed in (0, 1):
+        actions: list[tuple[str, np.ndarray]] = []
+
+        def record(cmd, obs, info, actions=actions) -> None:
+            actions.append((cmd.space, cmd.values.copy()))
+
+        run_expert(env, seed, on_step=record)
+        assert {space for space, _ in actions} == {"ee_delta"}
+        traces.append(np.array([v for _, v in actions]))
+    assert traces[0].shape != traces[1].shape or not np.allclose(traces[0], traces[1])
