@@ -13,6 +13,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from .. import panda
 from ..controller import Command
 from ..tasks.predicates import Area, Site
 from ..world.geometry import TOP_BELOW
@@ -32,7 +33,16 @@ PICK_LIFT = 0.08  # m the hand rises after closing, to check the object came alo
 SLOW_ZONE = 0.04  # m above a grasp or drop point where the descent slows down
 SLOW_SPEED = 0.015  # m per commanded step in that last stretch
 MAX_STEP = 0.05  # m per policy step, the safety filter's translation limit
+PRESHAPE_MARGIN = 0.015  # m of opening beyond the grasped width, per finger
+PRESHAPE_CLEAR = 0.025  # m: preshape only where the part rises less than this above the grasp point
 SERVO_RESPONSE = 0.25  # fraction of a commanded ee_delta the impedance-servoed TCP covers per step
+
+
+def _preshape(width: float) -> float:
+    """The gripper command that opens the fingers just wider than ``width`` (plus a margin each side):
+    fingers that close a short way push a light object (a pot by its handle) less before they grip."""
+    opening = min(panda.FINGER_OPEN, width / 2 + PRESHAPE_MARGIN)
+    return -1.0 + 2.0 * (panda.FINGER_OPEN - opening) / (panda.FINGER_OPEN - panda.FINGER_SQUEEZE)
 
 
 def _steps_for(distance: float, speed: float) -> int:
@@ -54,7 +64,11 @@ class PickPlace:
         along = rot @ np.array([np.cos(gy), np.sin(gy), 0.0])  # across the fingers: a small offset is harmless
         grasp = self.ctx.world_to_base(self.ctx.site_pos(site)) + along * float(self.ctx.rng.uniform(-0.006, 0.006))
         grasp[2] += float(self.ctx.rng.uniform(-0.004, 0.002))
-        yield from self.ctx.mover.grip(-1.0, 2)
+        above = part.height - float(self.ctx.d.site(site).xpos[2] - self.ctx.d.xpos[body][2])
+        # Fingers preshaped around a section with nothing above it (a rim, a handle); a bottle's neck
+        # has its cap above, which the fingers must pass wide open.
+        opening = _preshape(part.extra.get("grasp_width", 2 * panda.FINGER_OPEN)) if above < PRESHAPE_CLEAR else -1.0
+        yield from self.ctx.mover.grip(opening, 2)
         tcp = self.ctx.env.tcp_pose()[:3, 3]
         height = self._pass_over(tcp[:2], grasp[:2], FINGERS_BELOW_TCP, HAND_RADIUS, exclude=())
         yield from self._travel(grasp, max(height, grasp[2] + APPROACH), yaw)
