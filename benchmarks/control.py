@@ -22,7 +22,7 @@ ours *against a baseline measured in the same run*:
     the quaternion to matrix conversion and ``IKSettings.iterations`` (3) PLACO iterations;
   - bare PLACO: the same PLACO problem as ``control/panda.py`` (ignore_collisions, masked
     floating base, joint and velocity limits, dt 0.05, a soft frame task on
-    ``panda_hand_tcp`` with weights 1 / 1, a soft joints posture task with weight 1e-3),
+    ``panda_hand_tcp`` with weights 1 / 1, a soft joints posture task with ``IKSettings.posture_weight``),
     given the 4x4 target (PLACO's own format, converted before timing) and doing the same
     3 ``solve(True)`` + ``update_kinematics()`` iterations, reading the arm joints back; the
     robot state simply carries over from the previous step (nothing is re-seeded);
@@ -32,7 +32,7 @@ ours *against a baseline measured in the same run*:
     held by a ``DofFreezingTask`` equality constraint, ``solve_ik`` with daqp, then
     ``integrate_inplace``), 3 iterations per target too, target given as mink's native
     wxyz_xyz. mink squares its task costs and PLACO does not, so the costs are the square
-    roots of PLACO's weights (frame 1 / 1, posture sqrt(1e-3)). The gripper's joint
+    roots of PLACO's weights (frame 1 / 1, posture sqrt of ``IKSettings.posture_weight``). The gripper's joint
     equalities are removed from this IK-only model: it needs none, and with them mink
     would assemble MuJoCo's constraint rows on every update.
 
@@ -78,6 +78,7 @@ from rich.table import Table
 
 from roboreel.control import assets, panda
 from roboreel.control.controller import Command, JointImpedanceController, rotation_matrix
+from roboreel.control.panda import IKSettings
 from roboreel.control.world.robot import RobotNames, add_panda
 
 SEED = 20240601
@@ -87,10 +88,11 @@ MAX_TILT = 0.35  # radians from the home orientation
 # Targets stay in this box (robot base frame), well inside SafetyLimits' workspace (0.15..0.95, -0.6..0.6, 0..0.75).
 BOX_MIN = np.array([0.25, -0.25, 0.25])
 BOX_MAX = np.array([0.55, 0.25, 0.60])
-IK_ITERATIONS = 3  # IKSettings.iterations
-IK_DT = 0.05  # IKSettings.dt
-POSTURE_WEIGHT = 1e-3  # IKSettings.posture_weight
-ORIENTATION_WEIGHT = 1.0  # IKSettings.orientation_weight
+# The baselines solve exactly the problem our controller solves.
+IK_ITERATIONS = IKSettings().iterations
+IK_DT = IKSettings().dt
+POSTURE_WEIGHT = IKSettings().posture_weight
+ORIENTATION_WEIGHT = IKSettings().orientation_weight
 MINK_SOLVERS = ("daqp", "quadprog", "osqp", "proxqp")
 
 CONTROL_HZ = 20.0
