@@ -15,8 +15,7 @@ import numpy as np
 
 from .. import panda
 from ..controller import Command
-from ..tasks.predicates import Area, Site
-from ..world.geometry import TOP_BELOW
+from ..tasks.predicates import Area, Site, resting_point
 from ..world.parts import Part
 from .context import SkillContext, SkillFailed, raised, yaw_of
 
@@ -139,14 +138,9 @@ class PickPlace:
         return top + CLEARANCE + hanging
 
     def _place_point(self, place: Site | Area, inside: bool) -> np.ndarray:
-        """World point where the held object's bottom should come to rest."""
+        """World point where the held object's bottom should come to rest (1 cm above a region's floor)."""
+        ctx = self.ctx
         if isinstance(place, Area):
-            site = place.support_site
             x0, y0, x1, y1 = place.boxes[0]
-            local = np.array([(x0 + x1) / 2, (y0 + y1) / 2, TOP_BELOW - self.ctx.m.site_size[site][2]])
-        else:
-            site = place.id
-            half = self.ctx.m.site_size[site]
-            is_top = any(p.top_site == self.ctx.m.site(site).name for p in self.ctx.env.scene.parts.values())
-            local = np.array([0.0, 0.0, -half[2] + (TOP_BELOW if is_top else 0.01)])
-        return self.ctx.d.site_xpos[site] + self.ctx.d.site_xmat[site].reshape(3, 3) @ local
+            return resting_point(ctx.m, ctx.d, ctx.env.scene.parts, place, ((x0 + x1) / 2, (y0 + y1) / 2))
+        return resting_point(ctx.m, ctx.d, ctx.env.scene.parts, place, floor_lift=0.01)

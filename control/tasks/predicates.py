@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from ..world.geometry import TOP_BELOW
 from ..world.parts import Articulation, Part
 from .spec import Predicate, TaskSpec, TaskSpecError
 
@@ -89,6 +90,26 @@ def resolve_articulation(model: mujoco.MjModel, task: TaskSpec, parts: dict[str,
         raise TaskSpecError(f"{name!r} has nothing to open, close or turn in task {task.name!r}")
     art = next(iter(part.articulations.values()))
     return Joint(model.joint(art.joint).qposadr[0], art)
+
+
+def resting_point(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    parts: dict[str, Part],
+    place: Site | Area,
+    xy: tuple[float, float] = (0.0, 0.0),
+    floor_lift: float = 0.0,
+) -> np.ndarray:
+    """World point where the bottom of something set down on or in ``place`` rests.
+
+    On an area or a top site that is the support surface (``TOP_BELOW`` above the site box's
+    floor); in a region site, the box's floor raised by ``floor_lift``. ``xy`` is in the
+    site's frame (an area's box coordinates).
+    """
+    site = place.support_site if isinstance(place, Area) else place.id
+    on_surface = isinstance(place, Area) or any(p.top_site == model.site(site).name for p in parts.values())
+    z = -model.site_size[site][2] + (TOP_BELOW if on_surface else floor_lift)
+    return data.site_xpos[site] + data.site_xmat[site].reshape(3, 3) @ np.array([xy[0], xy[1], z])
 
 
 def _in_box(local: np.ndarray, half: np.ndarray, margin: float) -> bool:

@@ -15,9 +15,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from ..world.geometry import TOP_BELOW
 from ..world.parts import Part
-from .predicates import Area, Site, resolve_articulation, resolve_place
+from .predicates import Area, Site, resolve_articulation, resolve_place, resting_point
 from .spec import Predicate, TaskSpec, TaskSpecError
 
 TRIES_PER_PART = 200
@@ -124,26 +123,17 @@ class LayoutSampler:
 
     def _candidate(self, data, name: str, where: str, place: Site | Area, rng) -> Placement:
         if isinstance(place, Area):
-            origin, rot = _site_frame(data, place.support_site)
-            surface = TOP_BELOW - self.model.site_size[place.support_site][2]
+            _origin, rot = _site_frame(data, place.support_site)
             x0, y0, x1, y1 = place.boxes[rng.integers(len(place.boxes))]
             local = self._sample_box(rng, x0, y0, x1, y1)
-            pos = origin + rot @ np.array([local[0], local[1], surface])
+            pos = resting_point(self.model, data, self.parts, place, (local[0], local[1]))
             region = next(r for r in self.task.regions if r.name == where)
             yaw_lo, yaw_hi = region.yaw_ranges[rng.integers(len(region.yaw_ranges))] if region.yaw_ranges else (0, 0)
             yaw = _site_yaw(rot) + float(rng.uniform(yaw_lo, yaw_hi))
             return Placement(name, pos, yaw, region.target)
-        origin, rot = _site_frame(data, place.id)
-        half = self.model.site_size[place.id]
-        # Top sites reach TOP_BELOW under their surface; region sites start at their floor.
-        is_top = self._is_top_site(place.id)
-        z = -half[2] + (TOP_BELOW if is_top else 0.0)
-        pos = origin + rot @ np.array([0.0, 0.0, z])
+        _origin, rot = _site_frame(data, place.id)
+        pos = resting_point(self.model, data, self.parts, place)
         return Placement(name, pos, _site_yaw(rot), self._support_of(where))
-
-    def _is_top_site(self, site: int) -> bool:
-        name = self.model.site(site).name
-        return any(part.top_site == name for part in self.parts.values())
 
     def _support_of(self, where: str) -> str:
         """The part a region or part name stands for, physically."""
