@@ -49,8 +49,10 @@ def rotation_matrix(rotvec: np.ndarray) -> np.ndarray:
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """(w, x, y, z) to a 3x3 rotation matrix; the quaternion need not be normalised."""
+    unit = np.array(q, dtype=float)
+    mujoco.mju_normalize4(unit)  # a tenth of numpy's norm and division on four numbers
     mat = np.empty(9)
-    mujoco.mju_quat2Mat(mat, q / np.linalg.norm(q))
+    mujoco.mju_quat2Mat(mat, unit)
     return mat.reshape(3, 3)
 
 
@@ -63,6 +65,7 @@ class JointImpedanceController:
         self.binary_gripper = binary_gripper
         self.joint_target = panda.HOME.copy()
         self.finger_target = panda.FINGER_OPEN
+        self._target = np.eye(4)  # the TCP target, rewritten each step (PLACO copies it)
 
     def reset(self, q: np.ndarray) -> None:
         self.joint_target = np.array(q, dtype=float)
@@ -94,7 +97,7 @@ class JointImpedanceController:
 
     def _tcp_target(self, space: str, values: np.ndarray) -> np.ndarray:
         """The 4x4 TCP target; the kinematics already hold the measured joints."""
-        target = np.eye(4)
+        target = self._target
         if space == "ee_delta":
             current = self.kinematics.tcp_pose()
             translation, rotation = self.safety.clamp_delta(values[:3], values[3:6])

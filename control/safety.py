@@ -48,13 +48,15 @@ class SafetyFilter:
     def __init__(self, limits: SafetyLimits | None = None) -> None:
         self.limits = limits or SafetyLimits()
         self.report = SafetyReport()
-        self._box_min = np.array(self.limits.workspace_min)
-        self._box_max = np.array(self.limits.workspace_max)
-        self._joint_min = panda.LOWER + self.limits.joint_margin
-        self._joint_max = panda.UPPER - self.limits.joint_margin
+        # Bounds as Python floats: see _clamp.
+        self._box_min = [float(v) for v in self.limits.workspace_min]
+        self._box_max = [float(v) for v in self.limits.workspace_max]
+        self._joint_min = (panda.LOWER + self.limits.joint_margin).tolist()
+        self._joint_max = (panda.UPPER - self.limits.joint_margin).tolist()
 
     def check_finite(self, values: np.ndarray, gripper: float) -> None:
-        if not (math.isfinite(float(values.sum())) and math.isfinite(gripper)):  # a NaN or inf poisons the sum
+        # A NaN or inf poisons the sum; Python's sum of a short list is cheaper than numpy's.
+        if not (math.isfinite(sum(values.tolist())) and math.isfinite(gripper)):
             self.report.count("non-finite value", rejected=True)
             raise CommandRejected(f"command has NaN or inf: values={values.tolist()} gripper={gripper}")
 
@@ -82,13 +84,15 @@ class SafetyFilter:
         """Joint targets no farther from ``q`` than the joints' velocity limits allow in ``dt`` (IK obeys
         these itself; joint-space commands bypass IK, so they are held to them here)."""
         reach = panda.VELOCITY * dt
-        return q + self._clamp(target - q, -reach, reach, "joint velocity")
+        return q + self._clamp(target - q, (-reach).tolist(), reach.tolist(), "joint velocity")
 
-    def _clamp(self, value: np.ndarray, lower: np.ndarray, upper: np.ndarray, reason: str) -> np.ndarray:
-        # np.clip costs several microseconds on arrays this small; this runs every policy step.
-        if (value < lower).any() or (value > upper).any():
-            self.report.count(reason, rejected=False)
-            return np.minimum(np.maximum(value, lower), upper)
+    def _clamp(self, value: np.ndarray, lower: list[float], upper: list[float], reason: str) -> np.ndarray:
+        # This runs on every policy step, and on 3- or 7-element arrays each numpy call costs about a microsecond
+        # (np.clip several): the usual in-range case is decided in a plain loop over Python floats.
+        for v, lo, hi in zip(value.tolist(), lower, upper, strict=True):
+            if not lo <= v <= hi:
+                self.report.count(reason, rejected=False)
+                return np.minimum(np.maximum(value, lower), upper)
         return value
 
     def gripper(self, value: float) -> float:
