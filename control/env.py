@@ -24,7 +24,7 @@ from .tasks.sampling import LayoutSampler
 from .tasks.spec import TaskSpec
 from .world.cameras import CameraFrame, CameraRig
 from .world.robot import joint_addresses
-from .world.scene import ROBOT_BASE, Look, Scene, build_scene
+from .world.scene import Look, Scene, build_scene
 
 SETTLE_SECONDS = 0.3
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -75,7 +75,7 @@ class PandaEnv:
         self._rig = (
             CameraRig(self.model, self.config.image_size, self.scene.geom_part_ids) if self.config.cameras else None
         )
-        self.base_pos = np.array(ROBOT_BASE)
+        self.base_pos = np.array(self.scene.robot_base)
         self.steps = 0
 
     # --- episode ---------------------------------------------------------------------------

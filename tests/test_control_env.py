@@ -48,6 +48,11 @@ def test_libero_bddl_example_loads_and_runs():
         "Open(wooden_cabinet_1_top_region)",
         "In(akita_black_bowl_1, wooden_cabinet_1_top_region)",
     }
+    # LIBERO's layouts assume its robot placement, 0.66 m behind the table's centre; built-in tasks use ours.
+    base = env.model.body(env.scene.robot.base_body).id
+    assert env.data.xpos[base][0] == pytest.approx(-0.66)
+    assert env.base_pos[0] == pytest.approx(-0.66)
+    assert PandaEnv(get_task("pick_place_cube")).base_pos[0] == pytest.approx(-0.56)
 
 
 def _rollout(env: PandaEnv, steps: int, rng: np.random.Generator) -> list[np.ndarray]:

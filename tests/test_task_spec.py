@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from roboreel.control.tasks.bddl import ARITY, load_bddl, parse_bddl
+from roboreel.control.tasks.bddl import ARITY, LIBERO_ROBOT_X, load_bddl, parse_bddl
 from roboreel.control.tasks.loader import dump_yaml, load_task_file, task_from_dict, task_to_dict
 from roboreel.control.tasks.spec import PREDICATES, Entity, Predicate, Region, TaskSpec, TaskSpecError
 
@@ -62,6 +62,7 @@ def expected_drawer_task() -> TaskSpec:
         ),
         source=str(DRAWER),
         extra={"file_stem": "libero_open_drawer_bowl"},
+        robot_x=LIBERO_ROBOT_X,
     )
 
 

@@ -65,3 +65,9 @@ class SkillContext:
     def joint(self, art: Articulation) -> tuple[int, int]:
         joint = self.m.joint(art.joint)
         return joint.id, joint.qposadr[0]
+
+    def drawer_out(self, art: Articulation) -> np.ndarray:
+        """The horizontal unit vector (world) a drawer slides out along."""
+        out = self.d.xaxis[self.m.joint(art.joint).id].copy()
+        out[2] = 0.0
+        return out / np.linalg.norm(out)

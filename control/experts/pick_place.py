@@ -15,9 +15,10 @@ import numpy as np
 
 from .. import panda
 from ..controller import Command
-from ..tasks.predicates import Area, Site, resting_point
-from ..world.parts import Part
+from ..tasks.predicates import Area, Site, drawer_of, resting_point
+from ..world.parts import Articulation, Part
 from .context import SkillContext, SkillFailed, raised, yaw_of
+from .motion import yaw_matrix
 
 APPROACH = 0.12  # m above a grasp or place point
 LIFT = 0.16  # m above the table top, at least, when travelling
@@ -29,11 +30,16 @@ FINGERS_BELOW_TCP = 0.025  # m from the TCP (the pads' centre) down to the open 
 HAND_RADIUS = 0.05  # m: half the open hand's extent, for the parts an empty hand passes over
 TRAVEL_SPEEDUP = 1.0  # level travel at the style's speed: faster carries shook cubes loose and onto plate rims
 PICK_LIFT = 0.08  # m the hand rises after closing, to check the object came along (travel then rises further)
+# m per commanded step while lifting: a heavy load held far from the wrist (a pot with food, by its handle) makes
+# the servoed TCP sag about 2 cm below its target, and a step no longer than that barely lifts it.
+LIFT_SPEED = 0.045
 SLOW_ZONE = 0.04  # m above a grasp or drop point where the descent slows down
 SLOW_SPEED = 0.015  # m per commanded step in that last stretch
 MAX_STEP = 0.05  # m per policy step, the safety filter's translation limit
 PRESHAPE_MARGIN = 0.015  # m of opening beyond the grasped width, per finger
 PRESHAPE_CLEAR = 0.025  # m: preshape only where the part rises less than this above the grasp point
+DRAWER_MARGIN = 0.006  # m between an object set in a drawer and the cabinet's front
+FINGER_ROOM = 0.014  # m for the outer finger between an object and a drawer's front panel
 SERVO_RESPONSE = 0.25  # fraction of a commanded ee_delta the impedance-servoed TCP covers per step
 
 
@@ -53,17 +59,22 @@ class PickPlace:
     def __init__(self, ctx: SkillContext) -> None:
         self.ctx = ctx
 
-    def pick(self, part: Part) -> Iterator[Command]:
+    def pick(self, part: Part, toward: np.ndarray | None = None) -> Iterator[Command]:
+        """Grasp ``part`` and lift it. ``toward`` (world, horizontal): for a part whose grasp may be turned about
+        its axis (a bowl's rim), take it on the side facing that way."""
         site = part.grasp_sites["grasp"]
         body = self.ctx.body_id(part)
-        rot = self.ctx.d.xmat[body].reshape(3, 3)
+        origin = self.ctx.d.xpos[body].copy()
+        turn = self._grasp_turn(part, self.ctx.site_pos(site) - origin, toward)
+        rot = yaw_matrix(turn) @ self.ctx.d.xmat[body].reshape(3, 3)
         gy = part.extra.get("grasp_yaw", 0.0) + float(self.ctx.rng.uniform(-0.12, 0.12))
         finger_axis = rot @ np.array([-np.sin(gy), np.cos(gy), 0.0])
         yaw = self.ctx.gripper_yaw_for_finger_axis(finger_axis)
         along = rot @ np.array([np.cos(gy), np.sin(gy), 0.0])  # across the fingers: a small offset is harmless
-        grasp = self.ctx.world_to_base(self.ctx.site_pos(site)) + along * float(self.ctx.rng.uniform(-0.006, 0.006))
+        grasp_world = origin + yaw_matrix(turn) @ (self.ctx.site_pos(site) - origin)
+        grasp = self.ctx.world_to_base(grasp_world) + along * float(self.ctx.rng.uniform(-0.006, 0.006))
         grasp[2] += float(self.ctx.rng.uniform(-0.004, 0.002))
-        above = part.height - float(self.ctx.d.site(site).xpos[2] - self.ctx.d.xpos[body][2])
+        above = part.height - float(grasp_world[2] - origin[2])
         # Fingers preshaped around a section with nothing above it (a rim, a handle); a bottle's neck
         # has its cap above, which the fingers must pass wide open.
         opening = _preshape(part.extra.get("grasp_width", 2 * panda.FINGER_OPEN)) if above < PRESHAPE_CLEAR else -1.0
@@ -72,15 +83,28 @@ class PickPlace:
         height = self._pass_over(tcp[:2], grasp[:2], FINGERS_BELOW_TCP, HAND_RADIUS, exclude=())
         yield from self._travel(grasp, max(height, grasp[2] + APPROACH), yaw)
         yield from self._descend(grasp, yaw)
-        start_z = float(self.ctx.d.site(site).xpos[2])
+        # The grasp point, not the origin, is checked: a pot held by its handle may tilt a little as it comes up.
+        grasped = self.ctx.d.xmat[body].reshape(3, 3).T @ (grasp_world - self.ctx.d.xpos[body])
+        start_z = float(grasp_world[2])
         yield from self.ctx.mover.grip(1.0)
-        yield from self._vertical(raised(grasp, PICK_LIFT), yaw, speed=self.ctx.mover.style.speed, tolerance=0.015)
-        # The grasp point, not the origin: a pot held by its handle may tilt a little as it comes up.
-        if self.ctx.d.site(site).xpos[2] - start_z < PICK_LIFT / 2:
+        yield from self._vertical(raised(grasp, PICK_LIFT), yaw, speed=LIFT_SPEED, tolerance=0.015)
+        lifted_z = float((self.ctx.d.xpos[body] + self.ctx.d.xmat[body].reshape(3, 3) @ grasped)[2])
+        if lifted_z - start_z < PICK_LIFT / 2:
             raise SkillFailed(f"{part.name} was not lifted")
 
+    @staticmethod
+    def _grasp_turn(part: Part, offset: np.ndarray, toward: np.ndarray | None) -> float:
+        """The turn (rad, about the vertical) of the grasp point around the part that best faces ``toward``:
+        a multiple of the part's grasp symmetry, 0 for parts without one."""
+        step = part.extra.get("grasp_symmetry", 0.0)
+        if toward is None or not step:
+            return 0.0
+        wanted = float(np.arctan2(toward[1], toward[0]) - np.arctan2(offset[1], offset[0]))
+        return step * round(wanted / step)
+
     def place(self, part: Part, place: Site | Area, inside: bool) -> Iterator[Command]:
-        target = self._place_point(place, inside)
+        drawer = drawer_of(self.ctx.m, self.ctx.env.scene.parts, place)
+        target = self._drawer_point(place, *drawer, part) if drawer else self._place_point(place, inside)
         tcp = self.ctx.env.tcp_pose()
         yaw = yaw_of(tcp[:3, :3] @ self.ctx.mover.down.T)
         # Where the object hangs from the TCP now, measured rather than assumed from the grasp hint: objects
@@ -89,7 +113,11 @@ class PickPlace:
         origin = self.ctx.world_to_base(self.ctx.d.xpos[self.ctx.body_id(part)])
         held = tcp[:3, 3] - origin
         drop = self.ctx.world_to_base(target) + held + np.array([0.0, 0.0, PLACE_CLEARANCE])
-        drop[:2] += self.ctx.rng.uniform(-0.008, 0.008, 2)
+        jitter = self.ctx.rng.uniform(-0.008, 0.008, 2)
+        if drawer:  # an open drawer leaves about a centimetre each way along its slide: jitter across it only
+            out = self.ctx.drawer_out(drawer[1])[:2]
+            jitter -= (jitter @ out) * out
+        drop[:2] += jitter
         target_xy = drop[:2] - held[:2]
         height = self._pass_over(origin[:2], target_xy, held[2], part.footprint, exclude=(part.name,))
         yield from self._travel(drop, max(height, drop[2] + APPROACH * 0.8), yaw)
@@ -103,7 +131,11 @@ class PickPlace:
         speed = min(mover.style.speed * TRAVEL_SPEEDUP, MAX_STEP)
         tcp = self.ctx.env.tcp_pose()[:3, 3]
         if tcp[2] < height - 0.01:
-            yield from self._vertical(np.array([tcp[0], tcp[1], height]), yaw, speed=mover.style.speed, tolerance=0.01)
+            # Twice the usual budget: far out and loaded, the arm rises slower than elsewhere, and travelling on
+            # before it is up would drag what it carries across whatever it was meant to pass over.
+            rise = np.array([tcp[0], tcp[1], height])
+            budget = 2 * _steps_for(height - tcp[2], mover.style.speed)
+            yield from mover.to(rise, yaw, speed=mover.style.speed, tolerance=0.01, max_steps=budget)
         above = np.array([goal[0], goal[1], height])
         distance = float(np.linalg.norm(above - self.ctx.env.tcp_pose()[:3, 3]))
         yield from mover.to(above, yaw, tolerance=0.01, speed=speed, max_steps=_steps_for(distance, speed))
@@ -136,6 +168,26 @@ class PickPlace:
             if np.linalg.norm(pos[:2] - (start + t * segment)) < other.footprint + radius:
                 top = max(top, pos[2] + other.height)
         return top + CLEARANCE + hanging
+
+    def _drawer_point(self, place: Site, cabinet: Part, art: Articulation, part: Part) -> np.ndarray:
+        """Where ``part``'s bottom goes in an open drawer: 1 cm above the floor of its pulled-out stretch, clear of
+        the cabinet it slides under (reached from above, nothing may overhang it) and, on the outer side, with
+        room for the fingers holding the part there."""
+        ctx = self.ctx
+        out = ctx.drawer_out(art)
+
+        def reach(site: int) -> tuple[float, float]:
+            """The site's centre and its half extent, along ``out``."""
+            half = np.abs(ctx.d.site_xmat[site].reshape(3, 3).T @ out) @ ctx.m.site_size[site]
+            return float(ctx.d.site_xpos[site] @ out), float(half)
+
+        centre, half = reach(place.id)
+        carcass, carcass_half = reach(ctx.m.site(cabinet.top_site).id)
+        low = carcass + carcass_half + part.footprint + DRAWER_MARGIN
+        high = centre + half - part.footprint - FINGER_ROOM
+        along = (low + high) / 2 if low <= high else high
+        local = ctx.d.site_xmat[place.id].reshape(3, 3).T @ (out * (along - centre))
+        return resting_point(ctx.m, ctx.d, ctx.env.scene.parts, place, (local[0], local[1]), floor_lift=0.01)
 
     def _place_point(self, place: Site | Area, inside: bool) -> np.ndarray:
         """World point where the held object's bottom should come to rest (1 cm above a region's floor)."""

@@ -16,7 +16,7 @@ import numpy as np
 from ..controller import Command
 from ..env import PandaEnv
 from ..tasks.builtin import KITCHEN_PLAN
-from ..tasks.predicates import PredicateEvaluator, resolve_articulation, resolve_place
+from ..tasks.predicates import PredicateEvaluator, drawer_of, resolve_articulation, resolve_place
 from ..tasks.spec import Predicate, TaskSpec
 from . import drawers, knobs
 from .context import SkillContext, SkillFailed
@@ -43,20 +43,26 @@ class ScriptedExpert:
 
     def commands(self) -> Iterator[Command]:
         env = self.env
-        for predicate in plan_for(env.task):
+        plan = plan_for(env.task)
+        for i, predicate in enumerate(plan):
             check = PredicateEvaluator(env.model, env.task, env.scene.parts, (predicate,))
             check.remember_start(env.data)
             if predicate.name != "Up" and all(check.values(env.data)):
                 continue
-            yield from self._skill(predicate)
+            # A drawer that something is put in later is pulled out all the way.
+            wide = any(later.name == "In" and later.args[1] == predicate.args[0] for later in plan[i + 1 :])
+            yield from self._skill(predicate, wide)
         yield from self.mover.hold(SETTLE_STEPS)
 
-    def _skill(self, p: Predicate) -> Iterator[Command]:
+    def _skill(self, p: Predicate, wide: bool) -> Iterator[Command]:
         env, parts = self.env, self.env.scene.parts
         if p.name in ("On", "In"):
             obj = parts[p.args[0]]
             place = resolve_place(env.model, env.task, parts, p.args[1], contain=p.name == "In")
-            yield from self.pick_place.pick(obj)
+            drawer = drawer_of(env.model, parts, place)
+            # Into a drawer, a bowl is best held by its outer side: the hand then stays clear of the cabinet.
+            toward = self.ctx.drawer_out(drawer[1]) if drawer else None
+            yield from self.pick_place.pick(obj, toward=toward)
             yield from self.pick_place.place(obj, place, inside=p.name == "In")
         elif p.name == "Up":
             yield from self.pick_place.pick(parts[p.args[0]])
@@ -64,7 +70,7 @@ class ScriptedExpert:
             art = resolve_articulation(env.model, env.task, parts, p.args[0]).articulation
             opening = p.name in ("Open", "TurnOn")
             if art.kind == "drawer":
-                yield from drawers.pull_open(self.ctx, art, opening)
+                yield from drawers.pull_open(self.ctx, art, opening, wide=wide)
             elif art.kind in ("knob", "button"):
                 yield from knobs.turn(self.ctx, art, opening)
             else:
@@ -106,5 +112,7 @@ def run_expert(
                 break
     except SkillFailed as exc:
         failure = str(exc)
-    success = env.success()
-    return ExpertResult(seed, success, steps, "" if success else failure or "goal not reached")
+    goal = env.goal_values()
+    success = all(goal.values())
+    missed = ", ".join(name for name, value in goal.items() if not value)
+    return ExpertResult(seed, success, steps, "" if success else failure or f"goal not reached: {missed} false")

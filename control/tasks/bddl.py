@@ -26,6 +26,9 @@ from roboreel.control.tasks.spec import PREDICATES, Entity, Predicate, Region, T
 ARITY: dict[str, int] = {"On": 2, "In": 2, "Open": 1, "Close": 1, "TurnOn": 1, "TurnOff": 1, "Up": 1}
 
 _CANONICAL = {name.lower(): name for name in PREDICATES}
+#: Where LIBERO stands its (mounted) Panda: robosuite's table offset, -(0.16 + table length / 2), for its 1 m
+#: long tables. Regions in LIBERO's files are laid out for a robot that far back.
+LIBERO_ROBOT_X = -0.66
 _TOKEN = re.compile(r"[()]|[^\s()]+")
 _SECTIONS = ("problem", ":domain", ":language", ":regions", ":fixtures", ":objects", ":obj_of_interest", ":init",
              ":goal")
@@ -72,6 +75,7 @@ def build_task(
     goal: Sequence[WrittenPredicate],
     source: str,
     extra: Mapping[str, str] | None = None,
+    robot_x: float | None = None,
 ) -> TaskSpec:
     """Check a task read from any format and return it as a ``TaskSpec``; raise ``TaskSpecError`` on the first problem.
 
@@ -102,6 +106,7 @@ def build_task(
         goal=tuple(make_predicate(p, declared) for p in goal),
         source=source,
         extra=dict(extra or {}),
+        robot_x=robot_x,
     )
 
 
@@ -307,6 +312,7 @@ def parse_bddl(text: str, source: str = "<string>") -> TaskSpec:
         init=[_predicate(node, source) for node in _rest(sections.get(":init"))],
         goal=[_predicate(node, source) for node in _goal_items(sections[":goal"], source)],
         source=source,
+        robot_x=LIBERO_ROBOT_X,
     )
 
 

@@ -92,6 +92,19 @@ def resolve_articulation(model: mujoco.MjModel, task: TaskSpec, parts: dict[str,
     return Joint(model.joint(art.joint).qposadr[0], art)
 
 
+def drawer_of(model: mujoco.MjModel, parts: dict[str, Part], place: Site | Area) -> tuple[Part, Articulation] | None:
+    """The cabinet and the drawer whose inside ``place`` is, or None when ``place`` is not in a drawer."""
+    if isinstance(place, Area):
+        return None
+    name = model.site(place.id).name
+    for part in parts.values():
+        for local, site in part.regions.items():
+            art = part.articulations.get(local)
+            if site == name and art is not None and art.kind == "drawer":
+                return part, art
+    return None
+
+
 def resting_point(
     model: mujoco.MjModel,
     data: mujoco.MjData,

@@ -68,6 +68,9 @@ class TaskSpec:
     goal: tuple[Predicate, ...] = ()
     source: str = ""  # where it was loaded from (file path or "builtin")
     extra: dict[str, str] = field(default_factory=dict)
+    #: The robot base's x (m) from the main table's centre; None: the scene's default. LIBERO's files are laid
+    #: out for LIBERO's robot placement, which stands 10 cm further back than ours.
+    robot_x: float | None = None
 
     @property
     def entities(self) -> tuple[Entity, ...]:

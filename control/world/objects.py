@@ -160,7 +160,12 @@ class Vessel:
             grasp_y = hy / 2  # off the divider, which meets the +x wall at y = 0
         top = _container_top(body, name, c)
         hint = rim_grasp(c, grasp_y)
-        return _finish(body, name, self.category, geoms, self.mass, hint, top, c.outer_radius, c.height, regions)
+        part = _finish(body, name, self.category, geoms, self.mass, hint, top, c.outer_radius, c.height, regions)
+        if c.is_round and self.regions != "left_right":
+            # The rim grasp sits on one wall; turned by a multiple of this angle it sits on another one just the
+            # same, so an expert may take the bowl by whichever side suits where it goes.
+            part.extra["grasp_symmetry"] = 2 * math.pi / c.segments
+        return part
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ from .parts import Part
 from .robot import RobotNames, add_panda
 
 TABLE_TOP = 0.80
-ROBOT_BASE = (-0.56, 0.0, TABLE_TOP)
+ROBOT_X = -0.56  # the robot base's default x from the main table's centre (TaskSpec.robot_x overrides it)
 PHYSICS_DT = 0.002
 
 
@@ -38,6 +38,7 @@ class Scene:
     parts: dict[str, Part]
     robot: RobotNames
     xml: str
+    robot_base: tuple[float, float, float] = (ROBOT_X, 0.0, TABLE_TOP)
     part_ids: dict[str, int] = field(default_factory=dict)  # part name -> segmentation id (1-based)
     geom_part_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
 
@@ -66,16 +67,17 @@ def build_scene(task: TaskSpec, look: Look = Look(), extra_objects: tuple[tuple[
     spec.worldbody.add_geom(
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1], rgba=[0.35, 0.35, 0.38, 1]
     )
-    pedestal_h = ROBOT_BASE[2] / 2
+    base = (ROBOT_X if task.robot_x is None else task.robot_x, 0.0, TABLE_TOP)
+    pedestal_h = base[2] / 2
     spec.worldbody.add_geom(
         name="robot_pedestal",
         type=mujoco.mjtGeom.mjGEOM_BOX,
         size=[0.12, 0.12, pedestal_h],
-        pos=[ROBOT_BASE[0], ROBOT_BASE[1], pedestal_h],
+        pos=[base[0], base[1], pedestal_h],
         rgba=[0.2, 0.2, 0.2, 1],
     )
     robot = RobotNames()
-    add_panda(spec, ROBOT_BASE, robot)
+    add_panda(spec, base, robot)
     parts: dict[str, Part] = {}
     support = _table_fixture(task)
     entities = [(e.name, e.category) for e in task.entities] + list(extra_objects)
@@ -101,6 +103,7 @@ def build_scene(task: TaskSpec, look: Look = Look(), extra_objects: tuple[tuple[
         parts=parts,
         robot=robot,
         xml=spec.to_xml(),
+        robot_base=base,
         part_ids=part_ids,
         geom_part_ids=_geom_part_ids(model, parts, part_ids),
     )
