@@ -1,11 +1,13 @@
 """Scripted experts solve their tasks (>= 95%), differ between seeds, and act through the policy interface.
 
 The full 100-seed measurement is `reel task expert-check NAME` (quoted in the issue notes); here each
-core task runs 20 seeds and each suite task a few, to keep the suite inside its time budget.
-The kitchen expert is not yet reliable (it is tracked in the issue, not passed off here).
+core task (kitchen included) runs 20 seeds, each suite task a few and LIBERO's drawer example 10, to keep
+the suite inside its time budget.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,11 +17,12 @@ from roboreel.control.experts.planner import run_expert
 from roboreel.control.tasks.builtin import SUITES
 from roboreel.control.tasks.registry import get_task
 
-CORE = ["pick_place_cube", "stack_blocks", "bowl_on_plate", "open_drawer", "close_drawer"]
+CORE = ["pick_place_cube", "stack_blocks", "bowl_on_plate", "open_drawer", "close_drawer", "kitchen"]
+LIBERO_DRAWER = Path(__file__).parent / "data" / "tasks" / "libero_open_drawer_bowl.bddl"
 SUITE_TASKS = SUITES["suite_goal"] + SUITES["suite_object"]
 
 
-def _rate(name: str, seeds: range) -> tuple[float, list]:
+def _rate(name: str | Path, seeds: range) -> tuple[float, list]:
     env = PandaEnv(get_task(name))
     results = [run_expert(env, seed) for seed in seeds]
     env.close()
@@ -36,6 +39,12 @@ def test_core_task_experts_reach_95_percent(name):
 def test_suite_task_experts_succeed(name):
     rate, failures = _rate(name, range(3))
     assert rate == 1.0, f"{name}: {failures}"
+
+
+def test_libero_drawer_example_expert_opens_the_drawer_and_puts_the_bowl_in():
+    """Not a built-in task: held to 85% here (18/20 over seeds 0-19 when measured), not the 95% of built-ins."""
+    rate, failures = _rate(LIBERO_DRAWER, range(10))
+    assert rate >= 0.85, f"{rate:.0%}, failures: {failures}"
 
 
 def test_demonstrations_differ_between_seeds_and_use_the_policy_action_space():

@@ -31,7 +31,7 @@ def turn(ctx: SkillContext, art: Articulation, on: bool) -> Iterator[Command]:
     approach[2] = height
     yield from ctx.mover.grip(1.0, 3)
     yield from ctx.mover.to(raised(approach, 0.08), yaw, tolerance=0.01)
-    yield from ctx.mover.to(approach, yaw, speed=0.012, max_steps=50)
+    yield from ctx.mover.to(approach, yaw, speed=0.012)
     angles = np.linspace(behind, start + geometric * (abs(sweep) + 0.1), 24)
     for angle in angles:
         point = pivot + radius * np.array([np.cos(angle), np.sin(angle), 0.0])

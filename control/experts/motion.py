@@ -17,6 +17,16 @@ import numpy as np
 from ..controller import Command
 from ..env import PandaEnv
 
+#: Fraction of a commanded ee_delta the impedance-servoed TCP covers per step (the servos lag the targets).
+SERVO_RESPONSE = 0.25
+#: Steps a move gets at least, whatever its length.
+MIN_BUDGET = 80
+
+
+def steps_for(distance: float, speed: float) -> int:
+    """A step budget for a move of ``distance`` at ``speed`` per step, allowing for the servos' lag."""
+    return int(distance / (speed * SERVO_RESPONSE)) + 30
+
 
 def rotvec_from_matrix(rot: np.ndarray) -> np.ndarray:
     quat = np.zeros(4)
@@ -64,7 +74,7 @@ class Mover:
         pos: np.ndarray,
         yaw: float,
         *,
-        max_steps: int = 80,
+        max_steps: int | None = None,
         tolerance: float | None = None,
         speed: float | None = None,
     ) -> Iterator[Command]:
@@ -76,13 +86,19 @@ class Mover:
         pos: np.ndarray,
         target_rot: np.ndarray,
         *,
-        max_steps: int = 80,
+        max_steps: int | None = None,
         tolerance: float | None = None,
         speed: float | None = None,
     ) -> Iterator[Command]:
-        """Move the TCP to ``pos`` with orientation ``target_rot`` (both in the base frame)."""
+        """Move the TCP to ``pos`` with orientation ``target_rot`` (both in the base frame).
+
+        Without ``max_steps`` the move gets a budget from its length (at least ``MIN_BUDGET``
+        steps): a fixed one cut long approaches short at slow speeds, and the skill then started
+        from the wrong place."""
         tol = tolerance or self.style.tolerance
         step = speed or self.style.speed
+        if max_steps is None:
+            max_steps = max(MIN_BUDGET, steps_for(float(np.linalg.norm(pos - self.env.tcp_pose()[:3, 3])), step))
         for _ in range(max_steps):
             tcp = self.env.tcp_pose()
             error = pos - tcp[:3, 3]
@@ -99,6 +115,15 @@ class Mover:
         self.gripper = value
         for _ in range(steps or self.style.grip_wait):
             yield Command("ee_delta", np.zeros(6), value)
+
+    def release(self, steps: int) -> Iterator[Command]:
+        """Open the gripper gradually over ``steps``: a squeeze let go at once lets the fingers (which sag apart
+        unevenly under load) snap level, and that flicks a small object off where it was set down."""
+        start = self.gripper
+        for value in np.linspace(start, -1.0, steps + 1)[1:]:
+            self.gripper = float(value)
+            yield Command("ee_delta", np.zeros(6), self.gripper)
+        yield from self.grip(-1.0)
 
     def hold(self, steps: int) -> Iterator[Command]:
         for _ in range(steps):

@@ -18,7 +18,7 @@ from ..controller import Command
 from ..tasks.predicates import Area, Site, drawer_of, resting_point
 from ..world.parts import Articulation, Part
 from .context import SkillContext, SkillFailed, raised, yaw_of
-from .motion import yaw_matrix
+from .motion import steps_for, yaw_matrix
 
 APPROACH = 0.12  # m above a grasp or place point
 LIFT = 0.16  # m above the table top, at least, when travelling
@@ -36,11 +36,11 @@ LIFT_SPEED = 0.045
 SLOW_ZONE = 0.04  # m above a grasp or drop point where the descent slows down
 SLOW_SPEED = 0.015  # m per commanded step in that last stretch
 MAX_STEP = 0.05  # m per policy step, the safety filter's translation limit
+RELEASE_STEPS = 6  # policy steps over which the fingers let go of a placed object
 PRESHAPE_MARGIN = 0.015  # m of opening beyond the grasped width, per finger
 PRESHAPE_CLEAR = 0.025  # m: preshape only where the part rises less than this above the grasp point
 DRAWER_MARGIN = 0.006  # m between an object set in a drawer and the cabinet's front
 FINGER_ROOM = 0.014  # m for the outer finger between an object and a drawer's front panel
-SERVO_RESPONSE = 0.25  # fraction of a commanded ee_delta the impedance-servoed TCP covers per step
 
 
 def _preshape(width: float) -> float:
@@ -48,11 +48,6 @@ def _preshape(width: float) -> float:
     fingers that close a short way push a light object (a pot by its handle) less before they grip."""
     opening = min(panda.FINGER_OPEN, width / 2 + PRESHAPE_MARGIN)
     return -1.0 + 2.0 * (panda.FINGER_OPEN - opening) / (panda.FINGER_OPEN - panda.FINGER_SQUEEZE)
-
-
-def _steps_for(distance: float, speed: float) -> int:
-    """A step budget for a move: the servos lag, so the TCP covers about a quarter of each commanded step."""
-    return int(distance / (speed * SERVO_RESPONSE)) + 30
 
 
 class PickPlace:
@@ -122,7 +117,7 @@ class PickPlace:
         height = self._pass_over(origin[:2], target_xy, held[2], part.footprint, exclude=(part.name,))
         yield from self._travel(drop, max(height, drop[2] + APPROACH * 0.8), yaw)
         yield from self._descend(drop, yaw)
-        yield from self.ctx.mover.grip(-1.0)
+        yield from self.ctx.mover.release(RELEASE_STEPS)
         yield from self._vertical(raised(drop, 0.1), yaw, speed=0.02, tolerance=0.02)
 
     def _travel(self, goal: np.ndarray, height: float, yaw: float) -> Iterator[Command]:
@@ -134,11 +129,11 @@ class PickPlace:
             # Twice the usual budget: far out and loaded, the arm rises slower than elsewhere, and travelling on
             # before it is up would drag what it carries across whatever it was meant to pass over.
             rise = np.array([tcp[0], tcp[1], height])
-            budget = 2 * _steps_for(height - tcp[2], mover.style.speed)
+            budget = 2 * steps_for(height - tcp[2], mover.style.speed)
             yield from mover.to(rise, yaw, speed=mover.style.speed, tolerance=0.01, max_steps=budget)
         above = np.array([goal[0], goal[1], height])
         distance = float(np.linalg.norm(above - self.ctx.env.tcp_pose()[:3, 3]))
-        yield from mover.to(above, yaw, tolerance=0.01, speed=speed, max_steps=_steps_for(distance, speed))
+        yield from mover.to(above, yaw, tolerance=0.01, speed=speed, max_steps=steps_for(distance, speed))
 
     def _descend(self, goal: np.ndarray, yaw: float) -> Iterator[Command]:
         """Down onto a grasp or drop point: at the style's speed, then gently for the last few centimetres."""
@@ -150,7 +145,7 @@ class PickPlace:
     ) -> Iterator[Command]:
         """A slow straight move (a descent onto a grasp or drop point, a lift) with a budget for its length."""
         distance = float(np.linalg.norm(goal - self.ctx.env.tcp_pose()[:3, 3]))
-        yield from self.ctx.mover.to(goal, yaw, speed=speed, tolerance=tolerance, max_steps=_steps_for(distance, speed))
+        yield from self.ctx.mover.to(goal, yaw, speed=speed, tolerance=tolerance, max_steps=steps_for(distance, speed))
 
     def _pass_over(
         self, start: np.ndarray, end: np.ndarray, hanging: float, radius: float, exclude: tuple[str, ...]
