@@ -1,0 +1,49 @@
+"""What a recording session and its operator exchange each control step.
+
+The operator may be a person behind a device (``recorder.devices``), the task's scripted
+expert (``control.experts.operator``) or an earlier episode; those live in packages that
+may not import each other (DESIGN.md section 1), so the interface they share lives here,
+next to the messages it carries.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from google.protobuf.message import Message
+
+#: Events an operator can raise: the first three end the episode, "save" writes the ring buffer.
+EVENTS = ("success", "failure", "discard", "save")
+
+
+@dataclass
+class Observation:
+    """The newest state of the robot, as its node published it."""
+
+    stamp: int  # the sim_state's timestamp: a command answering it carries it as obs_stamp
+    sim_state: Message
+    task_status: Message | None  # None when it has not arrived with this sim_state
+    step: int  # observations answered so far this episode
+
+
+@dataclass
+class Decision:
+    """What the operator does at one observation."""
+
+    command: tuple[str, np.ndarray, float] | None = None  # (action space, values, gripper); None: hold
+    teleop: Message | None = None  # the raw device input, recorded on teleop/command
+    event: str | None = None  # one of EVENTS
+    reason: str = ""  # why, for a failure
+
+
+class Operator(Protocol):
+    name: str
+    source: str  # the episode's source: teleop | scripted | replay
+
+    def begin(self, seed: int, info: dict) -> None:
+        """A new episode starts from the robot's reset with ``seed``; ``info`` is the robot's description."""
+
+    def act(self, observation: Observation) -> Decision:
+        """Answer one observation; called once per control step."""

@@ -1,0 +1,385 @@
+"""Typed messages over Zenoh (DESIGN.md sections 2 and 6).
+
+Every node talks through this module, so every node gets the same guarantees:
+
+* Sessions are loopback only unless a Zenoh config file says otherwise: multicast
+  scouting off, listening on ``127.0.0.1`` only. Nodes started as their own processes
+  connect to the router ``reel router`` runs on ``tcp/127.0.0.1:7447``; nodes sharing a
+  process share one session and need no router. A ``--zenoh-config`` file (Zenoh's own
+  JSON5) is passed to Zenoh untouched, so TLS and access control work as Zenoh documents.
+* A sample's payload is the serialized protobuf and its encoding
+  ``application/protobuf;<full type name>``: any Zenoh client can decode it with the
+  descriptors alone. The attachment carries what a recorder needs without decoding:
+  publisher id, sequence number and the message's own timestamp (16 + 8 bytes).
+* ``SchemaService`` answers ``schemas/<full type name>`` with that type's FileDescriptorSet
+  (the bytes MCAP stores as its schema), so a client that knows nothing of roboreel can
+  fetch the descriptors over Zenoh too.
+* A subscriber never blocks Zenoh's threads: the callback copies the bytes into a bounded
+  queue (counting what does not fit) and a thread of its own decodes and delivers them,
+  counting decode failures and sequence gaps per topic.
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import struct
+import threading
+import time
+import uuid
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import zenoh
+from google.protobuf.message import DecodeError, Message
+from mcap_protobuf.schema import build_file_descriptor_set
+
+from .codec import message_time_ns
+from .messages import MESSAGE_TYPES
+from .registry import REGISTRY, TopicRegistry
+
+#: Where ``reel router`` listens and where separately started nodes connect by default.
+DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
+ENCODING_PREFIX = "application/protobuf;"
+#: publisher id (16 bytes, a UUID), sequence number, message timestamp (ns; -1 when it has none)
+_ATTACHMENT = struct.Struct("<16sQq")
+
+
+class TransportError(RuntimeError):
+    """A session, publisher or subscriber could not be set up; the message says what to do."""
+
+
+def encoding_for(type_name: str) -> zenoh.Encoding:
+    return zenoh.Encoding.APPLICATION_PROTOBUF.with_schema(type_name)
+
+
+def type_name_of(encoding: str) -> str | None:
+    """The protobuf full name in an ``application/protobuf;<name>`` encoding string, else None."""
+    return encoding[len(ENCODING_PREFIX) :] if encoding.startswith(ENCODING_PREFIX) else None
+
+
+# --- sessions ------------------------------------------------------------------------------------
+def session_config(
+    *,
+    mode: str = "peer",
+    connect: Iterable[str] = (),
+    listen: Iterable[str] | None = None,
+    config_file: str | Path | None = None,
+) -> zenoh.Config:
+    """A Zenoh config: the file's, untouched, when one is given; otherwise loopback only, no multicast."""
+    if config_file is not None:
+        path = Path(config_file)
+        if not path.is_file():
+            raise TransportError(f"Zenoh config {path} does not exist; pass a JSON5 file as Zenoh documents it")
+        try:
+            return zenoh.Config.from_file(str(path))
+        except Exception as exc:  # zenoh raises its own ZError with the parser's message
+            raise TransportError(f"Zenoh config {path} is not valid: {exc}") from exc
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(mode))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    conf.insert_json5("listen/endpoints", json.dumps(list(listen) if listen is not None else ["tcp/127.0.0.1:0"]))
+    return conf
+
+
+def open_session(
+    *,
+    connect: Iterable[str] = (),
+    listen: Iterable[str] | None = None,
+    config_file: str | Path | None = None,
+    mode: str = "peer",
+) -> zenoh.Session:
+    """A Zenoh session (see ``session_config``). Close it with ``session.close()``."""
+    conf = session_config(mode=mode, connect=connect, listen=listen, config_file=config_file)
+    try:
+        return zenoh.open(conf)
+    except Exception as exc:
+        raise TransportError(f"could not open a Zenoh session: {exc}") from exc
+
+
+def node_session(config_file: str | Path | None = None, router: str = DEFAULT_ROUTER) -> zenoh.Session:
+    """The session of a node started as its own process: connected to the local router (``reel router``)."""
+    return open_session(connect=[router], config_file=config_file)
+
+
+def open_router(listen: str = DEFAULT_ROUTER, config_file: str | Path | None = None) -> zenoh.Session:
+    """A Zenoh router that relays between nodes started as separate processes."""
+    try:
+        return open_session(mode="router", listen=[listen], config_file=config_file)
+    except TransportError as exc:
+        raise TransportError(f"{exc}; is another router already listening on {listen}?") from exc
+
+
+# --- publishing ----------------------------------------------------------------------------------
+class Publisher:
+    """Publishes messages of the one type the registry allows on ``topic``."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        topic: str,
+        *,
+        registry: TopicRegistry = REGISTRY,
+        block: bool = False,
+        express: bool = False,
+    ) -> None:
+        self.topic = topic
+        self.type_name = registry.type_name(topic)
+        self.id = uuid.uuid4().bytes
+        self.seq = 0
+        congestion = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
+        self._publisher = session.declare_publisher(
+            topic, encoding=encoding_for(self.type_name), congestion_control=congestion, express=express
+        )
+
+    def put(self, message: Message) -> int:
+        """Publish ``message``; returns its sequence number."""
+        name = message.DESCRIPTOR.full_name
+        if name != self.type_name:
+            raise TypeError(f"topic {self.topic!r} carries {self.type_name}, not {name}")
+        stamp = message_time_ns(message)
+        return self.put_serialized(message.SerializeToString(), -1 if stamp is None else stamp)
+
+    def put_serialized(self, payload: bytes, stamp_ns: int) -> int:
+        """Publish an already serialized message of this topic's type, whose own timestamp is ``stamp_ns``."""
+        seq = self.seq
+        self._publisher.put(payload, attachment=_ATTACHMENT.pack(self.id, seq, stamp_ns))
+        self.seq += 1
+        return seq
+
+    def close(self) -> None:
+        self._publisher.undeclare()
+
+
+class Publishers:
+    """One publisher per topic, declared on first use (nodes publish many topics)."""
+
+    def __init__(self, session: zenoh.Session, *, registry: TopicRegistry = REGISTRY, block: bool = False) -> None:
+        self._session, self._registry, self._block = session, registry, block
+        self._by_topic: dict[str, Publisher] = {}
+
+    def __getitem__(self, topic: str) -> Publisher:
+        pub = self._by_topic.get(topic)
+        if pub is None:
+            pub = self._by_topic[topic] = Publisher(self._session, topic, registry=self._registry, block=self._block)
+        return pub
+
+    def put(self, topic: str, message: Message) -> int:
+        return self[topic].put(message)
+
+    def close(self) -> None:
+        for pub in self._by_topic.values():
+            pub.close()
+        self._by_topic.clear()
+
+
+# --- subscribing ---------------------------------------------------------------------------------
+@dataclass
+class Received:
+    """One sample as a subscriber delivers it."""
+
+    topic: str
+    type_name: str
+    payload: bytes
+    recv_ns: int  # wall clock when the sample arrived (the recorder's log_time)
+    stamp_ns: int | None  # the message's own timestamp, from the attachment (the MCAP publish_time)
+    seq: int | None
+    publisher: bytes | None
+    message: Message | None = None  # decoded, when the subscriber decodes
+
+
+@dataclass
+class TopicCounts:
+    received: int = 0
+    dropped: int = 0  # did not fit the queue
+    decode_failures: int = 0
+    gaps: int = 0  # sequence numbers that never arrived
+    publishers: int = 0  # distinct publishers seen (a restarted node is a new one)
+    last_seq: dict[bytes, int] = field(default_factory=dict)
+
+
+_STOP = object()
+
+
+class Subscriber:
+    """Subscribes to ``key_expr`` (a topic or a pattern) and delivers samples to ``callback`` on its own thread.
+
+    ``decode=False`` delivers the raw bytes only (a recorder writes them as they came).
+    Samples whose type is not the registry's for their topic are counted as decode
+    failures and not delivered.
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        key_expr: str,
+        callback: Callable[[Received], None],
+        *,
+        registry: TopicRegistry = REGISTRY,
+        queue_size: int = 4096,
+        decode: bool = True,
+    ) -> None:
+        self.key_expr = key_expr
+        self._callback = callback
+        self._registry = registry
+        self._decode = decode
+        self._queue: queue.Queue = queue.Queue(maxsize=queue_size)
+        self._lock = threading.Lock()
+        self.counts: dict[str, TopicCounts] = {}
+        self.errors: list[str] = []  # the first few decode failures, for the status line
+        self._thread = threading.Thread(target=self._drain, name=f"sub:{key_expr}", daemon=True)
+        self._thread.start()
+        self._subscriber = session.declare_subscriber(key_expr, self._on_sample)
+
+    def _count(self, topic: str) -> TopicCounts:
+        counts = self.counts.get(topic)
+        if counts is None:
+            with self._lock:
+                counts = self.counts.setdefault(topic, TopicCounts())
+        return counts
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        """On Zenoh's thread: copy and enqueue, nothing else."""
+        attachment = sample.attachment
+        item = (
+            str(sample.key_expr),
+            str(sample.encoding),
+            sample.payload.to_bytes(),
+            None if attachment is None else attachment.to_bytes(),
+            time.time_ns(),
+        )
+        try:
+            self._queue.put_nowait(item)
+        except queue.Full:
+            self._count(item[0]).dropped += 1
+
+    def _drain(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is _STOP:
+                return
+            try:
+                received = self._receive(*item)
+                if received is not None:
+                    self._callback(received)
+            finally:
+                self._queue.task_done()
+
+    def _receive(
+        self, topic: str, encoding: str, payload: bytes, attachment: bytes | None, recv_ns: int
+    ) -> Received | None:
+        counts = self._count(topic)
+        type_name = type_name_of(encoding)
+        expected = self._registry.lookup(topic)
+        if type_name is None or type_name not in MESSAGE_TYPES or (expected and expected.type_name != type_name):
+            why = f"{topic}: encoding {encoding!r}" + (f", the registry says {expected.type_name}" if expected else "")
+            return self._failed(counts, why)
+        publisher = seq = stamp = None
+        if attachment is not None and len(attachment) == _ATTACHMENT.size:
+            publisher, seq, stamp = _ATTACHMENT.unpack(attachment)
+            stamp = None if stamp < 0 else stamp
+            self._track(counts, publisher, seq)
+        counts.received += 1
+        received = Received(topic, type_name, payload, recv_ns, stamp, seq, publisher)
+        if self._decode:
+            try:
+                received.message = MESSAGE_TYPES[type_name].FromString(payload)
+            except DecodeError as exc:
+                return self._failed(counts, f"{topic}: {type_name} does not decode ({exc})")
+        return received
+
+    def _failed(self, counts: TopicCounts, why: str) -> None:
+        counts.decode_failures += 1
+        if len(self.errors) < 10:
+            self.errors.append(why)
+        return None
+
+    @staticmethod
+    def _track(counts: TopicCounts, publisher: bytes, seq: int) -> None:
+        last = counts.last_seq.get(publisher)
+        if last is None:
+            counts.publishers += 1
+        elif seq > last + 1:
+            counts.gaps += seq - last - 1
+        counts.last_seq[publisher] = seq
+
+    def pending(self) -> int:
+        return self._queue.qsize()
+
+    def drain(self, timeout: float = 5.0) -> bool:
+        """Wait until every queued sample has been delivered; False on timeout."""
+        deadline = time.monotonic() + timeout
+        while self._queue.unfinished_tasks:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.002)
+        return True
+
+    def close(self) -> None:
+        self._subscriber.undeclare()
+        self._queue.put(_STOP)
+        self._thread.join(timeout=5.0)
+
+
+# --- services ------------------------------------------------------------------------------------
+class Service:
+    """A Zenoh queryable answering requests on ``key`` (e.g. ``panda/service/reset``) with ``handler``'s bytes.
+
+    The handler runs on Zenoh's thread and must be quick, or hand the work to the node's own
+    loop; an exception becomes an error reply carrying its message.
+    """
+
+    def __init__(self, session: zenoh.Session, key: str, handler: Callable[[bytes], bytes]) -> None:
+        self.key = key
+        self._handler = handler
+        self._queryable = session.declare_queryable(key, self._on_query)
+
+    def _on_query(self, query: zenoh.Query) -> None:
+        payload = b"" if query.payload is None else query.payload.to_bytes()
+        try:
+            query.reply(self.key, self._handler(payload))
+        except Exception as exc:  # the caller gets the reason instead of a timeout
+            query.reply_err(f"{type(exc).__name__}: {exc}")
+
+    def close(self) -> None:
+        self._queryable.undeclare()
+
+
+def call(session: zenoh.Session, key: str, payload: bytes = b"", timeout: float = 10.0) -> bytes:
+    """Send a request to the service on ``key`` and return its reply; raises TransportError on error or silence.
+
+    A node that has just connected may not have heard of the service yet (declarations take
+    a moment to propagate), so an unanswered request is repeated until ``timeout``.
+    """
+    deadline = time.monotonic() + timeout
+    while (left := deadline - time.monotonic()) > 0:
+        for reply in session.get(key, payload=payload, timeout=min(left, 1.0)):
+            if reply.ok is not None:
+                return reply.ok.payload.to_bytes()
+            raise TransportError(f"{key}: {reply.err.payload.to_bytes().decode(errors='replace')}")
+    raise TransportError(f"no answer from {key} within {timeout:.0f} s; is the node running and connected?")
+
+
+SCHEMA_PREFIX = "schemas"
+
+
+class SchemaService:
+    """Answers ``schemas/<full type name>`` with the serialized FileDescriptorSet of every type we publish."""
+
+    def __init__(self, session: zenoh.Session) -> None:
+        self._sets = {name: build_file_descriptor_set(cls).SerializeToString() for name, cls in MESSAGE_TYPES.items()}
+        self._queryable = session.declare_queryable(f"{SCHEMA_PREFIX}/**", self._on_query)
+
+    def _on_query(self, query: zenoh.Query) -> None:
+        key = str(query.key_expr)
+        name = key[len(SCHEMA_PREFIX) + 1 :]
+        data = self._sets.get(name)
+        if data is None:
+            query.reply_err(f"no schema {name!r}; known: {', '.join(sorted(self._sets))}")
+        else:
+            query.reply(key, data)
+
+    def close(self) -> None:
+        self._queryable.undeclare()
