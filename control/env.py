@@ -96,10 +96,8 @@ class PandaEnv:
         return self.observe()
 
     def step(self, command: Command) -> tuple[dict[str, np.ndarray], dict]:
-        accepted = self.controller.command(command, self.data.qpos[self._arm_q].copy())
-        self._apply_targets()
-        mujoco.mj_step(self.model, self.data, nstep=self.substeps)
-        mujoco.mj_forward(self.model, self.data)  # observations of the state reached, not of the last substep
+        accepted = self.apply(command)
+        self.advance(self.substeps)
         self.steps += 1
         goal = self.goal.values(self.data)
         info = {
@@ -109,6 +107,35 @@ class PandaEnv:
             "safety": self.controller.safety.report,
         }
         return self.observe(), info
+
+    def apply(self, command: Command) -> bool:
+        """Turn ``command`` into new servo targets (IK, safety filter); False if the filter rejected it.
+
+        ``step`` is ``apply`` then ``advance`` over one control period; a node that publishes
+        state between physics steps (the robot node, at 100 Hz) calls the two itself.
+        """
+        accepted = self.controller.command(command, self.data.qpos[self._arm_q].copy())
+        self._apply_targets()
+        return accepted
+
+    def advance(self, nstep: int) -> None:
+        """Simulate ``nstep`` physics steps holding the current targets."""
+        mujoco.mj_step(self.model, self.data, nstep=nstep)
+        mujoco.mj_forward(self.model, self.data)  # observations of the state reached, not of the last substep
+
+    @property
+    def arm_qpos(self) -> np.ndarray:
+        """Indices of the arm joints in ``data.qpos``."""
+        return self._arm_q
+
+    @property
+    def arm_qvel(self) -> np.ndarray:
+        """Indices of the arm joints in ``data.qvel`` (and ``qfrc_*``)."""
+        return self._arm_dof
+
+    @property
+    def finger_qpos(self) -> np.ndarray:
+        return self._finger_q
 
     def _apply_targets(self) -> None:
         self.data.ctrl[self._arm_act] = self.controller.joint_target

@@ -33,7 +33,18 @@ import yaml
 from roboreel.control.tasks.bddl import WrittenPredicate, build_task, load_bddl, make_region, read_task_text
 from roboreel.control.tasks.spec import Entity, Region, TaskSpec, TaskSpecError
 
-_FIELDS = ("name", "language", "fixtures", "objects", "objects_of_interest", "regions", "init", "goal", "extra")
+_FIELDS = (
+    "name",
+    "language",
+    "fixtures",
+    "objects",
+    "objects_of_interest",
+    "regions",
+    "init",
+    "goal",
+    "extra",
+    "robot_x",
+)
 _REQUIRED = ("name", "language", "fixtures", "goal")
 _REGION_FIELDS = ("target", "ranges", "yaw")
 _PREDICATE = re.compile(r"\s*(?P<name>\w+)\s*\((?P<args>[^()]*)\)\s*")
@@ -54,6 +65,8 @@ def task_to_dict(spec: TaskSpec) -> dict[str, Any]:
     }
     if spec.extra:
         data["extra"] = dict(spec.extra)
+    if spec.robot_x is not None:
+        data["robot_x"] = spec.robot_x
     return data
 
 
@@ -78,6 +91,7 @@ def task_from_dict(data: dict[str, Any], source: str) -> TaskSpec:
         goal=_predicates(data["goal"], "goal", source),
         source=source,
         extra=_string_mapping(data.get("extra", {}), "extra", source),
+        robot_x=_number(data["robot_x"], "robot_x", source) if "robot_x" in data else None,
     )
 
 

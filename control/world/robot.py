@@ -67,6 +67,9 @@ def add_panda(scene: mujoco.MjSpec, base_pos: tuple[float, float, float], names:
         body.gravcomp = 1.0
     frame = scene.worldbody.add_frame(pos=list(base_pos))
     scene.attach(robot, frame=frame, prefix=names.prefix)
+    # The scene's XML (attached to episodes so they can be re-simulated) names the robot's meshes by file name:
+    # it compiles on its own only if it says where they are. The scene has no other mesh files.
+    scene.meshdir = robot.meshdir
     arm = zip(names.arm_joints, names.arm_actuators, panda.KP, panda.KD, panda.EFFORT, panda.LOWER, panda.UPPER,
               strict=True)
     for joint, actuator, kp, kd, effort, lower, upper in arm:
