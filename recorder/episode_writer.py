@@ -176,8 +176,11 @@ class EpisodeWriter:
         *,
         log_time: int | None = None,
         publish_time: int | None = None,
+        sequence: int | None = None,
     ) -> None:
-        """Append an encoded message of type ``type_name``; times default to now."""
+        """Append an encoded message of type ``type_name``; times default to now. ``sequence`` keeps the
+        publisher's own sequence number (a recorder's gaps then show in the file); by default messages are
+        numbered per channel."""
         if log_time is None:
             log_time = time.time_ns()
         if publish_time is None:
@@ -193,7 +196,8 @@ class EpisodeWriter:
                 self._flush_lane(lane)  # cut before, not after, the message that would overflow
             if not lane.pending:
                 lane.opened_at = time.monotonic()
-            lane.pending.append((channel.id, log_time, publish_time, data, channel.sequence))
+            number = channel.sequence if sequence is None else sequence
+            lane.pending.append((channel.id, log_time, publish_time, data, number))
             channel.sequence += 1
             channel.count += 1
             lane.nbytes += size

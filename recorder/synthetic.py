@@ -17,26 +17,18 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 
+from roboreel.schemas import builders as build
 from roboreel.schemas import codec
 from roboreel.schemas.episode_meta import EpisodeMetadata
-from roboreel.schemas.messages import (
-    Action,
-    CameraCalibration,
-    CompressedImage,
-    JointStates,
-    ObjectStates,
-    PoseInFrame,
-    RawImage,
-    SimState,
-    TaskStatus,
-)
+from roboreel.schemas.messages import JointStates, PoseInFrame, SimState
 
 from .episode_writer import EpisodeWriter
 
 JOINTS = [f"panda_joint{i}" for i in range(1, 8)] + ["panda_finger_joint1", "panda_finger_joint2"]
+#: OpenCV's default JPEG quality, which synthetic episodes have always used.
+JPEG_QUALITY = 95
 
 
 @dataclass(frozen=True)
@@ -75,79 +67,32 @@ def _frame(step: int, size: int, rng: np.random.Generator) -> np.ndarray:
 
 def _camera_messages(step: int, stamp: int, spec: SyntheticSpec, rng: np.random.Generator) -> dict[str, object]:
     rgb = _frame(step, spec.image_size, rng)
-    prefix = f"{spec.robot}/cameras/{spec.camera}"
-    out: dict[str, object] = {}
-    if spec.jpeg:
-        ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-        assert ok
-        image = CompressedImage(frame_id=spec.camera, format="jpeg", data=jpeg.tobytes())
-        out[f"{prefix}/rgb/compressed"] = image
-    else:
-        image = RawImage(
-            frame_id=spec.camera,
-            width=spec.image_size,
-            height=spec.image_size,
-            encoding="rgb8",
-            step=3 * spec.image_size,
-            data=rgb.tobytes(),
-        )
-        out[f"{prefix}/rgb"] = image
     depth_mm = (1000 + 10 * rgb[..., 0].astype(np.uint16)).astype("<u2")
-    depth = RawImage(
-        frame_id=spec.camera,
-        width=spec.image_size,
-        height=spec.image_size,
-        encoding="16UC1",
-        step=2 * spec.image_size,
-        data=depth_mm.tobytes(),
-    )
-    out[f"{prefix}/depth"] = depth
     f = spec.image_size / (2 * math.tan(math.radians(45) / 2))
     c = spec.image_size / 2
-    calib = CameraCalibration(
-        frame_id=spec.camera,
-        width=spec.image_size,
-        height=spec.image_size,
-        distortion_model="plumb_bob",
-        D=[0.0] * 5,
-        K=[f, 0, c, 0, f, c, 0, 0, 1],
-        R=[1, 0, 0, 0, 1, 0, 0, 0, 1],
-        P=[f, 0, c, 0, 0, f, c, 0, 0, 0, 1, 0],
-    )
-    out[f"{prefix}/calibration"] = calib
-    for msg in out.values():
-        codec.set_ns(msg.timestamp, stamp)  # type: ignore[attr-defined]
-    return out
+    k = np.array([[f, 0.0, c], [0.0, f, c], [0.0, 0.0, 1.0]])
+    quality = JPEG_QUALITY if spec.jpeg else None
+    return dict(build.camera_frame(spec.robot, spec.camera, rgb, depth_mm, k, stamp, jpeg_quality=quality))
 
 
 def _control_messages(t: float, stamp: int, obs_stamp: int, spec: SyntheticSpec, success: bool) -> dict[str, object]:
-    action = Action(
-        space="ee_delta",
-        values=[0.01 * math.cos(t), 0.01 * math.sin(t), 0.0, 0.0, 0.0, 0.0],
-        gripper=1.0 if t > spec.duration_s / 2 else -1.0,
-        source="scripted",
-    )
-    codec.set_ns(action.obs_stamp, obs_stamp)
+    values = [0.01 * math.cos(t), 0.01 * math.sin(t), 0.0, 0.0, 0.0, 0.0]
+    gripper = 1.0 if t > spec.duration_s / 2 else -1.0
     sim = SimState(
         qpos=codec.tensor([0.3 * math.sin(t + i) for i in range(16)]),
         qvel=codec.tensor([0.3 * math.cos(t + i) for i in range(15)]),
         act=codec.tensor([]),
         time=t,
     )
-    objects = ObjectStates(frame_id="world")
-    cube = objects.objects.add(name="cube_1")
-    cube.pose.position.x, cube.pose.position.z, cube.pose.orientation.w = 0.5, 0.02 + (0.1 if success else 0.0), 1.0
-    status = TaskStatus(task_id="synthetic_lift", success=success)
-    status.predicates.add(predicate="Up(cube_1)", value=success)
-    out = {
-        f"{spec.robot}/action": action,
-        f"{spec.robot}/sim_state": sim,
-        f"{spec.robot}/object_states": objects,
-        f"{spec.robot}/task_status": status,
+    cube = (0.5, 0.0, 0.02 + (0.1 if success else 0.0), 1.0, 0.0, 0.0, 0.0)
+    return {
+        f"{spec.robot}/action": build.make_action(
+            "ee_delta", values, gripper, stamp=stamp, obs_stamp=obs_stamp, source="scripted"
+        ),
+        f"{spec.robot}/sim_state": build.stamped(sim, stamp),
+        f"{spec.robot}/object_states": build.object_states({"cube_1": cube}, stamp),
+        f"{spec.robot}/task_status": build.task_status("synthetic_lift", {"Up(cube_1)": success}, stamp),
     }
-    for msg in out.values():
-        codec.set_ns(msg.timestamp, stamp)  # type: ignore[attr-defined]
-    return out
 
 
 def write_synthetic_episode(

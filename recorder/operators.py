@@ -1,0 +1,56 @@
+"""A teleop device (keyboard, SpaceMouse, an earlier episode) as the operator of a recording session.
+
+Each control step the device is polled once (it never blocks): its raw input is recorded
+on ``teleop/command``, mapped to an ``ee_delta`` action with the configured scales (a
+replay sends the exact recorded action instead), and its buttons, turned from levels into
+presses, end the episode: success, failure, discard, or save the ring buffer. Episodes
+start at the robot's reset, so the ``start`` button needs no action here.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..schemas.operator import Decision, Observation
+from .devices.base import ActionSource, Button, ButtonLatch, Device, TeleopMapping
+
+#: Presses that end the episode (or save the ring buffer), first match wins.
+_EVENTS = (Button.DISCARD, Button.FAILURE, Button.SUCCESS, Button.SAVE)
+
+
+class DeviceOperator:
+    def __init__(self, device: Device, mapping: TeleopMapping | None = None) -> None:
+        self.device = device
+        self.mapping = mapping or TeleopMapping()
+        self.name = device.name
+        self.source = "replay" if isinstance(device, ActionSource) else "teleop"
+        self._latch = ButtonLatch()
+        self.bad_inputs = 0  # NaN or inf from the device: held still, never sent
+        self.last_error = ""
+
+    def begin(self, seed: int, info: dict) -> None:
+        self._latch = ButtonLatch()
+
+    def act(self, observation: Observation) -> Decision:
+        cmd = self.device.poll(time.time_ns())
+        if cmd is None:
+            return Decision()
+        pressed = self._latch.update(cmd.buttons)
+        event = next((str(b) for b in _EVENTS if b in pressed), None)
+        exact = self.device.next_action() if isinstance(self.device, ActionSource) else None
+        if exact is not None:
+            command = (exact.space, np.asarray(exact.values, dtype=float), exact.gripper)
+        else:
+            try:
+                values, gripper = self.mapping.to_action(cmd)
+            except ValueError as exc:
+                self.bad_inputs += 1
+                self.last_error = str(exc)
+                return Decision(teleop=cmd, event=event)
+            command = ("ee_delta", values, gripper)
+        return Decision(command=command, teleop=cmd, event=event)
+
+    def close(self) -> None:
+        self.device.close()

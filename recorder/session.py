@@ -1,0 +1,197 @@
+"""A recording session: episode after episode of an operator driving a robot node, written by a recorder node.
+
+Everything goes through Zenoh, so the robot may run in this process or on another
+machine: the session resets the robot through its ``reset`` service, reads what to
+attach (model XML, task) from its ``info`` service, waits for each new observation
+(``<robot>/sim_state`` and ``<robot>/task_status``), asks the operator for a decision
+and publishes the command on ``<robot>/command`` with the observation's stamp as its
+``obs_stamp``. The operator may be a person behind a device, the task's scripted
+expert, or an earlier episode; whatever it is, it answers the ``Operator`` protocol.
+The operator ends an episode: success, failure, discard (deleted), or the step budget
+runs out (a failure, kept and labelled).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import threading
+import time
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import zenoh
+
+from ..schemas import codec
+from ..schemas.builders import make_action
+from ..schemas.episode_meta import EpisodeMetadata
+from ..schemas.operator import Observation, Operator
+from ..schemas.transport import Publishers, Received, Subscriber, TransportError, call
+from .recorder_node import EpisodeCounts, RecorderNode
+
+
+@dataclass(frozen=True)
+class SessionConfig:
+    task: str
+    episodes: int
+    seed: int = 0
+    robot: str = "panda"
+    max_steps: int = 2000  # per episode; running out is a failure
+    operator_name: str = ""
+    observation_timeout: float = 5.0  # s without a new observation: the robot is gone
+
+
+@dataclass
+class EpisodeResult:
+    episode_id: str
+    seed: int
+    outcome: str
+    steps: int
+    seconds: float
+    path: str | None  # None when discarded
+    counts: EpisodeCounts = field(default_factory=EpisodeCounts)
+    reason: str = ""
+
+
+def episode_id_for(task: str, seed: int) -> str:
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "__", task)
+    return f"{safe}-s{seed:04d}-{uuid.uuid4().hex[:6]}"
+
+
+class RecordingSession:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        recorder: RecorderNode,
+        operator: Operator,
+        config: SessionConfig,
+        *,
+        on_step: Callable[[EpisodeResult, RecorderNode], None] | None = None,
+    ) -> None:
+        self.config = config
+        self.recorder = recorder
+        self.operator = operator
+        self._session = session
+        self._on_step = on_step
+        self._publishers = Publishers(session)
+        self.saved: list[Path] = []  # ring-buffer episodes written on the operator's "save"
+        self._latest: dict[str, Received] = {}
+        self._fresh = threading.Condition()
+        prefix = config.robot
+        self._subscribers = [
+            Subscriber(session, f"{prefix}/{stream}", self._on_observation, queue_size=64)
+            for stream in ("sim_state", "task_status")
+        ]
+
+    def _on_observation(self, received: Received) -> None:
+        with self._fresh:
+            self._latest[received.topic.rsplit("/", 1)[-1]] = received
+            self._fresh.notify_all()
+
+    def _next_observation(self, after: int, step: int) -> Observation:
+        deadline = time.monotonic() + self.config.observation_timeout
+        with self._fresh:
+            while True:
+                sim = self._latest.get("sim_state")
+                if sim is not None and sim.stamp_ns is not None and sim.stamp_ns > after:
+                    status = self._latest.get("task_status")
+                    task_status = status.message if status is not None and status.stamp_ns == sim.stamp_ns else None
+                    return Observation(sim.stamp_ns, sim.message, task_status, step)
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TransportError(
+                        f"no observation from {self.config.robot} for {self.config.observation_timeout:.0f} s; "
+                        "is the robot node running (reel robot) and connected (reel router)?"
+                    )
+                self._fresh.wait(left)
+
+    def _call(self, service: str, payload: dict | None = None) -> dict:
+        key = f"{self.config.robot}/service/{service}"
+        return json.loads(call(self._session, key, json.dumps(payload or {}).encode(), timeout=30.0))
+
+    def run(self) -> list[EpisodeResult]:
+        return [self.record_episode(self.config.seed + i) for i in range(self.config.episodes)]
+
+    def record_episode(self, seed: int) -> EpisodeResult:
+        info = self._call("info")
+        meta = EpisodeMetadata(
+            episode_id=episode_id_for(info["task"], seed),
+            task_id=info["task"],
+            language_instruction=info["language"],
+            robot=self.config.robot,
+            source=self.operator.source,
+            operator=self.config.operator_name or self.operator.name,
+            seed=seed,
+        )
+        # The task rebuilds the exact model (PandaEnv(load_task_file("task.yaml"))); the XML is MuJoCo's own
+        # description of it, readable anywhere, though its printed numbers round (about 1e-5 m after a second).
+        attachments = {
+            "task.yaml": (info["task_yaml"].encode(), "application/yaml"),
+            "model.xml": (info["model_xml"].encode(), "application/xml"),
+        }
+        self.operator.begin(seed, info)
+        reset = self._call("reset", {"seed": seed})
+        started = time.monotonic()
+        self.recorder.start(meta, attachments, since=(self.config.robot, reset["stamp_ns"]))
+        result = EpisodeResult(meta.episode_id, seed, "failure", 0, 0.0, None)
+        stamp = reset["stamp_ns"] - 1  # the reset's own observation is the first one to answer
+        try:
+            event = self._drive(result, stamp)
+        except BaseException:
+            path, counts = self.recorder.finish("failure", reason="the recording was interrupted")
+            result.path, result.counts = str(path), counts
+            raise
+        result.seconds = time.monotonic() - started
+        if event == "discard":
+            result.outcome, result.counts = "discarded", self.recorder.discard()
+            return result
+        result.outcome = event if event in ("success", "failure") else "failure"
+        path, counts = self.recorder.finish(result.outcome, reason=result.reason)
+        result.path, result.counts = str(path), counts
+        return result
+
+    def _drive(self, result: EpisodeResult, stamp: int) -> str:
+        """Observation, decision, command, until the operator ends the episode; returns the ending event."""
+        for step in range(self.config.max_steps):
+            observation = self._next_observation(stamp, step)
+            stamp = observation.stamp
+            decision = self.operator.act(observation)
+            if decision.teleop is not None:
+                codec.set_ns(decision.teleop.timestamp, time.time_ns())  # type: ignore[attr-defined]
+                self._publishers.put("teleop/command", decision.teleop)
+            if decision.command is not None:
+                self._send(decision.command, stamp)
+            result.steps = step + 1
+            if self._on_step is not None:
+                self._on_step(result, self.recorder)
+            if decision.event == "save":
+                self._save_ring(result)
+            if decision.event in ("success", "failure", "discard"):
+                result.reason = decision.reason
+                return decision.event
+        result.reason = f"ran out of steps ({self.config.max_steps})"
+        return "failure"
+
+    def _save_ring(self, result: EpisodeResult) -> None:
+        meta = EpisodeMetadata(
+            episode_id=f"{result.episode_id}-ring-{result.steps}",
+            task_id=self.config.task,
+            robot=self.config.robot,
+            source=self.operator.source,
+            seed=result.seed,
+        )
+        self.saved.append(self.recorder.save_ring(meta))
+
+    def _send(self, command: tuple[str, np.ndarray, float], obs_stamp: int) -> None:
+        space, values, gripper = command
+        source = self.operator.source
+        msg = make_action(space, values, gripper, stamp=time.time_ns(), obs_stamp=obs_stamp, source=source)
+        self._publishers.put(f"{self.config.robot}/command", msg)
+
+    def close(self) -> None:
+        for sub in self._subscribers:
+            sub.close()
+        self._publishers.close()
