@@ -1,0 +1,122 @@
+"""``reel router`` and ``reel robot``: the nodes a lab starts as their own processes."""
+
+from __future__ import annotations
+
+import argparse
+import threading
+import time
+
+from roboreel.control.robot_node import RobotNode, RobotNodeConfig
+from roboreel.schemas.transport import DEFAULT_ROUTER, node_session, open_router
+
+from .render import console, table
+
+
+def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--router",
+        default=DEFAULT_ROUTER,
+        help=f"the router a node started on its own connects to (default {DEFAULT_ROUTER}, started by `reel router`)",
+    )
+    parser.add_argument(
+        "--zenoh-config",
+        metavar="FILE",
+        help="a Zenoh JSON5 config used as is instead of the loopback default (networks, TLS, access control)",
+    )
+
+
+def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of the simulated robot, shared by `reel robot` and `reel record`."""
+    parser.add_argument("--task", required=True, help="built-in task name or task file (.bddl, .yaml, .toml)")
+    parser.add_argument("--robot", default="panda", help="topic prefix of the robot (default panda)")
+    parser.add_argument(
+        "--cameras", default="", help="comma-separated cameras to publish: agentview, eye_in_hand, side (default none)"
+    )
+    parser.add_argument("--image-size", type=int, default=128, help="camera width and height in pixels")
+    parser.add_argument("--raw-images", action="store_true", help="publish raw rgb8 frames instead of JPEG")
+    parser.add_argument("--state-hz", type=float, default=100.0, help="joint state rate (default 100)")
+    parser.add_argument(
+        "--speed", type=float, default=1.0, help="simulated seconds per wall second (default 1: real time)"
+    )
+
+
+def robot_config(args: argparse.Namespace, seed: int = 0) -> RobotNodeConfig:
+    cameras = tuple(c for c in args.cameras.split(",") if c)
+    return RobotNodeConfig(
+        task=args.task,
+        robot=args.robot,
+        cameras=cameras,
+        image_size=args.image_size,
+        jpeg=not args.raw_images,
+        state_hz=args.state_hz,
+        speed=args.speed,
+        seed=seed,
+    )
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    router = subparsers.add_parser(
+        "router",
+        help="run the Zenoh router that separately started nodes connect to",
+        description="Run a Zenoh router (loopback only unless --zenoh-config says otherwise) until Ctrl-C.",
+    )
+    router.add_argument("--listen", default=DEFAULT_ROUTER, help=f"endpoint to listen on (default {DEFAULT_ROUTER})")
+    router.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 config used as is")
+    router.add_argument("--duration", type=float, help="stop after this many seconds (default: run until Ctrl-C)")
+    router.set_defaults(run=run_router)
+
+    robot = subparsers.add_parser(
+        "robot",
+        help="run the simulated Panda as a node: state and cameras out, commands in",
+        description="Run the simulated robot in real time behind Zenoh topics (<robot>/joint_states, ee_pose, "
+        "gripper, cameras/*, object_states, task_status, sim_state, action) until Ctrl-C. It holds its pose "
+        "until commands arrive on <robot>/command; services <robot>/service/reset|state|info.",
+    )
+    add_robot_arguments(robot)
+    robot.add_argument("--seed", type=int, default=0, help="seed of the first reset")
+    robot.add_argument("--duration", type=float, help="stop after this many seconds (default: run until Ctrl-C)")
+    add_zenoh_arguments(robot)
+    robot.set_defaults(run=run_robot)
+
+
+def _wait(duration: float | None) -> None:
+    """Block for ``duration`` seconds, or until Ctrl-C (which the caller's finally clause turns into a clean stop)."""
+    end = None if duration is None else time.monotonic() + duration
+    while end is None or time.monotonic() < end:
+        time.sleep(0.2 if end is None else max(0.0, min(0.2, end - time.monotonic())))
+
+
+def run_router(args: argparse.Namespace) -> int:
+    session = open_router(args.listen, args.zenoh_config)
+    console.print(f"router listening on {args.listen}" if not args.zenoh_config else f"router up ({args.zenoh_config})")
+    try:
+        _wait(args.duration)
+    finally:
+        session.close()
+    return 0
+
+
+def run_robot(args: argparse.Namespace) -> int:
+    session = node_session(args.zenoh_config, args.router)
+    node = RobotNode(session, robot_config(args, args.seed))
+    stop = threading.Event()
+    thread = threading.Thread(target=node.run, args=(stop,), name="robot", daemon=True)
+    thread.start()
+    console.print(f"robot {args.robot} running {node.env.task.name} (connected to {args.router}); Ctrl-C stops it")
+    try:
+        _wait(args.duration)
+    finally:
+        stop.set()
+        thread.join(timeout=10)
+        node.close()
+        session.close()
+        s = node.stats
+        console.print(
+            table(
+                f"robot {args.robot}",
+                ["control steps", "commands applied", "rejected", "malformed", "late steps", "resets"],
+                [(s.control_steps, s.commands_applied, s.commands_rejected, s.commands_malformed, s.late_steps,
+                  s.resets)],
+            )
+        )
+    return 0

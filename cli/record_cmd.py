@@ -1,0 +1,154 @@
+"""``reel record``: demonstrations from a device (or the scripted expert) into episodes."""
+
+from __future__ import annotations
+
+import argparse
+import threading
+import time
+from contextlib import ExitStack
+from pathlib import Path
+
+from rich.live import Live
+
+from roboreel.control.experts.operator import ExpertOperator
+from roboreel.control.robot_node import RobotNode
+from roboreel.recorder.devices import KeyboardDevice, ReplayDevice, SpaceMouseDevice
+from roboreel.recorder.operators import DeviceOperator
+from roboreel.recorder.recorder_node import RecorderNode
+from roboreel.recorder.session import EpisodeResult, RecordingSession, SessionConfig
+from roboreel.replay.actions import recorded_actions
+from roboreel.schemas.operator import Operator
+from roboreel.schemas.transport import node_session, open_session
+
+from .node_cmd import add_robot_arguments, add_zenoh_arguments, robot_config
+from .render import console, table
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    record = subparsers.add_parser(
+        "record",
+        help="record demonstrations into episodes",
+        description="Record EPISODES demonstrations of TASK into DIR, one MCAP episode each. The robot, the "
+        "device and the recorder run in this process (no router needed), or, with --robot-remote, the robot "
+        "is a `reel robot` node reached through the router. The operator marks each episode success, failure "
+        "or discard (deleted); the scripted expert marks its own.",
+    )
+    add_robot_arguments(record)
+    record.add_argument(
+        "--device",
+        required=True,
+        help=f"who operates: {', '.join(DEVICES)} (replay:EPISODE.mcap replays an earlier episode's actions)",
+    )
+    record.add_argument("--episodes", type=int, default=1)
+    record.add_argument("--out", required=True, type=Path, help="dataset directory")
+    record.add_argument("--seed", type=int, default=0, help="seed of the first episode (then seed + 1, ...)")
+    record.add_argument("--max-steps", type=int, default=3000, help="control steps per episode before it fails")
+    record.add_argument("--operator", default="", help="operator name written into the episodes")
+    record.add_argument(
+        "--ring", type=float, default=0.0, metavar="SECONDS", help="keep the last SECONDS in memory; the device's "
+        "save button writes them into an episode of their own"
+    )
+    record.add_argument(
+        "--robot-remote", action="store_true", help="record a robot node started elsewhere (`reel robot`)"
+    )
+    add_zenoh_arguments(record)
+    record.set_defaults(run=run_record)
+
+
+DEVICES = ("scripted", "keyboard", "spacemouse", "replay:EPISODE.mcap")
+
+
+def _operator(args: argparse.Namespace) -> Operator:
+    name, _, argument = args.device.partition(":")
+    if name == "scripted":
+        return ExpertOperator(args.task)
+    if name == "keyboard":
+        return DeviceOperator(KeyboardDevice())
+    if name == "spacemouse":
+        return DeviceOperator(SpaceMouseDevice())
+    if name == "replay" and argument:
+        return DeviceOperator(ReplayDevice(*recorded_actions(argument, f"{args.robot}/action")))
+    raise ValueError(f"unknown device {args.device!r}; use one of {', '.join(DEVICES)}")
+
+
+def _status(result: EpisodeResult, recorder: RecorderNode, started: float, total: int, index: int) -> str:
+    counts = recorder.topic_counts()
+    dropped = sum(c.dropped for c in counts.values())
+    gaps = sum(c.gaps for c in counts.values())
+    elapsed = time.monotonic() - started
+    rates = {t.split("/", 1)[-1]: c.received for t, c in counts.items() if t.endswith(("joint_states", "sim_state"))}
+    rate_text = "  ".join(f"{name} {n / max(elapsed, 1e-9):.0f}/s" for name, n in rates.items())
+    return (
+        f"episode {index + 1}/{total}  {elapsed:5.1f} s  step {result.steps}  {rate_text}  "
+        f"dropped {dropped}  gaps {gaps}"
+    )
+
+
+def run_record(args: argparse.Namespace) -> int:
+    with ExitStack() as stack:
+        if args.robot_remote:
+            session = node_session(args.zenoh_config, args.router)
+        else:
+            session = open_session(config_file=args.zenoh_config)
+        stack.callback(session.close)
+        if not args.robot_remote:
+            robot = RobotNode(session, robot_config(args, args.seed))
+            stop = threading.Event()
+            thread = threading.Thread(target=robot.run, args=(stop,), name="robot", daemon=True)
+            thread.start()
+            stack.callback(robot.close)
+            stack.callback(thread.join, 10)
+            stack.callback(stop.set)
+        recorder = RecorderNode(session, args.out, (f"{args.robot}/**", "teleop/**"), ring_seconds=args.ring)
+        stack.callback(recorder.close)
+        operator = _operator(args)
+        config = SessionConfig(args.task, args.episodes, args.seed, args.robot, args.max_steps, args.operator)
+        results: list[EpisodeResult] = []
+        with Live(console=console, transient=True, refresh_per_second=4) as live:
+            started = [time.monotonic()]
+
+            def on_step(result: EpisodeResult, rec: RecorderNode) -> None:
+                if result.steps == 1:
+                    started[0] = time.monotonic()
+                if result.steps % 5 == 0:
+                    live.update(_status(result, rec, started[0], args.episodes, len(results)))
+
+            recording = RecordingSession(session, recorder, operator, config, on_step=on_step)
+            stack.callback(recording.close)
+            for i in range(args.episodes):
+                result = recording.record_episode(args.seed + i)
+                results.append(result)
+                console.print(
+                    f"{result.episode_id}: {result.outcome} after {result.steps} steps ({result.seconds:.1f} s)"
+                    + (f" - {result.reason}" if result.reason else "")
+                )
+        _summary(results, recording.saved)
+    return 0
+
+
+def _summary(results: list[EpisodeResult], saved: list[Path]) -> None:
+    kept = [r for r in results if r.outcome != "discarded"]
+    successes = sum(r.outcome == "success" for r in results)
+    dropped = sum(sum(r.counts.dropped.values()) for r in results)
+    gaps = sum(sum(r.counts.gaps.values()) for r in results)
+    mean_steps = sum(r.steps for r in results) / max(1, len(results))
+    console.print(
+        table(
+            "recording",
+            ["episodes", "kept", "success rate", "mean steps", "messages", "dropped", "gaps"],
+            [
+                (
+                    len(results),
+                    len(kept),
+                    f"{successes / max(1, len(results)):.0%}",
+                    f"{mean_steps:.0f}",
+                    sum(r.counts.total for r in results),
+                    dropped,
+                    gaps,
+                )
+            ],
+            right=["episodes", "kept", "success rate", "mean steps", "messages", "dropped", "gaps"],
+        )
+    )
+    for path in saved:
+        console.print(f"ring buffer saved to {path}")

@@ -1,0 +1,116 @@
+"""``reel record-video``: record an RGB-D video episode (rgb + depth + calibration, no actions)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from roboreel.recorder import video as recorder_video
+from roboreel.recorder.video import VideoCaptureError, VideoSource, VideoSourceError, record_video
+from roboreel.replay.episode_reader import EpisodeReader
+
+from .render import console, errors, human_bytes, table
+
+SOURCE_FORMS = f"sim:TASK | {recorder_video.SOURCE_FORMS}"
+
+
+def open_video_source(
+    text: str, *, frames: int | None = None, fps: float | None = None, image_size: int = 128, seed: int = 0
+) -> VideoSource:
+    """The source ``text`` names: ``sim:TASK`` is the simulated demonstrator, the rest ``recorder.video``'s sources.
+
+    ``frames``: the simulated demonstration is paced to fill that many frames (default 60
+    at 10 fps); a folder gives all of its frames and a camera streams until stopped.
+    """
+    kind, _, task = text.partition(":")
+    if kind == "sim":
+        if not task:
+            raise VideoSourceError(f"{text!r}: name the task, e.g. sim:pick_place_cube (reel task list lists them)")
+        from roboreel.control.video_demo import SimDemonstrator  # imports MuJoCo and the task library: only when asked
+
+        return SimDemonstrator(task, frames=frames or 60, fps=fps or 10.0, image_size=image_size, seed=seed)
+    if kind not in recorder_video.SOURCE_KINDS:
+        raise VideoSourceError(f"unknown video source {text!r}; use {SOURCE_FORMS}")
+    return recorder_video.open_source(text, fps=fps)
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    video = subparsers.add_parser(
+        "record-video",
+        help="record an RGB-D video episode (rgb, depth, calibration; no actions) for video imitation",
+        description=(
+            "Record one video episode into --out: JPEG colour, 16-bit millimetre depth and the camera "
+            "calibration, plus ground truth where the source has it (object poses, goal predicates, "
+            "segmentation and camera pose in simulation). Sources: "
+            "sim:TASK, a floating hand performing TASK's placement goals seen by a 'demo' camera; "
+            "folder:PATH, exported frames (rgb/N.jpg|png, depth/N.png|npy in mm|m, and intrinsics.json "
+            "or Record3D's metadata.json); realsense[:SERIAL], a live Intel RealSense (pip install "
+            "pyrealsense2), recording until --frames or Ctrl-C."
+        ),
+    )
+    video.add_argument("--source", required=True, metavar="SOURCE", help=SOURCE_FORMS)
+    video.add_argument("--out", required=True, type=Path, metavar="DIR", help="dataset directory for the episode")
+    video.add_argument(
+        "--frames",
+        type=int,
+        metavar="N",
+        help="frames to record (sim: the demonstration is paced to fill them, default 60; "
+        "folder: the first N, default all; realsense: default until Ctrl-C)",
+    )
+    video.add_argument(
+        "--fps", type=float, metavar="F", help="frame rate (sim default 10; overrides a folder's; realsense default 30)"
+    )
+    video.add_argument("--image-size", type=int, default=128, metavar="PX", help="sim: square image size (default 128)")
+    video.add_argument("--seed", type=int, default=0, help="sim: seed of the initial layout (default 0)")
+    video.add_argument("--jpeg-quality", type=int, default=90, metavar="Q", help="JPEG quality 1-100 (default 90)")
+    video.add_argument("--episode-id", metavar="ID", help="episode id (default: video-<date>-<time>-<random>)")
+    video.set_defaults(run=run_record_video)
+
+
+def _summary(path: Path, rgb_topic: str) -> list[tuple[str, object]]:
+    with EpisodeReader(path) as reader:
+        meta = reader.metadata
+        info = next((t for t in reader.topics() if t.topic == rgb_topic), None)
+    frames, seconds = (info.count, info.duration_s) if info else (0, 0.0)
+    return [
+        ("frames", frames),
+        ("duration", f"{seconds:.2f} s"),
+        ("outcome", meta.outcome if meta else "unknown"),
+        ("size", human_bytes(path.stat().st_size)),
+        ("file", path),
+    ]
+
+
+def run_record_video(args: argparse.Namespace) -> int:
+    if args.frames is not None and args.frames < 1:
+        raise ValueError("--frames must be at least 1")
+    if not 1 <= args.jpeg_quality <= 100:
+        raise ValueError("--jpeg-quality must be between 1 and 100")
+    source = open_video_source(
+        args.source, frames=args.frames, fps=args.fps, image_size=args.image_size, seed=args.seed
+    )
+    info = source.info
+    total = args.frames or info.frame_count
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    failure: VideoCaptureError | None = None
+    with Progress(*columns, console=console, transient=True) as progress:
+        bar = progress.add_task(f"recording {info.description}", total=total)
+        try:
+            path = record_video(
+                source,
+                args.out,
+                episode_id=args.episode_id,
+                max_frames=args.frames,
+                jpeg_quality=args.jpeg_quality,
+                progress=lambda n: progress.update(bar, completed=n),
+            )
+        except VideoCaptureError as exc:
+            failure, path = exc, exc.path
+    rows = _summary(path, f"{info.prefix}/cameras/{info.camera}/rgb/compressed")
+    console.print(table(f"video episode from {info.description}", ["", "value"], rows))
+    if failure is not None:
+        errors.print(f"reel: error: {failure}", soft_wrap=True)
+        return 1
+    return 0

@@ -1,0 +1,234 @@
+"""Recording over Zenoh with real nodes: in one process, and as separate processes killed with SIGKILL.
+
+The robot node steps the real MuJoCo Panda and the scripted expert operates it through
+the published state, exactly as `reel record` does; the simulation runs faster than real
+time (``--speed``) to keep the tests short.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from roboreel.cli.main import main
+from roboreel.control.env import PandaEnv
+from roboreel.control.tasks.loader import load_task_file
+from roboreel.replay.check import check_episode
+from roboreel.replay.episode_reader import EpisodeReader
+from roboreel.replay.index import scan
+from roboreel.schemas import codec
+from roboreel.schemas.transport import Subscriber, open_session
+
+TASK = "pick_place_cube"
+_PORTS = itertools.count(17600)
+REEL = [sys.executable, "-m", "roboreel.cli.main"]
+
+
+def _sequences(path: Path) -> dict[str, list[int]]:
+    """MCAP sequence numbers per topic, in log-time order (the recorder keeps the publishers' numbers)."""
+    out: dict[str, list[int]] = {}
+    with open(path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
+            out.setdefault(channel.topic, []).append(message.sequence)
+    return out
+
+
+def _assert_complete(path: Path) -> None:
+    """Every sequence number between a topic's first and last recorded message is in the episode."""
+    for topic, seqs in _sequences(path).items():
+        if topic.startswith(("episode/", "recorder/")):
+            continue
+        assert sorted(seqs) == list(range(min(seqs), max(seqs) + 1)), f"{path.name}: {topic} is missing messages"
+
+
+def _assert_actions_answer_recorded_observations(path: Path) -> None:
+    with EpisodeReader(path) as episode:
+        observed = {record.publish_time for record in episode.iter_raw(["panda/sim_state"])}
+        actions = [record.message for record in episode.messages(["panda/action"])]
+    assert actions, f"{path.name} has no actions"
+    stamps = [codec.to_ns(a.obs_stamp) for a in actions]
+    assert all(s in observed for s in stamps), "an action answers an observation that is not in the episode"
+
+
+def test_record_in_one_process_writes_checked_successful_episodes(tmp_path):
+    out = tmp_path / "demos"
+    code = main(
+        ["record", "--task", TASK, "--device", "scripted", "--episodes", "2", "--out", str(out), "--speed", "4"]
+    )
+    assert code == 0
+    episodes = sorted(out.glob("*.mcap"))
+    assert len(episodes) == 2
+    for path in episodes:
+        problems = check_episode(path)
+        assert not problems, problems
+        _assert_complete(path)
+        _assert_actions_answer_recorded_observations(path)
+        with EpisodeReader(path) as episode:
+            assert episode.metadata.outcome == "success"
+            assert episode.metadata.source == "scripted"
+            topics = {t.topic for t in episode.topics()}
+            assert {"panda/joint_states", "panda/sim_state", "panda/action", "teleop/command"} <= topics
+            assert "model.xml" in episode.attachments()
+    index = scan(out)
+    assert index.height == 2 and set(index["outcome"]) == {"success"}
+    _assert_resimulates(episodes[0], tmp_path)
+
+
+def _assert_resimulates(path: Path, tmp_path: Path) -> None:
+    """From the attached task, two consecutive sim_states: one control period of physics from the first, with the
+    servo targets the second was reached under, lands bit for bit on the second. The attached MuJoCo XML
+    compiles on its own and agrees to its printed precision."""
+    with EpisodeReader(path) as episode:
+        attachments = episode.attachments()
+        states = [r.message for r in episode.messages(["panda/sim_state"])]
+    task_file = tmp_path / "task.yaml"
+    task_file.write_bytes(attachments["task.yaml"][1])
+    model = PandaEnv(load_task_file(task_file)).model
+    xml_model = mujoco.MjModel.from_xml_string(attachments["model.xml"][1].decode())
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    for m, exact in ((model, True), (xml_model, False)):
+        data, target = mujoco.MjData(m), mujoco.MjData(m)
+        for before, after in itertools.pairwise(states[100:111]):
+            mujoco.mj_setState(m, target, codec.array(after.extra["mujoco_integration"]).astype(float), spec)
+            mujoco.mj_setState(m, data, codec.array(before.extra["mujoco_integration"]).astype(float), spec)
+            data.ctrl[:] = target.ctrl  # the servo targets the next command set
+            mujoco.mj_step(m, data, nstep=25)
+            if exact:
+                np.testing.assert_array_equal(data.qpos, target.qpos)
+                np.testing.assert_array_equal(data.qvel, target.qvel)
+            else:
+                np.testing.assert_allclose(data.qpos, target.qpos, atol=1e-4)
+
+
+def _spawn(*args: str, log: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [*REEL, *args], stdout=log.open("w"), stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"}
+    )
+
+
+@pytest.fixture
+def router(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{next(_PORTS)}"
+    proc = _spawn("router", "--listen", endpoint, log=tmp_path / "router.log")
+    time.sleep(1.0)
+    yield endpoint
+    proc.terminate()
+    proc.wait(10)
+
+
+def _robot(tmp_path: Path, router: str, name: str = "robot") -> subprocess.Popen:
+    return _spawn("robot", "--task", TASK, "--router", router, "--speed", "3", log=tmp_path / f"{name}.log")
+
+
+@pytest.fixture
+def robot(tmp_path, router):
+    """A `reel robot` node, three times faster than real time, connected to the router."""
+    proc = _robot(tmp_path, router)
+    yield proc
+    proc.terminate()
+    proc.wait(10)
+
+
+def _joint_states_flowing(router: str, seconds: float = 1.0) -> int:
+    session = open_session(connect=[router])
+    got: list = []
+    sub = Subscriber(session, "panda/joint_states", got.append)
+    time.sleep(seconds)
+    sub.close()
+    session.close()
+    return len(got)
+
+
+def _remote_record(router: str, out: Path, episodes: int = 1, *extra: str) -> list[str]:
+    """`reel record` of the scripted expert against a robot node reached through ``router``."""
+    return [*REEL, "record", "--robot-remote", "--router", router, "--task", TASK, "--device", "scripted",
+            "--episodes", str(episodes), "--out", str(out), *extra]  # fmt: skip
+
+
+def _wait_for_episode_start(out: Path, then: float) -> None:
+    """Until the recorder has opened its .part file, then ``then`` seconds more (mid-episode)."""
+    deadline = time.monotonic() + 60
+    while not list(out.glob("*.mcap.part")) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(then)
+
+
+def test_separate_processes_record_complete_episodes(tmp_path, router, robot):
+    out = tmp_path / "demos"
+    record = subprocess.run(_remote_record(router, out, 2), capture_output=True, text=True, timeout=300)
+    assert record.returncode == 0, record.stdout + record.stderr
+    episodes = sorted(out.glob("*.mcap"))
+    assert len(episodes) == 2
+    for path in episodes:
+        _assert_complete(path)
+        _assert_actions_answer_recorded_observations(path)
+        with EpisodeReader(path) as episode:
+            assert episode.metadata.outcome == "success"
+            outcome = next(episode.messages(["episode/outcome"])).message
+            assert dict(outcome.gaps) == {} and dict(outcome.dropped) == {}
+
+
+def test_a_killed_recorder_loses_little_and_the_next_recording_starts_cleanly(tmp_path, router, robot):
+    out = tmp_path / "demos"
+    args = _remote_record(router, out)
+    recorder = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _wait_for_episode_start(out, 2.0)
+    recorder.send_signal(signal.SIGKILL)
+    recorder.wait(10)
+    assert robot.poll() is None, "the robot node died with the recorder"
+    assert _joint_states_flowing(router) > 20, "the robot node stopped publishing"
+    (part,) = out.glob("*.mcap.part")
+    recovered = subprocess.run([*REEL, "log", "recover", str(part)], capture_output=True, text=True, timeout=60)
+    assert recovered.returncode == 0, recovered.stdout + recovered.stderr
+    (kept,) = out.glob("*.mcap")
+    with EpisodeReader(kept) as episode:
+        assert sum(t.count for t in episode.topics() if t.topic == "panda/joint_states") > 50
+    again = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert len(list(out.glob("*.mcap"))) == 2
+
+
+def test_a_killed_robot_is_noted_and_the_recording_goes_on(tmp_path, router):
+    robot = _robot(tmp_path, router)
+    out = tmp_path / "demos"
+    args = _remote_record(router, out, 1, "--max-steps", "400")
+    recorder = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        _wait_for_episode_start(out, 1.5)
+        robot.send_signal(signal.SIGKILL)
+        robot.wait(10)
+        time.sleep(1.5)
+        robot = _robot(tmp_path, router, "robot2")
+        output, _ = recorder.communicate(timeout=300)
+        assert recorder.returncode == 0, output
+        (path,) = out.glob("*.mcap")
+        with EpisodeReader(path) as episode:
+            notes = [record.message.message for record in episode.messages(["recorder/log"])]
+            states = [r.log_time for r in episode.iter_raw(["panda/joint_states"])]
+        assert any("panda/joint_states: the publisher restarted" in note for note in notes), notes
+        kill_gap = max(b - a for a, b in itertools.pairwise(states)) / 1e9
+        assert kill_gap > 1.0, "the gap is in the episode"
+        assert states[-1] - states[0] > (kill_gap + 1.0) * 1e9, "it kept recording after the robot came back"
+    finally:
+        if recorder.poll() is None:
+            recorder.kill()
+        robot.terminate()
+        robot.wait(10)
+
+
+def test_record_help_and_bad_device_are_clear(capsys):
+    with pytest.raises(SystemExit):
+        main(["record", "--help"])
+    assert "--robot-remote" in capsys.readouterr().out
+    assert main(["record", "--task", TASK, "--device", "joystick", "--out", "/tmp/x", "--speed", "4"]) == 2
+    assert "unknown device 'joystick'" in capsys.readouterr().err
