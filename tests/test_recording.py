@@ -10,6 +10,7 @@ from __future__ import annotations
 import itertools
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -120,7 +121,15 @@ def _spawn(*args: str, log: Path) -> subprocess.Popen:
 def router(tmp_path):
     endpoint = f"tcp/127.0.0.1:{next(_PORTS)}"
     proc = _spawn("router", "--listen", endpoint, log=tmp_path / "router.log")
-    time.sleep(1.0)
+    port = int(endpoint.rsplit(":", 1)[1])
+    deadline = time.monotonic() + 30
+    while True:  # until it accepts connections
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            break
+        except OSError:
+            assert time.monotonic() < deadline, (tmp_path / "router.log").read_text()
+            time.sleep(0.1)
     yield endpoint
     proc.terminate()
     proc.wait(10)
@@ -232,3 +241,37 @@ def test_record_help_and_bad_device_are_clear(capsys):
     assert "--robot-remote" in capsys.readouterr().out
     assert main(["record", "--task", TASK, "--device", "joystick", "--out", "/tmp/x", "--speed", "4"]) == 2
     assert "unknown device 'joystick'" in capsys.readouterr().err
+
+
+PLAIN_CLIENT = """
+import sys, zenoh
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+conf = zenoh.Config()
+conf.insert_json5("mode", '"client"')
+conf.insert_json5("connect/endpoints", '["%s"]' % sys.argv[1])
+session = zenoh.open(conf)
+sample = session.declare_subscriber(sys.argv[2]).recv()  # blocks until the robot publishes
+type_name = str(sample.encoding).split(";", 1)[1]
+reply = next(iter(session.get("schemas/" + type_name, timeout=10)))
+pool = descriptor_pool.DescriptorPool()
+for proto in descriptor_pb2.FileDescriptorSet.FromString(reply.ok.payload.to_bytes()).file:
+    pool.Add(proto)
+message = message_factory.GetMessageClass(pool.FindMessageTypeByName(type_name)).FromString(sample.payload.to_bytes())
+print(type_name, [j.name for j in message.joints], message.joints[0].position)
+session.close()
+"""
+
+
+def test_a_plain_zenoh_client_decodes_what_a_separate_robot_node_publishes(tmp_path, router, robot):
+    """Only zenoh and protobuf in the client (no roboreel import), against `reel router` and `reel robot`."""
+    script = tmp_path / "client.py"
+    script.write_text(PLAIN_CLIENT)
+    done = subprocess.run(
+        [sys.executable, "-I", str(script), router, "panda/joint_states"], capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 0, done.stderr
+    assert "roboreel" not in script.read_text()
+    type_name, rest = done.stdout.split(" ", 1)
+    assert type_name == "foxglove.JointStates"
+    assert "panda_joint1" in rest and "panda_joint7" in rest
