@@ -25,16 +25,19 @@ install: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+# Record three demonstrations of the embedded default (the scripted expert on the simulated Panda, with the
+# agentview camera, four times faster than real time), list and check them.
 demo: $(STAMP)
 	rm -rf $(DEMO_DIR)
-	$(PY) -m roboreel.recorder.synthetic --out $(DEMO_DIR) --episodes 3 --duration 3
+	$(VENV)/bin/reel record --task pick_place_cube --device scripted --episodes 3 --cameras agentview --speed 4 --out $(DEMO_DIR)
 	$(VENV)/bin/reel ls $(DEMO_DIR)
-	$(VENV)/bin/reel log info $(DEMO_DIR)/synthetic-000.mcap
-	$(VENV)/bin/reel log check $(DEMO_DIR)/synthetic-000.mcap
-	@echo "look at it: $(VENV)/bin/rerun $(DEMO_DIR)/synthetic-000.mcap"
+	$(VENV)/bin/reel log check $(DEMO_DIR)/*.mcap
+	@echo "look at one: $(VENV)/bin/rerun $$(ls $(DEMO_DIR)/*.mcap | head -1)"
 
 bench: $(STAMP)
 	$(PY) benchmarks/log_io.py
+	$(PY) benchmarks/control.py
+	$(PY) benchmarks/record.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

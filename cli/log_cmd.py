@@ -36,8 +36,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         description="Verify MCAP structure (summary, chunk CRCs, decodable messages) and roboreel "
         "metadata (episode record, topic types). Exits 1 when any error is found.",
     )
-    check.add_argument("file", type=Path)
-    check.add_argument("--json", action="store_true", help="print the problems as JSON")
+    check.add_argument("files", type=Path, nargs="+", metavar="FILE", help="episode files (e.g. DIR/*.mcap)")
+    check.add_argument("--json", action="store_true", help="print the problems as JSON (one object per file)")
     check.add_argument("--strict", action="store_true", help="treat warnings as errors")
     check.set_defaults(run=run_check)
 
@@ -135,21 +135,29 @@ def run_info(args: argparse.Namespace) -> int:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    problems = check_episode(args.file)
-    failing = [p for p in problems if p.severity == "error" or args.strict]
+    results = []
+    for path in args.files:
+        problems = check_episode(path)
+        failing = [p for p in problems if p.severity == "error" or args.strict]
+        results.append((path, problems, failing))
     if args.json:
-        print_json({"path": str(args.file), "ok": not failing, "problems": [p.as_dict() for p in problems]})
-        return 1 if failing else 0
-    if problems:
-        console.print(
-            table(
-                f"{args.file}: {len(problems)} problem(s)",
-                ["severity", "where", "problem", "fix"],
-                [(p.severity, p.where, p.what, p.fix) for p in problems],
+        reports = [{"path": str(f), "ok": not bad, "problems": [p.as_dict() for p in ps]} for f, ps, bad in results]
+        print_json(reports[0] if len(reports) == 1 else reports)
+        return 1 if any(bad for _, _, bad in results) else 0
+    for path, problems, failing in results:
+        if problems:
+            console.print(
+                table(
+                    f"{path}: {len(problems)} problem(s)",
+                    ["severity", "where", "problem", "fix"],
+                    [(p.severity, p.where, p.what, p.fix) for p in problems],
+                )
             )
-        )
-    console.print(f"{args.file}: " + ("[red]FAILED[/]" if failing else "[green]OK[/]"))
-    return 1 if failing else 0
+        console.print(f"{path}: " + ("[red]FAILED[/]" if failing else "[green]OK[/]"))
+    failed = sum(bool(bad) for _, _, bad in results)
+    if len(results) > 1:
+        console.print(f"{len(results) - failed} of {len(results)} files OK")
+    return 1 if failed else 0
 
 
 def run_recover(args: argparse.Namespace) -> int:

@@ -51,6 +51,8 @@ def test_log_check_ok_and_failing(synthetic_dir, capsys):
     assert reel(["log", "check", str(part), "--json"]) == 1
     report = json.loads(capsys.readouterr().out)
     assert not report["ok"] and any("reel log recover" in p["fix"] for p in report["problems"])
+    assert reel(["log", "check", str(synthetic_dir / "ep-0.mcap"), str(part)]) == 1  # one bad file fails the lot
+    assert "1 of 2 files OK" in capsys.readouterr().out
 
 
 def test_log_recover_then_check(synthetic_dir, tmp_path, capsys):
