@@ -51,6 +51,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     record.add_argument(
         "--robot-remote", action="store_true", help="record a robot node started elsewhere (`reel robot`)"
     )
+    record.add_argument(
+        "--robot-timeout",
+        type=float,
+        default=5.0,
+        metavar="SECONDS",
+        help="how long a silent robot is waited for (a node restarting) before the recording stops (default 5)",
+    )
     add_zenoh_arguments(record)
     record.set_defaults(run=run_record)
 
@@ -102,7 +109,9 @@ def run_record(args: argparse.Namespace) -> int:
         recorder = RecorderNode(session, args.out, (f"{args.robot}/**", "teleop/**"), ring_seconds=args.ring)
         stack.callback(recorder.close)
         operator = _operator(args)
-        config = SessionConfig(args.task, args.episodes, args.seed, args.robot, args.max_steps, args.operator)
+        config = SessionConfig(
+            args.task, args.episodes, args.seed, args.robot, args.max_steps, args.operator, args.robot_timeout
+        )
         results: list[EpisodeResult] = []
         with Live(console=console, transient=True, refresh_per_second=4) as live:
             started = [time.monotonic()]

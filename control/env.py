@@ -207,5 +207,7 @@ class PandaEnv:
         self.controller.finger_target = state.finger_target
 
     def close(self) -> None:
+        """Release the renderer (from the thread that rendered: a GL context belongs to it); safe to call twice."""
         if self._rig is not None:
             self._rig.close()
+            self._rig = None

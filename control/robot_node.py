@@ -91,7 +91,7 @@ class RobotNode:
         self._schemas = SchemaService(session)  # so clients without our code can decode what the node publishes
         self.clock_ns = time.time_ns()
         self.obs_stamp = self.clock_ns
-        self._reset(config.seed)
+        self.failure: BaseException | None = None  # what stopped the loop, if it stopped on an error
 
     # --- inputs ----------------------------------------------------------------------------
     def _on_command(self, received: Received) -> None:
@@ -100,6 +100,8 @@ class RobotNode:
 
     def _service(self, kind: str) -> Callable[[bytes], bytes]:
         def handle(payload: bytes) -> bytes:
+            if self.failure is not None:
+                raise RuntimeError(f"the robot node stopped: {self.stats.last_error}")
             request = _Request(kind, json.loads(payload) if payload else {})
             self._requests.put(request)
             if not request.done.wait(timeout=30.0):
@@ -149,7 +151,24 @@ class RobotNode:
         self._publish_observation()
 
     def run(self, stop: threading.Event) -> None:
-        """Step in real time (scaled by ``speed``) until ``stop`` is set; answers services between steps."""
+        """Reset with the configured seed, then step in real time (scaled by ``speed``) until ``stop`` is set,
+        answering services between steps. Everything that renders runs here: a GL context belongs to the thread
+        that made it."""
+        try:
+            self._reset(self.config.seed)
+            self._loop(stop)
+        except BaseException as exc:
+            self.failure = exc
+            self.stats.last_error = f"{type(exc).__name__}: {exc}"
+            while not self._requests.empty():  # callers waiting on a service hear why instead of timing out
+                request = self._requests.get()
+                request.error = f"the robot node stopped: {self.stats.last_error}"
+                request.done.set()
+            raise
+        finally:
+            self.env.close()  # the renderer, from the thread that made its context
+
+    def _loop(self, stop: threading.Event) -> None:
         period_ns = self.env.substeps * self._dt_ns
         wall0, sim0 = time.monotonic_ns(), self.clock_ns
         while not stop.is_set():

@@ -21,6 +21,7 @@ Every node talks through this module, so every node gets the same guarantees:
 
 from __future__ import annotations
 
+import itertools
 import json
 import queue
 import struct
@@ -176,7 +177,7 @@ class Publishers:
 
 
 # --- subscribing ---------------------------------------------------------------------------------
-@dataclass
+@dataclass(slots=True)
 class Received:
     """One sample as a subscriber delivers it."""
 
@@ -225,7 +226,13 @@ class Subscriber:
         self._callback = callback
         self._registry = registry
         self._decode = decode
-        self._queue: queue.Queue = queue.Queue(maxsize=queue_size)
+        # A SimpleQueue costs a twentieth of a Queue per item; it is bounded by counting what went in and came out
+        # (itertools.count is atomic under the GIL, so Zenoh's thread and ours need no lock for it).
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._capacity = queue_size
+        self._queued, self._handled = itertools.count(), itertools.count()
+        self._n_queued = self._n_handled = 0
+        self._types: dict[tuple[str, str], str | None] = {}  # (topic, encoding) -> checked type name, or None
         self._lock = threading.Lock()
         self.counts: dict[str, TopicCounts] = {}
         self.errors: list[str] = []  # the first few decode failures, for the status line
@@ -250,10 +257,11 @@ class Subscriber:
             None if attachment is None else attachment.to_bytes(),
             time.time_ns(),
         )
-        try:
-            self._queue.put_nowait(item)
-        except queue.Full:
+        if self._n_queued - self._n_handled >= self._capacity:
             self._count(item[0]).dropped += 1
+            return
+        self._n_queued = next(self._queued) + 1
+        self._queue.put(item)
 
     def _drain(self) -> None:
         while True:
@@ -265,15 +273,26 @@ class Subscriber:
                 if received is not None:
                     self._callback(received)
             finally:
-                self._queue.task_done()
+                self._n_handled = next(self._handled) + 1
+
+    def _type_of(self, topic: str, encoding: str) -> str | None:
+        """The type a sample of ``topic`` with ``encoding`` is decoded as, None if it may not be (cached: this is
+        the same answer for every sample of a stream)."""
+        key = (topic, encoding)
+        if key not in self._types:
+            type_name = type_name_of(encoding)
+            expected = self._registry.lookup(topic)
+            known = type_name is not None and type_name in MESSAGE_TYPES
+            self._types[key] = type_name if known and (not expected or expected.type_name == type_name) else None
+        return self._types[key]
 
     def _receive(
         self, topic: str, encoding: str, payload: bytes, attachment: bytes | None, recv_ns: int
     ) -> Received | None:
         counts = self._count(topic)
-        type_name = type_name_of(encoding)
-        expected = self._registry.lookup(topic)
-        if type_name is None or type_name not in MESSAGE_TYPES or (expected and expected.type_name != type_name):
+        type_name = self._type_of(topic, encoding)
+        if type_name is None:
+            expected = self._registry.lookup(topic)
             why = f"{topic}: encoding {encoding!r}" + (f", the registry says {expected.type_name}" if expected else "")
             return self._failed(counts, why)
         publisher = seq = stamp = None
@@ -306,12 +325,12 @@ class Subscriber:
         counts.last_seq[publisher] = seq
 
     def pending(self) -> int:
-        return self._queue.qsize()
+        return self._n_queued - self._n_handled
 
     def drain(self, timeout: float = 5.0) -> bool:
         """Wait until every queued sample has been delivered; False on timeout."""
         deadline = time.monotonic() + timeout
-        while self._queue.unfinished_tasks:
+        while self.pending():
             if time.monotonic() > deadline:
                 return False
             time.sleep(0.002)
@@ -348,17 +367,25 @@ class Service:
 
 
 def call(session: zenoh.Session, key: str, payload: bytes = b"", timeout: float = 10.0) -> bytes:
-    """Send a request to the service on ``key`` and return its reply; raises TransportError on error or silence.
+    """Send one request to the service on ``key`` and return its reply; raises TransportError on error or silence.
 
     A node that has just connected may not have heard of the service yet (declarations take
-    a moment to propagate), so an unanswered request is repeated until ``timeout``.
+    a moment to propagate), so the request waits until a matching service is known; it is
+    sent once (a repeated reset would reset twice) and may take the rest of ``timeout``.
     """
     deadline = time.monotonic() + timeout
-    while (left := deadline - time.monotonic()) > 0:
-        for reply in session.get(key, payload=payload, timeout=min(left, 1.0)):
+    querier = session.declare_querier(key, timeout=timeout)
+    try:
+        while not querier.matching_status.matching:
+            if time.monotonic() > deadline:
+                raise TransportError(f"no answer from {key} within {timeout:.0f} s; is the node running and connected?")
+            time.sleep(0.02)
+        for reply in querier.get(payload=payload):
             if reply.ok is not None:
                 return reply.ok.payload.to_bytes()
             raise TransportError(f"{key}: {reply.err.payload.to_bytes().decode(errors='replace')}")
+    finally:
+        querier.undeclare()
     raise TransportError(f"no answer from {key} within {timeout:.0f} s; is the node running and connected?")
 
 

@@ -63,9 +63,8 @@ def _assert_actions_answer_recorded_observations(path: Path) -> None:
 
 def test_record_in_one_process_writes_checked_successful_episodes(tmp_path):
     out = tmp_path / "demos"
-    code = main(
-        ["record", "--task", TASK, "--device", "scripted", "--episodes", "2", "--out", str(out), "--speed", "4"]
-    )
+    args = ["--task", TASK, "--device", "scripted", "--episodes", "2", "--out", str(out), "--speed", "4"]
+    code = main(["record", *args, "--cameras", "agentview", "--image-size", "64"])
     assert code == 0
     episodes = sorted(out.glob("*.mcap"))
     assert len(episodes) == 2
@@ -79,6 +78,8 @@ def test_record_in_one_process_writes_checked_successful_episodes(tmp_path):
             assert episode.metadata.source == "scripted"
             topics = {t.topic for t in episode.topics()}
             assert {"panda/joint_states", "panda/sim_state", "panda/action", "teleop/command"} <= topics
+            camera = "panda/cameras/agentview"
+            assert {f"{camera}/rgb/compressed", f"{camera}/depth", f"{camera}/calibration"} <= topics
             assert "model.xml" in episode.attachments()
     index = scan(out)
     assert index.height == 2 and set(index["outcome"]) == {"success"}
@@ -210,7 +211,7 @@ def test_a_killed_recorder_loses_little_and_the_next_recording_starts_cleanly(tm
 def test_a_killed_robot_is_noted_and_the_recording_goes_on(tmp_path, router):
     robot = _robot(tmp_path, router)
     out = tmp_path / "demos"
-    args = _remote_record(router, out, 1, "--max-steps", "400")
+    args = _remote_record(router, out, 1, "--max-steps", "400", "--robot-timeout", "60")
     recorder = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         _wait_for_episode_start(out, 1.5)
