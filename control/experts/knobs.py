@@ -24,7 +24,7 @@ def turn(ctx: SkillContext, art: Articulation, on: bool) -> Iterator[Command]:
     geometric = sign * (1.0 if ctx.d.xaxis[jid][2] >= 0 else -1.0)  # which way that is about +z
     target = (art.open_at + 0.25) if on else (art.closed_at - 0.15)
     sweep = target - float(ctx.d.qpos[adr])
-    yaw = ctx.gripper_yaw_for_finger_axis(np.array([np.cos(start), np.sin(start), 0.0]))
+    yaw = ctx.gripper_yaw_for_finger_axis(_finger_axis(ctx, art, tip, start))
     height = tip[2]
     behind = start - geometric * 0.45  # start the push from behind the lever
     approach = pivot + radius * np.array([np.cos(behind), np.sin(behind), 0.0])
@@ -41,3 +41,27 @@ def turn(ctx: SkillContext, art: Articulation, on: bool) -> Iterator[Command]:
         if (on and q >= target) or (not on and q <= target):
             break
     yield from ctx.mover.to(raised(ctx.env.tcp_pose()[:3, 3], 0.08), yaw, tolerance=0.02)
+
+
+#: Half the Panda hand's length along its finger axis (m): it reaches this far either side of the TCP.
+HAND_HALF_LENGTH = 0.11
+
+
+def _finger_axis(ctx: SkillContext, art: Articulation, tip: np.ndarray, start: float) -> np.ndarray:
+    """The fingers close along the lever (radial) unless the hand, 22 cm long that way, would then reach into a
+    neighbouring part (a basket beside the stove); then across it."""
+    radial = np.array([np.cos(start), np.sin(start), 0.0])
+    tangential = np.array([-np.sin(start), np.cos(start), 0.0])
+    stove = next(p for p in ctx.env.scene.parts.values() if art in p.articulations.values())
+
+    def clearance(axis: np.ndarray) -> float:
+        ends = [tip + sign * HAND_HALF_LENGTH * axis for sign in (1.0, -1.0)]
+        gaps = [
+            float(np.linalg.norm(end[:2] - ctx.world_to_base(ctx.d.xpos[ctx.body_id(part)])[:2])) - part.footprint
+            for part in ctx.env.scene.parts.values()
+            if part is not stove and part.height > 0.0 and not part.category.endswith(("table", "floor"))
+            for end in ends
+        ]
+        return min(gaps, default=np.inf)
+
+    return radial if clearance(radial) >= 0.0 or clearance(radial) >= clearance(tangential) else tangential
