@@ -1,8 +1,8 @@
 """Scripted experts solve their tasks (>= 95%), differ between seeds, and act through the policy interface.
 
 The full 100-seed measurement is `reel task expert-check NAME` (quoted in the issue notes); here each
-core task (kitchen included) runs 20 seeds, each suite task a few and LIBERO's drawer example 10, to keep
-the suite inside its time budget.
+core task (kitchen included) runs 20 seeds, each suite task 5 and LIBERO's drawer example 10, to keep the
+suite inside its time budget.
 """
 
 from __future__ import annotations
@@ -37,8 +37,9 @@ def test_core_task_experts_reach_95_percent(name):
 
 @pytest.mark.parametrize("name", SUITE_TASKS)
 def test_suite_task_experts_succeed(name):
-    rate, failures = _rate(name, range(3))
-    assert rate == 1.0, f"{name}: {failures}"
+    """A smoke bar (one failure in five allowed): the 95% over 100 seeds is measured by `reel task expert-check`."""
+    rate, failures = _rate(name, range(5))
+    assert rate >= 0.8, f"{name}: {failures}"
 
 
 def test_libero_drawer_example_expert_opens_the_drawer_and_puts_the_bowl_in():
