@@ -32,6 +32,9 @@ from .env import EnvConfig, PandaEnv
 from .tasks.loader import dump_yaml
 from .tasks.registry import get_task
 
+#: Seconds a service request waits for the loop (which answers between control steps, after its first reset).
+ANSWER_TIMEOUT = 120.0
+
 
 @dataclass(frozen=True)
 class RobotNodeConfig:
@@ -104,8 +107,8 @@ class RobotNode:
                 raise RuntimeError(f"the robot node stopped: {self.stats.last_error}")
             request = _Request(kind, json.loads(payload) if payload else {})
             self._requests.put(request)
-            if not request.done.wait(timeout=30.0):
-                raise TimeoutError(f"the robot node did not answer {kind} within 30 s")
+            if not request.done.wait(timeout=ANSWER_TIMEOUT):
+                raise TimeoutError(f"the robot node did not answer {kind} within {ANSWER_TIMEOUT:.0f} s")
             if request.error:
                 raise RuntimeError(request.error)
             return request.reply

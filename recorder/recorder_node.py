@@ -79,7 +79,7 @@ class RecorderNode:
         # the ring buffer saves from here.
         self._recent: collections.deque[_Sample] = collections.deque()
         self._horizon_ns = int(max(ring_seconds, BACKLOG_S) * 1e9)
-        self._since: tuple[str, int] | None = None  # (topic prefix, stamp): older samples of it are not written
+        self._since: tuple[str, int] | None = None  # (robot topic prefix, reset stamp) of the episode being recorded
         self._lock = threading.Lock()
         self._writer: EpisodeWriter | None = None
         self._counts = EpisodeCounts()
@@ -106,7 +106,7 @@ class RecorderNode:
             while self._recent[0].log_time < horizon:
                 self._recent.popleft()
             note = self._interruption(sample, received.publisher)
-            if self._writer is not None and self._belongs(sample):
+            if self._writer is not None:
                 if note:
                     self._note(self._writer, note, sample.log_time)
                 self._write(self._writer, sample)
@@ -116,11 +116,11 @@ class RecorderNode:
         self._counts.messages[sample.topic] = self._counts.messages.get(sample.topic, 0) + 1
 
     def _belongs(self, sample: _Sample) -> bool:
-        """False for a robot's sample stamped before the episode's start (its previous episode, still in flight)."""
-        if self._since is None:
-            return True
+        """Whether a backlog sample is part of the episode starting: the robot's, stamped from its reset on.
+        (Live samples all are: ``start`` drains what was queued before it, and a robot that restarts mid-episode
+        starts a clock of its own, which may read earlier.)"""
         prefix, since = self._since
-        return not sample.topic.startswith(prefix) or sample.publish_time >= since
+        return sample.topic.startswith(prefix) and sample.publish_time >= since
 
     def _interruption(self, sample: _Sample, publisher: bytes | None) -> str:
         """What broke the topic's stream just before ``sample``, if anything (a restart, a silence)."""
@@ -192,7 +192,7 @@ class RecorderNode:
             self._since = (since[0].rstrip("/") + "/", since[1]) if since else None
             if self._since is not None:
                 for sample in self._recent:
-                    if sample.topic.startswith(self._since[0]) and self._belongs(sample):
+                    if self._belongs(sample):
                         self._write(writer, sample)
                         self._count_message(sample)
             self._writer = writer

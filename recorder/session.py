@@ -32,6 +32,9 @@ from ..schemas.operator import Observation, Operator
 from ..schemas.transport import Publishers, Received, Subscriber, TransportError, call
 from .recorder_node import EpisodeCounts, RecorderNode
 
+#: Seconds a robot service (reset, info) may take: a node just started may still be importing and building its scene.
+SERVICE_TIMEOUT = 120.0
+
 
 @dataclass(frozen=True)
 class SessionConfig:
@@ -91,15 +94,24 @@ class RecordingSession:
             self._latest[received.topic.rsplit("/", 1)[-1]] = received
             self._fresh.notify_all()
 
-    def _next_observation(self, after: int, step: int) -> Observation:
+    def _next_observation(self, reset_stamp: int, answered: tuple | None, step: int) -> Observation:
+        """The first sim_state from the reset on, then each one not answered yet.
+
+        "Not answered" is told by the publisher and its sequence number, not by the stamp: a robot
+        node that restarts starts a clock of its own, which may read earlier than the old one's.
+        """
         deadline = time.monotonic() + self.config.observation_timeout
         with self._fresh:
             while True:
                 sim = self._latest.get("sim_state")
-                if sim is not None and sim.stamp_ns is not None and sim.stamp_ns > after:
-                    status = self._latest.get("task_status")
-                    task_status = status.message if status is not None and status.stamp_ns == sim.stamp_ns else None
-                    return Observation(sim.stamp_ns, sim.message, task_status, step)
+                if sim is not None and sim.stamp_ns is not None:
+                    fresh = (sim.publisher, sim.seq) != answered if answered else sim.stamp_ns >= reset_stamp
+                    if fresh:
+                        status = self._latest.get("task_status")
+                        same = status is not None and status.stamp_ns == sim.stamp_ns
+                        observation = Observation(sim.stamp_ns, sim.message, status.message if same else None, step)
+                        observation.key = (sim.publisher, sim.seq)
+                        return observation
                 left = deadline - time.monotonic()
                 if left <= 0:
                     raise TransportError(
@@ -110,7 +122,7 @@ class RecordingSession:
 
     def _call(self, service: str, payload: dict | None = None) -> dict:
         key = f"{self.config.robot}/service/{service}"
-        return json.loads(call(self._session, key, json.dumps(payload or {}).encode(), timeout=30.0))
+        return json.loads(call(self._session, key, json.dumps(payload or {}).encode(), timeout=SERVICE_TIMEOUT))
 
     def run(self) -> list[EpisodeResult]:
         return [self.record_episode(self.config.seed + i) for i in range(self.config.episodes)]
@@ -137,9 +149,8 @@ class RecordingSession:
         started = time.monotonic()
         self.recorder.start(meta, attachments, since=(self.config.robot, reset["stamp_ns"]))
         result = EpisodeResult(meta.episode_id, seed, "failure", 0, 0.0, None)
-        stamp = reset["stamp_ns"] - 1  # the reset's own observation is the first one to answer
         try:
-            event = self._drive(result, stamp)
+            event = self._drive(result, reset["stamp_ns"])
         except BaseException:
             path, counts = self.recorder.finish("failure", reason="the recording was interrupted")
             result.path, result.counts = str(path), counts
@@ -153,11 +164,12 @@ class RecordingSession:
         result.path, result.counts = str(path), counts
         return result
 
-    def _drive(self, result: EpisodeResult, stamp: int) -> str:
+    def _drive(self, result: EpisodeResult, reset_stamp: int) -> str:
         """Observation, decision, command, until the operator ends the episode; returns the ending event."""
+        answered = None
         for step in range(self.config.max_steps):
-            observation = self._next_observation(stamp, step)
-            stamp = observation.stamp
+            observation = self._next_observation(reset_stamp, answered, step)
+            answered, stamp = observation.key, observation.stamp
             decision = self.operator.act(observation)
             if decision.teleop is not None:
                 codec.set_ns(decision.teleop.timestamp, time.time_ns())  # type: ignore[attr-defined]

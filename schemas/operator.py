@@ -26,6 +26,7 @@ class Observation:
     sim_state: Message
     task_status: Message | None  # None when it has not arrived with this sim_state
     step: int  # observations answered so far this episode
+    key: tuple = ()  # (publisher, sequence number) of the sim_state: which sample this is
 
 
 @dataclass
