@@ -57,12 +57,12 @@ from __future__ import annotations
 
 import argparse
 import bisect
+import functools
 import gc
 import os
 import platform
 import shutil
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
@@ -78,7 +78,7 @@ from mcap.writer import Writer as McapWriter
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.schema import register_schema
 from mcap_protobuf.writer import Writer as ProtobufWriter
-from report import pass_mark, version
+from report import pass_mark, run_in_scratch, version
 from rich.console import Console
 from rich.table import Table
 
@@ -706,21 +706,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.seek_gb <= 0:
             parser.error("--seek-gb must be positive")
         sizes = replace(sizes, seek_gb=args.seek_gb)
-    if args.dir is not None:
-        args.dir.mkdir(parents=True, exist_ok=True)
-    # Our own subdirectory, even inside --dir, so that only what we wrote is removed.
-    directory = Path(tempfile.mkdtemp(prefix="roboreel-log-io-", dir=args.dir))
-    console = Console(width=max(shutil.get_terminal_size((150, 24)).columns, 150))
-    start = time.perf_counter()
-    try:
-        run(sizes, directory, console)
-    finally:
-        if args.keep:
-            console.print(f"kept {directory}", highlight=False)
-        else:
-            shutil.rmtree(directory, ignore_errors=True)
-    console.print(f"total {time.perf_counter() - start:.0f} s", highlight=False)
-    return 0
+    return run_in_scratch(functools.partial(run, sizes), "roboreel-log-io-", args.dir, args.keep)
 
 
 if __name__ == "__main__":

@@ -66,7 +66,6 @@ import shutil
 import socket
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -79,7 +78,7 @@ import zenoh
 from mcap.well_known import MessageEncoding
 from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import register_schema
-from report import pass_mark, version
+from report import pass_mark, run_in_scratch, version
 from rich.console import Console
 from rich.table import Table
 
@@ -1089,20 +1088,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.minutes <= 0:
             parser.error("--minutes must be positive")
         sizes = Sizes(**{**sizes.__dict__, "sustained_s": args.minutes * 60.0})
-    if args.dir is not None:
-        args.dir.mkdir(parents=True, exist_ok=True)
-    directory = Path(tempfile.mkdtemp(prefix="roboreel-record-", dir=args.dir))
-    console = Console(width=max(shutil.get_terminal_size((150, 24)).columns, 150))
-    start = time.perf_counter()
-    try:
-        run(sizes, directory, console)
-    finally:
-        if args.keep:
-            console.print(f"kept {directory}", highlight=False)
-        else:
-            shutil.rmtree(directory, ignore_errors=True)
-    console.print(f"total {time.perf_counter() - start:.0f} s", highlight=False)
-    return 0
+    return run_in_scratch(functools.partial(run, sizes), "roboreel-record-", args.dir, args.keep)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,15 @@
-"""What every benchmark prints the same way: verdicts and package versions."""
+"""What every benchmark does the same way: verdicts, package versions, and a scratch directory of its own."""
 
 from __future__ import annotations
 
+import shutil
+import tempfile
+import time
+from collections.abc import Callable
 from importlib import metadata as importlib_metadata
+from pathlib import Path
+
+from rich.console import Console
 
 
 def pass_mark(ok: bool) -> str:
@@ -15,3 +22,23 @@ def version(name: str, missing: str = "not installed") -> str:
         return importlib_metadata.version(name)
     except importlib_metadata.PackageNotFoundError:
         return missing
+
+
+def run_in_scratch(run: Callable[[Path, Console], None], prefix: str, parent: Path | None, keep: bool) -> int:
+    """Call ``run(directory, console)`` in a new scratch directory, then remove it unless ``keep``; prints the total
+    time and returns the exit code (0: a benchmark reports, whatever its results)."""
+    if parent is not None:
+        parent.mkdir(parents=True, exist_ok=True)
+    # Our own subdirectory, even inside ``parent``, so that only what we wrote is removed.
+    directory = Path(tempfile.mkdtemp(prefix=prefix, dir=parent))
+    console = Console(width=max(shutil.get_terminal_size((150, 24)).columns, 150))
+    start = time.perf_counter()
+    try:
+        run(directory, console)
+    finally:
+        if keep:
+            console.print(f"kept {directory}", highlight=False)
+        else:
+            shutil.rmtree(directory, ignore_errors=True)
+    console.print(f"total {time.perf_counter() - start:.0f} s", highlight=False)
+    return 0
