@@ -34,6 +34,8 @@ from .recorder_node import EpisodeCounts, RecorderNode
 
 #: Seconds a robot service (reset, info) may take: a node just started may still be importing and building its scene.
 SERVICE_TIMEOUT = 120.0
+#: Seconds an observation waits for its task status, which travels on a topic of its own.
+STATUS_GRACE = 0.1
 
 
 @dataclass(frozen=True)
@@ -107,9 +109,8 @@ class RecordingSession:
                 if sim is not None and sim.stamp_ns is not None:
                     fresh = (sim.publisher, sim.seq) != answered if answered else sim.stamp_ns >= reset_stamp
                     if fresh:
-                        status = self._latest.get("task_status")
-                        same = status is not None and status.stamp_ns == sim.stamp_ns
-                        observation = Observation(sim.stamp_ns, sim.message, status.message if same else None, step)
+                        status = self._status_for(sim.stamp_ns)
+                        observation = Observation(sim.stamp_ns, sim.message, status, step)
                         observation.key = (sim.publisher, sim.seq)
                         return observation
                 left = deadline - time.monotonic()
@@ -119,6 +120,24 @@ class RecordingSession:
                         "is the robot node running (reel robot) and connected (reel router)?"
                     )
                 self._fresh.wait(left)
+
+    def _status_for(self, stamp: int):
+        """The task status published with the observation at ``stamp``, if the robot publishes one.
+
+        The two topics are decoded on threads of their own, so the status (published first) may
+        still be on its way when the state is here: a robot that has published statuses before
+        is given a moment for this one. Called with ``self._fresh`` held.
+        """
+        deadline = time.monotonic() + STATUS_GRACE
+        while True:
+            status = self._latest.get("task_status")
+            if status is None or (status.stamp_ns or 0) >= stamp:
+                break
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            self._fresh.wait(left)
+        return status.message if status is not None and status.stamp_ns == stamp else None
 
     def _call(self, service: str, payload: dict | None = None) -> dict:
         key = f"{self.config.robot}/service/{service}"

@@ -183,8 +183,8 @@ def test_separate_processes_record_complete_episodes(tmp_path, router, robot):
         _assert_complete(path)
         _assert_actions_answer_recorded_observations(path)
         with EpisodeReader(path) as episode:
-            assert episode.metadata.outcome == "success"
             outcome = next(episode.messages(["episode/outcome"])).message
+            assert episode.metadata.outcome == "success", f"{path.name}: {outcome.reason}"
             assert dict(outcome.gaps) == {} and dict(outcome.dropped) == {}
 
 

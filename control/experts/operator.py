@@ -37,6 +37,7 @@ class ExpertOperator:
         self.seed = 0
         self._commands: Iterator[Command] | None = None
         self._finished_at: int | None = None
+        self._confirmations = 0  # observations with a task status since the plan finished, none a success
         self.budget = STEPS_PER_SKILL * len(plan_for(self.env.task))
 
     def begin(self, seed: int, info: dict) -> None:
@@ -45,6 +46,7 @@ class ExpertOperator:
         self.seed = seed
         self._commands = None
         self._finished_at = None
+        self._confirmations = 0
 
     def act(self, observation: Observation) -> Decision:
         self.env.set_state(env_state_from(observation.sim_state))
@@ -64,9 +66,12 @@ class ExpertOperator:
                     return Decision(event="failure", reason=f"the expert ran out of steps ({self.budget})")
                 return Decision((command.space, command.values, command.gripper), self._teleop((), command.gripper))
         status = observation.task_status
-        if status is not None and status.success:  # type: ignore[attr-defined]
+        if status is None:
+            return Decision()  # no verdict on this observation: the confirming steps count only those with one
+        if status.success:  # type: ignore[attr-defined]
             return Decision(teleop=self._teleop(("success",)), event="success")
-        if observation.step - self._finished_at >= CONFIRM_STEPS:
+        self._confirmations += 1
+        if self._confirmations >= CONFIRM_STEPS:
             return Decision(teleop=self._teleop(("failure",)), event="failure", reason="goal not reached")
         return Decision()
 
