@@ -19,11 +19,15 @@ speed is a ratio *against a baseline measured in the same run*:
    other side, ``Subscriber(..., decode=True)`` (copy into its queue, its own thread, type
    check, sequence tracking and ``FromString``: what every node pays) are all included. Raw:
    ``session.declare_publisher(key, congestion_control=BLOCK).put(bytes)`` of the same
-   serialized bytes, received by a plain ``declare_subscriber`` callback that counts. Both
+   serialized bytes, received by a plain ``declare_subscriber`` callback that takes the
+   sample's bytes (``payload.to_bytes()``) and counts: the least a subscriber does to use a
+   sample, and the baseline of the targets. A second raw row, whose callback only counts and
+   never reads the payload, is printed beside it (for 1 MB, reading the bytes is a 1 MB copy,
+   which ZBytes' lack of a buffer protocol makes unavoidable for any Python subscriber). Both
    publishers block (``CongestionControl.BLOCK``), so Zenoh drops nothing; what our subscriber
    queue could not hold is reported as dropped (the queue holds at most 256 MB of samples).
    The publisher puts for a fixed time; the rate is messages delivered / (last delivery - first
-   put). Best of ``repeats``, ours and raw alternating. Targets: ours/raw >= 0.25 (100 B),
+   put). Best of ``repeats``, ours and the raw ones alternating. Targets: ours/raw >= 0.25 (100 B),
    >= 0.5 (10 KB and 1 MB).
 2. The recorder end to end against the bare MCAP writer on the same messages: a burst of
    joint states at 500 Hz and two JPEG cameras at 30 Hz (640x480, ``cv2`` quality 90, simulated
@@ -242,6 +246,16 @@ class Counter:
         self.last = time.perf_counter()
 
 
+class PayloadReader(Counter):
+    """A raw subscriber callback that takes each sample's bytes (``payload.to_bytes()``; ZBytes has no buffer
+    protocol), then counts: the least a subscriber does to use what it receives."""
+
+    def __call__(self, sample: zenoh.Sample) -> None:
+        sample.payload.to_bytes()
+        self.n += 1
+        self.last = time.perf_counter()
+
+
 def _warm_up(put: Callable[[], object], delivered: Callable[[], int], timeout: float = 10.0) -> None:
     """Put until a sample arrives (the subscription has reached the publisher), then let stragglers land."""
     deadline = time.monotonic() + timeout
@@ -275,8 +289,10 @@ def _settle(done: Callable[[], int], target: int, quiet: float = 2.0) -> None:
         time.sleep(0.001)
 
 
-def pubsub_raw(a: zenoh.Session, b: zenoh.Session, key: str, payload: bytes, seconds: float) -> Flow:
-    counter = Counter()
+def pubsub_raw(
+    a: zenoh.Session, b: zenoh.Session, key: str, payload: bytes, seconds: float, *, read: bool = True
+) -> Flow:
+    counter = PayloadReader() if read else Counter()
     sub = b.declare_subscriber(key, counter)
     pub = a.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
     try:
@@ -318,11 +334,17 @@ class PubSubCase:
     target: float
     queue_size: int
     ours: Flow = field(default_factory=Flow)
-    raw: Flow = field(default_factory=Flow)
+    raw: Flow = field(default_factory=Flow)  # the subscriber reads each payload
+    raw_unread: Flow = field(default_factory=Flow)  # the subscriber only counts samples
 
     @property
     def ratio(self) -> float:
+        """Ours against the raw subscriber that reads its payloads (the target's baseline)."""
         return self.ours.rate / self.raw.rate if self.raw.rate > 0 else 0.0
+
+    @property
+    def ratio_unread(self) -> float:
+        return self.ours.rate / self.raw_unread.rate if self.raw_unread.rate > 0 else 0.0
 
 
 def bench_pubsub(sizes: Sizes, console: Console) -> list[PubSubCase]:
@@ -339,18 +361,16 @@ def bench_pubsub(sizes: Sizes, console: Console) -> list[PubSubCase]:
             case = PubSubCase(label, len(payload), target, max(16, min(4096, QUEUE_BYTES // size)))
             start = time.perf_counter()
             for rep in range(sizes.pubsub_repeats):
-                order = ("ours", "raw") if rep % 2 == 0 else ("raw", "ours")
+                order = ("ours", "raw", "raw_unread") if rep % 2 == 0 else ("raw_unread", "raw", "ours")
                 for who in order:
                     n += 1
                     topic = f"{PREFIX}{n}/cameras/cam/rgb"  # fresh key each run: nothing in flight from the last
                     if who == "ours":
                         flow = pubsub_ours(a, b, topic, msg, sizes.pubsub_s, case.queue_size)
-                        if flow.rate > case.ours.rate:
-                            case.ours = flow
                     else:
-                        flow = pubsub_raw(a, b, topic, payload, sizes.pubsub_s)
-                        if flow.rate > case.raw.rate:
-                            case.raw = flow
+                        flow = pubsub_raw(a, b, topic, payload, sizes.pubsub_s, read=who == "raw")
+                    if flow.rate > getattr(case, who).rate:
+                        setattr(case, who, flow)
             console.print(f"  pub/sub {label}: measured in {time.perf_counter() - start:.1f} s", highlight=False)
             cases.append(case)
     finally:
@@ -366,15 +386,19 @@ def pubsub_table(cases: list[PubSubCase], repeats: int) -> Table:
     )
     table.add_column("payload")
     table.add_column("method", no_wrap=True)
-    for name in ("bytes", "queue", "sent", "delivered", "dropped", "gaps", "msg/s", "MB/s", "ours/raw"):
+    for name in ("bytes", "queue", "sent", "delivered", "dropped", "gaps", "msg/s", "MB/s", "ours/this"):
         table.add_column(name, justify="right")
     for case in cases:
-        for idx, (name, flow) in enumerate((("ours: Publisher.put -> Subscriber", case.ours),
-                                            ("raw: put -> counting callback", case.raw))):
+        rows = (("ours: Publisher.put -> Subscriber", case.ours),
+                ("raw: put -> callback reading the bytes", case.raw),
+                ("raw: put -> callback only counting", case.raw_unread))  # fmt: skip
+        for idx, (name, flow) in enumerate(rows):
             ratio = ""
-            if idx == 0:
+            if idx == 1:
                 style = "green" if case.ratio >= case.target else "red"
                 ratio = f"[{style}]{case.ratio:.2f}[/{style}]"
+            elif idx == 2:
+                ratio = f"{case.ratio_unread:.2f}"
             table.add_row(
                 case.label if idx == 0 else "",
                 name,
@@ -387,7 +411,7 @@ def pubsub_table(cases: list[PubSubCase], repeats: int) -> Table:
                 f"{flow.rate:,.0f}",
                 f"{flow.rate * case.size / MB:,.1f}",
                 ratio,
-                end_section=idx == 1,
+                end_section=idx == len(rows) - 1,
             )
     return table
 
@@ -1008,8 +1032,9 @@ def run(sizes: Sizes, directory: Path, console: Console) -> None:
     console.print(pubsub_table(pubsub, sizes.pubsub_repeats))
     console.print(
         "ours: Publisher(block=True).put(foxglove.RawImage) -> Subscriber(decode=True) callback; raw: "
-        "declare_publisher(BLOCK).put(the same bytes) -> declare_subscriber callback that counts. Both sessions "
-        "live in this process; rate = delivered / (last delivery - first put).",
+        "declare_publisher(BLOCK).put(the same bytes) -> declare_subscriber callback that reads the bytes "
+        "(sample.payload.to_bytes(), the targets' baseline) or only counts. Both sessions live in this process; "
+        "rate = delivered / (last delivery - first put).",
         highlight=False,
     )
 
@@ -1051,7 +1076,8 @@ def run(sizes: Sizes, directory: Path, console: Console) -> None:
     console.print("\n[bold]Targets[/bold]")
     for case in pubsub:
         console.print(
-            f"typed pub/sub ours/raw ({case.label}) {case.ratio:.2f} >= {case.target:g}: "
+            f"typed pub/sub ours/raw ({case.label}) {case.ratio:.2f} >= {case.target:g} "
+            f"(against a raw subscriber that does not read the payload: {case.ratio_unread:.2f}): "
             f"{pass_mark(case.ratio >= case.target)}",
             highlight=False,
         )

@@ -49,16 +49,6 @@ class EpisodeCounts:
         return sum(self.messages.values())
 
 
-@dataclass(frozen=True)
-class _Sample:
-    topic: str
-    type_name: str
-    payload: bytes
-    log_time: int
-    publish_time: int
-    seq: int | None
-
-
 class RecorderNode:
     """Subscribes to ``key_exprs`` and writes what arrives into the current episode (and the ring buffer)."""
 
@@ -77,58 +67,53 @@ class RecorderNode:
         # The last seconds of samples, kept always: an episode starting at a robot's reset takes the samples
         # published since the reset from here (they arrive before the caller learns the reset is done), and
         # the ring buffer saves from here.
-        self._recent: collections.deque[_Sample] = collections.deque()
+        self._recent: collections.deque[Received] = collections.deque()
         self._horizon_ns = int(max(ring_seconds, BACKLOG_S) * 1e9)
         self._since: tuple[str, int] | None = None  # (robot topic prefix, reset stamp) of the episode being recorded
         self._lock = threading.Lock()
         self._writer: EpisodeWriter | None = None
         self._counts = EpisodeCounts()
         self._baseline: dict[str, tuple[int, int]] = {}  # topic -> (dropped, gaps) when the episode started
-        self._last: dict[str, tuple[bytes | None, int]] = {}  # topic -> (publisher, log_time) of its last sample
+        self._last: dict[str, tuple[bytes | None, int]] = {}  # topic -> (publisher, arrival) of its last sample
         self._subscribers = [
             Subscriber(session, key, self._on_sample, decode=False, queue_size=queue_size) for key in key_exprs
         ]
         self.write_errors: list[str] = []
 
     # --- samples ---------------------------------------------------------------------------
-    def _on_sample(self, received: Received) -> None:
-        sample = _Sample(
-            received.topic,
-            received.type_name,
-            received.payload,
-            received.recv_ns,
-            received.stamp_ns if received.stamp_ns is not None else received.recv_ns,
-            received.seq,
-        )
+    def _on_sample(self, sample: Received) -> None:
+        if sample.stamp_ns is None:  # a message without a time of its own is filed under its arrival
+            sample.stamp_ns = sample.recv_ns
         with self._lock:
             self._recent.append(sample)
-            horizon = sample.log_time - self._horizon_ns
-            while self._recent[0].log_time < horizon:
+            horizon = sample.recv_ns - self._horizon_ns
+            while self._recent[0].recv_ns < horizon:
                 self._recent.popleft()
-            note = self._interruption(sample, received.publisher)
+            note = self._interruption(sample)
             if self._writer is not None:
                 if note:
-                    self._note(self._writer, note, sample.log_time)
+                    self._note(self._writer, note, sample.recv_ns)
                 self._write(self._writer, sample)
                 self._count_message(sample)
 
-    def _count_message(self, sample: _Sample) -> None:
+    def _count_message(self, sample: Received) -> None:
         self._counts.messages[sample.topic] = self._counts.messages.get(sample.topic, 0) + 1
 
-    def _belongs(self, sample: _Sample) -> bool:
+    def _belongs(self, sample: Received) -> bool:
         """Whether a backlog sample is part of the episode starting: the robot's, stamped from its reset on.
         (Live samples all are: ``start`` drains what was queued before it, and a robot that restarts mid-episode
         starts a clock of its own, which may read earlier.)"""
         prefix, since = self._since
-        return sample.topic.startswith(prefix) and sample.publish_time >= since
+        return sample.topic.startswith(prefix) and sample.stamp_ns >= since
 
-    def _interruption(self, sample: _Sample, publisher: bytes | None) -> str:
+    def _interruption(self, sample: Received) -> str:
         """What broke the topic's stream just before ``sample``, if anything (a restart, a silence)."""
+        publisher = sample.publisher
         last = self._last.get(sample.topic)
-        self._last[sample.topic] = (publisher, sample.log_time)
+        self._last[sample.topic] = (publisher, sample.recv_ns)
         if last is None:
             return ""
-        silent = (sample.log_time - last[1]) / 1e9
+        silent = (sample.recv_ns - last[1]) / 1e9
         if publisher is not None and last[0] is not None and publisher != last[0]:
             return f"{sample.topic}: the publisher restarted (silent for {silent:.2f} s)"
         if silent > SILENCE_S:
@@ -141,14 +126,14 @@ class RecorderNode:
         codec.set_ns(log.timestamp, stamp)
         writer.write(LOG_TOPIC, log, log_time=stamp)
 
-    def _write(self, writer: EpisodeWriter, sample: _Sample) -> None:
+    def _write(self, writer: EpisodeWriter, sample: Received) -> None:
         try:
             writer.write_serialized(
                 sample.topic,
                 sample.type_name,
                 sample.payload,
-                log_time=sample.log_time,
-                publish_time=sample.publish_time,
+                log_time=sample.recv_ns,
+                publish_time=sample.stamp_ns,
                 sequence=sample.seq,
             )
         except Exception as exc:  # a full disk or a wrong type: keep the node alive, report it
@@ -231,8 +216,8 @@ class RecorderNode:
         if self.ring_seconds <= 0:
             raise RuntimeError("the ring buffer is off; start the recorder with ring_seconds > 0")
         with self._lock:
-            last = self._recent[-1].log_time if self._recent else 0
-            samples = [s for s in self._recent if s.log_time >= last - int(self.ring_seconds * 1e9)]
+            last = self._recent[-1].recv_ns if self._recent else 0
+            samples = [s for s in self._recent if s.recv_ns >= last - int(self.ring_seconds * 1e9)]
         writer = EpisodeWriter(self.out_dir, metadata)
         for sample in samples:
             self._write(writer, sample)

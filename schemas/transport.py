@@ -21,9 +21,8 @@ Every node talks through this module, so every node gets the same guarantees:
 
 from __future__ import annotations
 
-import itertools
+import collections
 import json
-import queue
 import struct
 import threading
 import time
@@ -128,6 +127,8 @@ class Publisher:
     ) -> None:
         self.topic = topic
         self.type_name = registry.type_name(topic)
+        self._type = MESSAGE_TYPES[self.type_name]
+        self._stamped = message_time_ns(self._type()) is not None  # whether the type has a timestamp field
         self.id = uuid.uuid4().bytes
         self.seq = 0
         congestion = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
@@ -137,11 +138,13 @@ class Publisher:
 
     def put(self, message: Message) -> int:
         """Publish ``message``; returns its sequence number."""
-        name = message.DESCRIPTOR.full_name
-        if name != self.type_name:
-            raise TypeError(f"topic {self.topic!r} carries {self.type_name}, not {name}")
-        stamp = message_time_ns(message)
-        return self.put_serialized(message.SerializeToString(), -1 if stamp is None else stamp)
+        if type(message) is not self._type and message.DESCRIPTOR.full_name != self.type_name:
+            raise TypeError(f"topic {self.topic!r} carries {self.type_name}, not {message.DESCRIPTOR.full_name}")
+        stamp = -1
+        if self._stamped:
+            when = message.timestamp  # type: ignore[attr-defined]
+            stamp = when.seconds * 1_000_000_000 + when.nanos
+        return self.put_serialized(message.SerializeToString(), stamp)
 
     def put_serialized(self, payload: bytes, stamp_ns: int) -> int:
         """Publish an already serialized message of this topic's type, whose own timestamp is ``stamp_ns``."""
@@ -201,7 +204,8 @@ class TopicCounts:
     last_seq: dict[bytes, int] = field(default_factory=dict)
 
 
-_STOP = object()
+#: Seconds the subscriber's thread waits for more samples to gather after handling several at once.
+NAP_S = 0.0002
 
 
 class Subscriber:
@@ -226,11 +230,15 @@ class Subscriber:
         self._callback = callback
         self._registry = registry
         self._decode = decode
-        # A SimpleQueue costs a twentieth of a Queue per item; it is bounded by counting what went in and came out
-        # (itertools.count is atomic under the GIL, so Zenoh's thread and ours need no lock for it).
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        # Zenoh's thread appends to a deque and wakes ours only when it sleeps; ours takes whatever has gathered.
+        # A queue handing over each sample woke this thread (and passed the GIL back and forth) once per sample.
+        # The deque is bounded by counting what went in (only Zenoh's thread writes that count: it delivers one
+        # subscriber's samples one at a time) and what came out (only ours writes this one).
+        self._items: collections.deque = collections.deque()
+        self._wake = threading.Event()
+        self._sleeping = False
+        self._stopping = False
         self._capacity = queue_size
-        self._queued, self._handled = itertools.count(), itertools.count()
         self._n_queued = self._n_handled = 0
         self._types: dict[tuple[str, str], str | None] = {}  # (topic, encoding) -> checked type name, or None
         self._lock = threading.Lock()
@@ -260,20 +268,34 @@ class Subscriber:
         if self._n_queued - self._n_handled >= self._capacity:
             self._count(item[0]).dropped += 1
             return
-        self._n_queued = next(self._queued) + 1
-        self._queue.put(item)
+        self._n_queued += 1
+        self._items.append(item)
+        if self._sleeping:
+            self._wake.set()
 
     def _drain(self) -> None:
+        items = self._items
         while True:
-            item = self._queue.get()
-            if item is _STOP:
+            batch = 0
+            while items:
+                item = items.popleft()
+                try:
+                    received = self._receive(*item)
+                    if received is not None:
+                        self._callback(received)
+                finally:
+                    self._n_handled += 1
+                batch += 1
+            if self._stopping:
                 return
-            try:
-                received = self._receive(*item)
-                if received is not None:
-                    self._callback(received)
-            finally:
-                self._n_handled = next(self._handled) + 1
+            if batch > 1:  # a busy stream: let the next samples gather for a moment rather than wake per sample
+                time.sleep(NAP_S)
+                continue
+            self._sleeping = True
+            if not items and not self._stopping:  # checked after raising the flag: no wake-up can be missed
+                self._wake.wait()
+            self._sleeping = False
+            self._wake.clear()
 
     def _type_of(self, topic: str, encoding: str) -> str | None:
         """The type a sample of ``topic`` with ``encoding`` is decoded as, None if it may not be (cached: this is
@@ -338,7 +360,8 @@ class Subscriber:
 
     def close(self) -> None:
         self._subscriber.undeclare()
-        self._queue.put(_STOP)
+        self._stopping = True
+        self._wake.set()
         self._thread.join(timeout=5.0)
 
 
