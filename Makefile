@@ -35,6 +35,7 @@ demo: $(STAMP)
 	@echo "look at one: $(VENV)/bin/rerun $$(ls $(DEMO_DIR)/*.mcap | head -1)"
 
 bench: $(STAMP)
+	$(PY) -m pip install --quiet -e '.[dev,bench]'
 	$(PY) benchmarks/log_io.py
 	$(PY) benchmarks/control.py
 	$(PY) benchmarks/record.py

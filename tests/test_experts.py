@@ -61,3 +61,37 @@ def test_demonstrations_differ_between_seeds_and_use_the_policy_action_space():
         assert {space for space, _ in actions} == {"ee_delta"}
         traces.append(np.array([v for _, v in actions]))
     assert traces[0].shape != traces[1].shape or not np.allclose(traces[0], traces[1])
+
+
+
+def test_a_carried_carton_passes_over_the_basket_wall():
+    """A level carry follows its straight path: aimed at the goal alone, the servoed hand sank 5 cm over a
+    50 cm traverse and dragged the tomato sauce into the basket's wall (seed 5 failed so). While the carton
+    travels toward the basket, its bottom stays above the wall until it is over the inside."""
+    env = PandaEnv(get_task("suite_object/pick_tomato_sauce"))
+    carton = env.model.body(env.scene.parts["tomato_sauce_1"].body).id
+    basket = env.scene.parts["basket_1"]
+    inside = env.model.site("basket_1_contain_region").id
+    clearances: list[float] = []
+
+    def watch(cmd, obs, info) -> None:
+        pos = env.data.xpos[carton]
+        centre, half = env.data.site_xpos[inside][:2], env.model.site_size[inside][:2]
+        wall_top = float(env.data.xpos[env.model.body(basket.body).id][2]) + basket.height
+        gap = np.abs(pos[:2] - centre) - half  # > 0 outside the inside along that axis
+        if cmd.gripper > 0 and pos[2] > 0.85 and (gap > 0).any() and (gap < 0.05).all():  # carried, at the wall
+            clearances.append(float(pos[2]) - wall_top)
+
+    result = run_expert(env, 5, on_step=watch)
+    env.close()
+    assert result.success, result.failure
+    assert clearances, "the carton never came near the basket's wall"
+    assert min(clearances) > 0.0, f"the carton's bottom went {-min(clearances):.3f} m below the wall's top"
+
+def test_a_cube_beside_a_bowl_is_gripped_across_the_faces_that_keep_the_fingers_off_it():
+    """Seed 20 of put_cube_on_plate stands the bowl's rim 4 cm from the cube, where the hinted grasp opened a
+    finger onto it; a square block may be turned a quarter."""
+    env = PandaEnv(get_task("suite_goal/put_cube_on_plate"))
+    result = run_expert(env, 20)
+    env.close()
+    assert result.success, result.failure

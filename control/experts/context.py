@@ -71,3 +71,17 @@ class SkillContext:
         out = self.d.xaxis[self.m.joint(art.joint).id].copy()
         out[2] = 0.0
         return out / np.linalg.norm(out)
+
+    def axis_clearance(self, point: np.ndarray, axis: np.ndarray, reach: float, skip: tuple[Part, ...] = ()) -> float:
+        """How far (m) the two points ``reach`` either side of ``point`` (world) along horizontal ``axis`` stay
+        outside the footprints of the parts standing on the table (negative: inside one). Skills use it to turn
+        the hand so that its open fingers, or its whole length, keep off the neighbours of what it works on."""
+        ends = [point[:2] + sign * reach * axis[:2] for sign in (1.0, -1.0)]
+        gaps = [
+            float(np.linalg.norm(end - self.d.xpos[self.body_id(part)][:2])) - part.footprint
+            for part in self.env.scene.parts.values()
+            if part not in skip and part.height > 0.0 and not part.category.endswith(("table", "floor"))
+            for end in ends
+        ]
+        return min(gaps, default=np.inf)
+

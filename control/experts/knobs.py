@@ -53,15 +53,6 @@ def _finger_axis(ctx: SkillContext, art: Articulation, tip: np.ndarray, start: f
     radial = np.array([np.cos(start), np.sin(start), 0.0])
     tangential = np.array([-np.sin(start), np.cos(start), 0.0])
     stove = next(p for p in ctx.env.scene.parts.values() if art in p.articulations.values())
-
-    def clearance(axis: np.ndarray) -> float:
-        ends = [tip + sign * HAND_HALF_LENGTH * axis for sign in (1.0, -1.0)]
-        gaps = [
-            float(np.linalg.norm(end[:2] - ctx.world_to_base(ctx.d.xpos[ctx.body_id(part)])[:2])) - part.footprint
-            for part in ctx.env.scene.parts.values()
-            if part is not stove and part.height > 0.0 and not part.category.endswith(("table", "floor"))
-            for end in ends
-        ]
-        return min(gaps, default=np.inf)
-
-    return radial if clearance(radial) >= 0.0 or clearance(radial) >= clearance(tangential) else tangential
+    tip_world = tip + ctx.base
+    along, across = (ctx.axis_clearance(tip_world, a, HAND_HALF_LENGTH, (stove,)) for a in (radial, tangential))
+    return radial if along >= 0.0 or along >= across else tangential

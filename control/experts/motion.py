@@ -21,6 +21,14 @@ from ..env import PandaEnv
 SERVO_RESPONSE = 0.25
 #: Steps a move gets at least, whatever its length.
 MIN_BUDGET = 80
+#: Integral action for a loaded hand: the servos hold a load below their target (gravity compensation covers
+#: the arm, not what it carries). Each step this fraction of the error off the path (and, on the last
+#: stretch, of all the error) is added to an offset, bounded by ``MAX_OFFSET`` (m).
+INTEGRAL_GAIN = 0.2
+MAX_OFFSET = 0.03
+#: Metres per step the hand comes back toward its path: a hand swung far off it by a big turn (from pointing
+#: into a cabinet to pointing down) that was sent straight back fought the turn and jammed.
+MAX_CROSS = 0.02
 
 
 def steps_for(distance: float, speed: float) -> int:
@@ -94,40 +102,82 @@ class Mover:
 
         Without ``max_steps`` the move gets a budget from its length (at least ``MIN_BUDGET``
         steps): a fixed one cut long approaches short at slow speeds, and the skill then started
-        from the wrong place."""
+        from the wrong place. Each step aims ``speed`` ahead along the straight path from where the
+        move began (see ``_carrot``), so the hand keeps the height it rose to; holding something,
+        it also integrates the error the servos leave under the load."""
         tol = tolerance or self.style.tolerance
         step = speed or self.style.speed
         if max_steps is None:
             max_steps = max(MIN_BUDGET, steps_for(float(np.linalg.norm(pos - self.env.tcp_pose()[:3, 3])), step))
+        start = self.env.tcp_pose()[:3, 3].copy()
+        offset = np.zeros(3)  # integral action, while the hand holds something
         for _ in range(max_steps):
             tcp = self.env.tcp_pose()
             error = pos - tcp[:3, 3]
             rot_error = rotvec_from_matrix(target_rot @ tcp[:3, :3].T)
             if np.linalg.norm(error) < tol and np.linalg.norm(rot_error) < 0.05:
                 return
-            translation = error if np.linalg.norm(error) <= step else error * (step / np.linalg.norm(error))
+            carrot = self._carrot(start, pos, tcp[:3, 3], step)
+            toward = carrot - tcp[:3, 3]
+            last_stretch = np.array_equal(carrot, pos)  # aiming at the goal itself
+            across = np.zeros(3) if last_stretch else _across(toward, pos - start)
+            if self.gripper > 0:  # the error off the path or, on the last stretch, all of it
+                offset = np.clip(offset + INTEGRAL_GAIN * (toward if last_stretch else across), -MAX_OFFSET, MAX_OFFSET)
+            width = float(np.linalg.norm(across))
+            if width > MAX_CROSS:  # back onto the path by at most MAX_CROSS a step
+                toward = toward - across * (1.0 - MAX_CROSS / width)
             turn = np.linalg.norm(rot_error)
             rotation = rot_error if turn <= self.style.turn else rot_error * (self.style.turn / turn)
-            yield Command("ee_delta", np.concatenate([translation, rotation]), self.gripper)
+            yield Command("ee_delta", np.concatenate([toward + offset, rotation]), self.gripper)
+
+    @staticmethod
+    def _carrot(start: np.ndarray, goal: np.ndarray, tcp: np.ndarray, step: float) -> np.ndarray:
+        """The point ``step`` along the straight path from ``start`` to ``goal`` beyond the TCP's projection on it.
+
+        Aiming there rather than straight at the goal corrects at once whatever the TCP has drifted off
+        the path (a level carry sagging under its load, the servos lagging through a long traverse),
+        so the hand keeps the height it rose to for clearing what it passes over."""
+        path = goal - start
+        length = float(np.linalg.norm(path))
+        if length < 1e-9 or np.linalg.norm(goal - tcp) <= step:
+            return goal
+        direction = path / length
+        along = float(np.clip((tcp - start) @ direction + step, 0.0, length))
+        return start + along * direction
 
     def grip(self, value: float, steps: int | None = None) -> Iterator[Command]:
         """Open (-1) or close (1) the gripper and hold still while it moves."""
         self.gripper = value
-        for _ in range(steps or self.style.grip_wait):
-            yield Command("ee_delta", np.zeros(6), value)
+        yield from self.hold(steps or self.style.grip_wait)
 
-    def release(self, steps: int) -> Iterator[Command]:
-        """Open the gripper gradually over ``steps``: a squeeze let go at once lets the fingers (which sag apart
-        unevenly under load) snap level, and that flicks a small object off where it was set down."""
+    def release(self, steps: int, opening: float = -1.0) -> Iterator[Command]:
+        """Open the gripper gradually over ``steps``, to the command ``opening``: a squeeze let go at once jerks
+        the fingers, and that flicks a small object off where it was set down."""
+        anchor = self.env.tcp_pose()
         start = self.gripper
-        for value in np.linspace(start, -1.0, steps + 1)[1:]:
+        for value in np.linspace(start, opening, steps + 1)[1:]:
             self.gripper = float(value)
-            yield Command("ee_delta", np.zeros(6), self.gripper)
-        yield from self.grip(-1.0)
+            yield self._stay(anchor)
+        yield from self.grip(opening)
 
     def hold(self, steps: int) -> Iterator[Command]:
+        """Stay where the TCP is now for ``steps``. Each step aims back at that pose: a zero delta would only
+        hold wherever the hand had drifted to (still moving after a descent, it sank a centimetre onto what it
+        had just let go of)."""
+        anchor = self.env.tcp_pose()
         for _ in range(steps):
-            yield Command("ee_delta", np.zeros(6), self.gripper)
+            yield self._stay(anchor)
+
+    def _stay(self, anchor: np.ndarray) -> Command:
+        tcp = self.env.tcp_pose()
+        rotation = rotvec_from_matrix(anchor[:3, :3] @ tcp[:3, :3].T)
+        return Command("ee_delta", np.concatenate([anchor[:3, 3] - tcp[:3, 3], rotation]), self.gripper)
+
+
+def _across(vector: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """The part of ``vector`` perpendicular to ``path``."""
+    direction = path / np.linalg.norm(path)
+    return vector - (vector @ direction) * direction
 
 
 def closest_equivalent_yaw(yaw: float, reference: float, period: float = np.pi) -> float:

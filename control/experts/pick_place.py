@@ -41,6 +41,8 @@ PRESHAPE_MARGIN = 0.015  # m of opening beyond the grasped width, per finger
 PRESHAPE_CLEAR = 0.025  # m: preshape only where the part rises less than this above the grasp point
 DRAWER_MARGIN = 0.006  # m between an object set in a drawer and the cabinet's front
 FINGER_ROOM = 0.014  # m for the outer finger between an object and a drawer's front panel
+FINGER_PAD_HALF = 0.012  # m: half a finger's width along the axis it closes on
+FINGER_CLEARANCE = 0.015  # m an open fingertip keeps from a neighbour's footprint, or the grasp is turned
 
 
 def _preshape(width: float) -> float:
@@ -63,10 +65,11 @@ class PickPlace:
         turn = self._grasp_turn(part, self.ctx.site_pos(site) - origin, toward)
         rot = yaw_matrix(turn) @ self.ctx.d.xmat[body].reshape(3, 3)
         gy = part.extra.get("grasp_yaw", 0.0) + float(self.ctx.rng.uniform(-0.12, 0.12))
+        grasp_world = origin + yaw_matrix(turn) @ (self.ctx.site_pos(site) - origin)
+        gy = self._finger_yaw(part, grasp_world, rot, gy)
         finger_axis = rot @ np.array([-np.sin(gy), np.cos(gy), 0.0])
         yaw = self.ctx.gripper_yaw_for_finger_axis(finger_axis)
         along = rot @ np.array([np.cos(gy), np.sin(gy), 0.0])  # across the fingers: a small offset is harmless
-        grasp_world = origin + yaw_matrix(turn) @ (self.ctx.site_pos(site) - origin)
         grasp = self.ctx.world_to_base(grasp_world) + along * float(self.ctx.rng.uniform(-0.006, 0.006))
         grasp[2] += float(self.ctx.rng.uniform(-0.004, 0.002))
         above = part.height - float(grasp_world[2] - origin[2])
@@ -86,6 +89,24 @@ class PickPlace:
         lifted_z = float((self.ctx.d.xpos[body] + self.ctx.d.xmat[body].reshape(3, 3) @ grasped)[2])
         if lifted_z - start_z < PICK_LIFT / 2:
             raise SkillFailed(f"{part.name} was not lifted")
+
+    def _finger_yaw(self, part: Part, grasp: np.ndarray, rot: np.ndarray, yaw: float) -> float:
+        """The grasp yaw (part frame), among those the part's ``finger_symmetry`` makes equivalent, whose open
+        fingers land clear of the neighbours: the hinted one unless its fingertips would come down on another
+        part (a bowl's rim a few centimetres from a cube)."""
+        step = part.extra.get("finger_symmetry", 0.0)
+        if not step:
+            return yaw
+        reach = panda.FINGER_OPEN + FINGER_PAD_HALF
+        choices = [yaw + k * step for k in range(round(np.pi / step))]
+
+        def clearance(option: float) -> float:
+            axis = rot @ np.array([-np.sin(option), np.cos(option), 0.0])
+            return self.ctx.axis_clearance(grasp, axis, reach, (part,))
+
+        if clearance(yaw) >= FINGER_CLEARANCE:
+            return yaw
+        return max(choices, key=clearance)
 
     @staticmethod
     def _grasp_turn(part: Part, offset: np.ndarray, toward: np.ndarray | None) -> float:
@@ -117,7 +138,9 @@ class PickPlace:
         height = self._pass_over(origin[:2], target_xy, held[2], part.footprint, exclude=(part.name,))
         yield from self._travel(drop, max(height, drop[2] + APPROACH * 0.8), yaw)
         yield from self._descend(drop, yaw)
-        yield from self.ctx.mover.release(RELEASE_STEPS)
+        # Opened only a little wider than what they held: opened fully, the fingers reached out into a plate's
+        # rim a few centimetres away, tipped the plate and flicked the cube off it.
+        yield from self.ctx.mover.release(RELEASE_STEPS, _preshape(part.extra.get("grasp_width", 0.0)))
         yield from self._vertical(raised(drop, 0.1), yaw, speed=0.02, tolerance=0.02)
 
     def _travel(self, goal: np.ndarray, height: float, yaw: float) -> Iterator[Command]:

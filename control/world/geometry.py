@@ -23,7 +23,9 @@ round container 12 cm across with a handle) rather than repeating box arithmetic
 Grasp hint convention: ``grasp_yaw`` is the yaw (about z, in the part's frame) of a
 top-down gripper whose fingers close along its own y axis, i.e. the fingers close
 along the part-frame direction ``(-sin(grasp_yaw), cos(grasp_yaw), 0)``; ``grasp_width``
-is the distance between the two faces the fingers close on.
+is the distance between the two faces the fingers close on; ``finger_symmetry`` (where
+present) is the turn of the finger axis about the vertical that grips the part just the same
+(a quarter turn for a square block).
 """
 
 from __future__ import annotations

@@ -124,7 +124,12 @@ class Box:
         hint = GraspHint((0.0, 0.0, top_down_height(0.0, sz, height)), min(sx, sy), 0.0 if sy <= sx else math.pi / 2)
         mass = self.mass if self.mass is not None else BLOCK_DENSITY * sx * sy * sz
         top = top_site(body, f"{name}_top", (sx / 2, sy / 2), sz)
-        return _finish(body, name, self.category, geoms, mass, hint, top, math.hypot(sx, sy) / 2, height)
+        part = _finish(body, name, self.category, geoms, mass, hint, top, math.hypot(sx, sy) / 2, height)
+        if abs(sx - sy) < 1e-3 and self.ridge == 0:
+            # A square block is gripped the same across either pair of faces: an expert may turn the fingers
+            # by a quarter turn to keep them off a neighbour.
+            part.extra["finger_symmetry"] = math.pi / 2
+        return part
 
 
 @dataclass(frozen=True)
