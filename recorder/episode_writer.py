@@ -33,7 +33,13 @@ from mcap.writer import Writer as McapWriter
 
 from roboreel.schemas.codec import message_time_ns, set_ns
 from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, OUTCOME_TOPIC, EpisodeMetadata
-from roboreel.schemas.mcap_io import LIBRARY, register_protobuf_schema, set_chunk_compression
+from roboreel.schemas.mcap_io import (
+    LIBRARY,
+    PendingMessage,
+    add_messages,
+    register_protobuf_schema,
+    set_chunk_compression,
+)
 from roboreel.schemas.messages import MESSAGE_TYPES, EpisodeOutcome, lane_of
 from roboreel.schemas.registry import REGISTRY, TopicRegistry
 
@@ -68,7 +74,7 @@ class _Lane:
     """Messages waiting to become one chunk of a given compression."""
 
     compression: CompressionType
-    pending: list[tuple[int, int, int, bytes, int]] = field(default_factory=list)
+    pending: list[PendingMessage] = field(default_factory=list)
     nbytes: int = 0
     opened_at: float = 0.0  # monotonic time of the oldest pending message
 
@@ -231,10 +237,8 @@ class EpisodeWriter:
         """Write the lane's pending messages as one chunk and push it to the OS."""
         if not lane.pending:
             return
-        add = self._mcap.add_message
         try:
-            for channel_id, log_time, publish_time, data, sequence in lane.pending:
-                add(channel_id=channel_id, log_time=log_time, data=data, publish_time=publish_time, sequence=sequence)
+            add_messages(self._mcap, lane.pending)
             lane.pending.clear()
             lane.nbytes = 0
             set_chunk_compression(self._mcap, lane.compression)

@@ -272,3 +272,40 @@ def test_discard_deletes_the_part_file(tmp_path):
     w = EpisodeWriter(tmp_path, _meta())
     w.discard()
     assert list(tmp_path.iterdir()) == []
+
+
+def _bulk_vs_library(tmp_path, bulk: bool) -> bytes:
+    """Two chunks of interleaved messages on three channels (out-of-order log times included), written by
+    mcap's own ``add_message`` or by ``mcap_io.add_messages``; returns the file's bytes."""
+    import io
+
+    from mcap.writer import CompressionType
+    from mcap.writer import Writer as McapWriter
+
+    from roboreel.schemas.mcap_io import add_messages
+
+    out = io.BytesIO()
+    writer = McapWriter(out, chunk_size=1 << 62, compression=CompressionType.ZSTD)
+    writer.start(profile="", library="test")
+    schema = writer.register_schema(name="s", encoding="protobuf", data=b"x")
+    channels = [writer.register_channel(f"t{i}", "protobuf", schema) for i in range(3)]
+    rng = np.random.default_rng(3)
+    for chunk in range(2):
+        batch = [
+            (channels[i % 3], T0 + chunk * 10**9 + int(rng.integers(0, 10**8)), T0 + i, rng.bytes(i % 50), i)
+            for i in range(40)
+        ]
+        if bulk:
+            add_messages(writer, batch)
+        else:
+            for channel_id, log_time, publish_time, data, sequence in batch:
+                writer.add_message(channel_id, log_time, data, publish_time, sequence)
+        writer.flush()
+    writer.finish()
+    return out.getvalue()
+
+
+def test_bulk_appended_messages_write_the_bytes_mcaps_own_writer_does(tmp_path):
+    """The recorder's one-pass append writes the very records, message indexes, statistics and CRCs that
+    mcap's per-message ``add_message`` does: the two files are byte for byte the same."""
+    assert _bulk_vs_library(tmp_path, bulk=True) == _bulk_vs_library(tmp_path, bulk=False)
