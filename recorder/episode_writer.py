@@ -35,6 +35,7 @@ from roboreel.schemas.codec import message_time_ns, set_ns
 from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, OUTCOME_TOPIC, EpisodeMetadata
 from roboreel.schemas.mcap_io import (
     LIBRARY,
+    MESSAGE_OVERHEAD,
     PendingMessage,
     add_messages,
     register_protobuf_schema,
@@ -191,7 +192,7 @@ class EpisodeWriter:
             log_time = time.time_ns()
         if publish_time is None:
             publish_time = log_time
-        size = len(data) + 31  # Message record overhead
+        size = len(data) + MESSAGE_OVERHEAD
         with self._lock:
             self._raise_if_unusable()
             channel = self._channels.get(topic) or self._add_channel(topic, type_name)

@@ -36,12 +36,11 @@ class ReplayOptions:
     prefix: str = ""  # published as ``<prefix>/<topic>``
     start_s: float | None = None  # seconds from the first message of the replayed topics
     end_s: float | None = None
-    loops: int = 1  # how many times the episode is played (``--loop`` passes a large number)
 
 
 @dataclass
 class ReplayStats:
-    published: dict[str, int] = field(default_factory=dict)  # per recorded topic, summed over loops
+    published: dict[str, int] = field(default_factory=dict)  # per recorded topic
     skipped: dict[str, str] = field(default_factory=dict)  # topic -> why it was not replayed
     seconds: float = 0.0
     late_ns: int = 0  # how far behind its schedule the worst message went out
@@ -61,6 +60,7 @@ class Replayer:
         self.options = options
         self._session = session
         self.stats = ReplayStats()
+        self._prefix = options.prefix.strip("/")
         self._reader = EpisodeReader(self.path)
         self._topics = self._choose_topics()
 
@@ -86,7 +86,7 @@ class Replayer:
         return chosen
 
     def out_topic(self, topic: str) -> str:
-        return f"{self.options.prefix.strip('/')}/{topic}" if self.options.prefix.strip("/") else topic
+        return f"{self._prefix}/{topic}" if self._prefix else topic
 
     def _window(self) -> tuple[int | None, int | None]:
         start = None if self.options.start_s is None else self._first + int(self.options.start_s * 1e9)
@@ -94,7 +94,7 @@ class Replayer:
         return start, end
 
     def run(self, on_message: Callable[[int], None] | None = None) -> ReplayStats:
-        """Play the episode ``loops`` times; ``on_message(n)`` after every message (progress)."""
+        """Play the episode once; ``on_message(n)`` after every message (progress)."""
         registry = TopicRegistry(())
         for topic, type_name in self._topics.items():
             registry.register(self.out_topic(topic), type_name)
@@ -105,15 +105,14 @@ class Replayer:
         }  # fmt: skip
         began = time.monotonic()
         try:
-            for _ in range(self.options.loops):
-                self._play_once(publishers, on_message)
+            self._play(publishers, on_message)
         finally:
             for publisher in publishers.values():
                 publisher.close()
         self.stats.seconds = time.monotonic() - began
         return self.stats
 
-    def _play_once(self, publishers: dict[str, Publisher], on_message: Callable[[int], None] | None) -> None:
+    def _play(self, publishers: dict[str, Publisher], on_message: Callable[[int], None] | None) -> None:
         start, end = self._window()
         paced = not self.options.as_fast_as_possible
         origin = wall = None
@@ -133,12 +132,12 @@ class Replayer:
             if on_message is not None:
                 on_message(1)
 
-    def message_count(self) -> int:
-        """Messages one loop publishes (for a progress bar)."""
-        start, end = self._window()
-        if start is None and end is None:
-            return sum(i.count for i in self._reader.topics() if i.topic in self._topics)
-        return sum(1 for _ in self._reader.iter_raw(list(self._topics), start, end))
+    def message_count(self) -> int | None:
+        """Messages a replay publishes, for a progress bar; None for a time window (counting it would read the
+        window twice)."""
+        if self.options.start_s is not None or self.options.end_s is not None:
+            return None
+        return sum(i.count for i in self._reader.topics() if i.topic in self._topics)
 
     def close(self) -> None:
         self._reader.close()

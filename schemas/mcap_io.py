@@ -25,6 +25,8 @@ LIBRARY = "roboreel"
 #: A Message record's opcode, length, channel id, sequence, log time and publish time (MCAP spec), then the data.
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")
 _MESSAGE_FIELDS = 2 + 4 + 8 + 8
+#: Bytes a Message record adds to its data (opcode, length and the fields above).
+MESSAGE_OVERHEAD = _MESSAGE_HEAD.size
 #: One pending message: channel id, log time, publish time, data, sequence.
 PendingMessage = tuple[int, int, int, bytes, int]
 

@@ -35,7 +35,7 @@ import zenoh
 from google.protobuf.message import DecodeError, Message
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from .codec import message_time_ns
+from .codec import message_time_ns, to_ns
 from .messages import MESSAGE_TYPES
 from .registry import REGISTRY, TopicRegistry
 
@@ -140,10 +140,7 @@ class Publisher:
         """Publish ``message``; returns its sequence number."""
         if type(message) is not self._type and message.DESCRIPTOR.full_name != self.type_name:
             raise TypeError(f"topic {self.topic!r} carries {self.type_name}, not {message.DESCRIPTOR.full_name}")
-        stamp = -1
-        if self._stamped:
-            when = message.timestamp  # type: ignore[attr-defined]
-            stamp = when.seconds * 1_000_000_000 + when.nanos
+        stamp = to_ns(message.timestamp) if self._stamped else -1  # type: ignore[attr-defined]
         return self.put_serialized(message.SerializeToString(), stamp)
 
     def put_serialized(self, payload: bytes, stamp_ns: int) -> int:

@@ -4,6 +4,7 @@ random access and table exports answer from the file, and bad input fails loudly
 from __future__ import annotations
 
 import hashlib
+import io
 import subprocess
 import time
 
@@ -11,6 +12,8 @@ import numpy as np
 import polars as pl
 import pytest
 from mcap.reader import make_reader
+from mcap.writer import CompressionType
+from mcap.writer import Writer as McapWriter
 
 from roboreel.recorder import episode_writer
 from roboreel.recorder.episode_writer import EpisodeWriteError, EpisodeWriter
@@ -18,6 +21,7 @@ from roboreel.replay.episode_reader import EpisodeReader
 from roboreel.replay.recover import recover
 from roboreel.schemas import codec
 from roboreel.schemas.episode_meta import EpisodeMetadata
+from roboreel.schemas.mcap_io import add_messages
 from roboreel.schemas.messages import Action, JointStates
 from roboreel.schemas.registry import TopicTypeError, UnknownTopicError
 from tests.conftest import T0
@@ -274,16 +278,9 @@ def test_discard_deletes_the_part_file(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def _bulk_vs_library(tmp_path, bulk: bool) -> bytes:
+def _bulk_vs_library(bulk: bool) -> bytes:
     """Two chunks of interleaved messages on three channels (out-of-order log times included), written by
     mcap's own ``add_message`` or by ``mcap_io.add_messages``; returns the file's bytes."""
-    import io
-
-    from mcap.writer import CompressionType
-    from mcap.writer import Writer as McapWriter
-
-    from roboreel.schemas.mcap_io import add_messages
-
     out = io.BytesIO()
     writer = McapWriter(out, chunk_size=1 << 62, compression=CompressionType.ZSTD)
     writer.start(profile="", library="test")
@@ -305,7 +302,7 @@ def _bulk_vs_library(tmp_path, bulk: bool) -> bytes:
     return out.getvalue()
 
 
-def test_bulk_appended_messages_write_the_bytes_mcaps_own_writer_does(tmp_path):
+def test_bulk_appended_messages_write_the_bytes_mcaps_own_writer_does():
     """The recorder's one-pass append writes the very records, message indexes, statistics and CRCs that
     mcap's per-message ``add_message`` does: the two files are byte for byte the same."""
-    assert _bulk_vs_library(tmp_path, bulk=True) == _bulk_vs_library(tmp_path, bulk=False)
+    assert _bulk_vs_library(bulk=True) == _bulk_vs_library(bulk=False)

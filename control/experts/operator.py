@@ -36,7 +36,7 @@ class ExpertOperator:
         self.env = PandaEnv(get_task(task))
         self.seed = 0
         self._commands: Iterator[Command] | None = None
-        self._finished_at: int | None = None
+        self._plan_done = False
         self._confirmations = 0  # observations with a task status since the plan finished, none a success
         self.budget = STEPS_PER_SKILL * len(plan_for(self.env.task))
 
@@ -45,7 +45,7 @@ class ExpertOperator:
             raise ValueError(f"the robot runs task {info['task']!r}, the expert knows {self.env.task.name!r}")
         self.seed = seed
         self._commands = None
-        self._finished_at = None
+        self._plan_done = False
         self._confirmations = 0
 
     def act(self, observation: Observation) -> Decision:
@@ -54,11 +54,11 @@ class ExpertOperator:
             self.env.goal.remember_start(self.env.data)
             expert = ScriptedExpert(self.env, np.random.default_rng(self.seed + 10_000))
             self._commands = expert.commands()
-        if self._finished_at is None:
+        if not self._plan_done:
             try:
                 command = next(self._commands)
             except StopIteration:
-                self._finished_at = observation.step
+                self._plan_done = True
             except SkillFailed as exc:
                 return Decision(teleop=self._teleop(("failure",)), event="failure", reason=str(exc))
             else:
