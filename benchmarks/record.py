@@ -16,7 +16,7 @@ speed is a ratio *against a baseline measured in the same run*:
    connected to the first). Ours: ``Publisher(session, "benchN/cameras/cam/rgb", block=True)``
    ``.put(msg)`` of a ``foxglove.RawImage`` (the registry's type for ``*/cameras/*/rgb``) whose
    serialized size is the payload size, so serializing, the 24-byte attachment and, on the
-   other side, ``Subscriber(..., decode=True)`` (copy into its queue, its own thread, type
+   other side, ``Subscriber(..., decode=True)`` (Zenoh's ring channel, its own thread, type
    check, sequence tracking and ``FromString``: what every node pays) are all included. Raw:
    ``session.declare_publisher(key, congestion_control=BLOCK).put(bytes)`` of the same
    serialized bytes, received by a plain ``declare_subscriber`` callback that takes the

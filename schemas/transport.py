@@ -14,14 +14,14 @@ Every node talks through this module, so every node gets the same guarantees:
 * ``SchemaService`` answers ``schemas/<full type name>`` with that type's FileDescriptorSet
   (the bytes MCAP stores as its schema), so a client that knows nothing of roboreel can
   fetch the descriptors over Zenoh too.
-* A subscriber never blocks Zenoh's threads: the callback copies the bytes into a bounded
-  queue (counting what does not fit) and a thread of its own decodes and delivers them,
-  counting decode failures and sequence gaps per topic.
+* A subscriber never blocks Zenoh's threads: samples wait in a bounded Zenoh ring channel
+  (filled without Python's GIL) and a thread of its own decodes and delivers them,
+  counting drops, decode failures and sequence gaps per topic.
 """
 
 from __future__ import annotations
 
-import collections
+import atexit
 import json
 import struct
 import threading
@@ -194,15 +194,21 @@ class Received:
 @dataclass
 class TopicCounts:
     received: int = 0
-    dropped: int = 0  # did not fit the queue
+    dropped: int = 0  # discarded by this subscriber's queue, full because its consumer fell behind
     decode_failures: int = 0
-    gaps: int = 0  # sequence numbers that never arrived
+    gaps: int = 0  # sequence numbers that never arrived: lost between the publisher and this subscriber
     publishers: int = 0  # distinct publishers seen (a restarted node is a new one)
     last_seq: dict[bytes, int] = field(default_factory=dict)
 
 
-#: Seconds the subscriber's thread waits for more samples to gather after handling several at once.
-NAP_S = 0.0002
+@dataclass(frozen=True, slots=True)
+class _Stream:
+    """One topic's samples with one encoding: where they are counted and how they decode (None: they may not)."""
+
+    counts: TopicCounts
+    type_name: str | None
+    decode: Callable[[bytes], Message] | None
+    why: str = ""
 
 
 class Subscriber:
@@ -211,6 +217,18 @@ class Subscriber:
     ``decode=False`` delivers the raw bytes only (a recorder writes them as they came).
     Samples whose type is not the registry's for their topic are counted as decode
     failures and not delivered.
+
+    Samples wait in a Zenoh ring channel of ``queue_size`` samples, which Zenoh fills
+    without taking Python's GIL: a Python callback on Zenoh's thread took the GIL once per
+    sample, and handing the samples over to a thread of ours took it again, which cost
+    more than everything else a typed subscriber does. When the ring is full, Zenoh
+    discards its oldest sample and never waits. That shows here as missing sequence
+    numbers, counted as ``dropped`` when they appear in a stretch of at least
+    ``queue_size`` samples taken without the ring running empty (only such a stretch can
+    have overflowed it: after its last overflow a full ring's samples are all still to be
+    taken), and otherwise as ``gaps``. What the ring discards cannot be counted when it
+    comes from a client that sends no attachment (no sequence numbers) or from a publisher
+    not heard from before.
     """
 
     def __init__(
@@ -227,23 +245,21 @@ class Subscriber:
         self._callback = callback
         self._registry = registry
         self._decode = decode
-        # Zenoh's thread appends to a deque and wakes ours only when it sleeps; ours takes whatever has gathered.
-        # A queue handing over each sample woke this thread (and passed the GIL back and forth) once per sample.
-        # The deque is bounded by counting what went in (only Zenoh's thread writes that count: it delivers one
-        # subscriber's samples one at a time) and what came out (only ours writes this one).
-        self._items: collections.deque = collections.deque()
-        self._wake = threading.Event()
-        self._sleeping = False
-        self._stopping = False
         self._capacity = queue_size
-        self._n_queued = self._n_handled = 0
-        self._types: dict[tuple[str, str], str | None] = {}  # (topic, encoding) -> checked type name, or None
+        self._taken = 0  # samples taken from the ring so far
+        self._run = 0  # samples taken since the ring was last found empty
+        self._unsure: list[tuple[TopicCounts, int]] = []  # gaps of this run, while it is too short to tell
+        self._idle = False  # the thread waits on an empty ring
+        self._streams: dict[tuple[str, str | bytes], _Stream] = {}  # by (topic, encoding) and (topic, publisher)
         self._lock = threading.Lock()
         self.counts: dict[str, TopicCounts] = {}
         self.errors: list[str] = []  # the first few decode failures, for the status line
-        self._thread = threading.Thread(target=self._drain, name=f"sub:{key_expr}", daemon=True)
+        self._subscriber = session.declare_subscriber(key_expr, zenoh.handlers.RingChannel(queue_size))
+        self._thread = threading.Thread(
+            target=self._take, args=(self._subscriber.handler,), name=f"sub:{key_expr}", daemon=True
+        )
         self._thread.start()
-        self._subscriber = session.declare_subscriber(key_expr, self._on_sample)
+        _OPEN_SUBSCRIBERS.add(self)
 
     def _count(self, topic: str) -> TopicCounts:
         counts = self.counts.get(topic)
@@ -252,78 +268,90 @@ class Subscriber:
                 counts = self.counts.setdefault(topic, TopicCounts())
         return counts
 
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        """On Zenoh's thread: copy and enqueue, nothing else."""
-        attachment = sample.attachment
-        item = (
-            str(sample.key_expr),
-            str(sample.encoding),
-            sample.payload.to_bytes(),
-            None if attachment is None else attachment.to_bytes(),
-            time.time_ns(),
-        )
-        if self._n_queued - self._n_handled >= self._capacity:
-            self._count(item[0]).dropped += 1
-            return
-        self._n_queued += 1
-        self._items.append(item)
-        if self._sleeping:
-            self._wake.set()
-
-    def _drain(self) -> None:
-        items = self._items
+    def _take(self, ring: zenoh.handlers.Handler) -> None:
+        """On our thread: take each sample from the ring, decode and deliver it; return when the ring is closed."""
+        try_recv, recv = ring.try_recv, ring.recv
+        topic = None if any(c in self.key_expr for c in "*$") else self.key_expr  # one topic: no need to ask
         while True:
-            batch = 0
-            while items:
-                item = items.popleft()
-                try:
-                    received = self._receive(*item)
-                    if received is not None:
-                        self._callback(received)
-                finally:
-                    self._n_handled += 1
-                batch += 1
-            if self._stopping:
+            try:
+                sample = try_recv()
+                if sample is None:
+                    self._ran_empty()
+                    self._idle = True
+                    sample = recv()
+            except zenoh.ZError:  # undeclared, and every sample taken
                 return
-            if batch > 1:  # a busy stream: let the next samples gather for a moment rather than wake per sample
-                time.sleep(NAP_S)
-                continue
-            self._sleeping = True
-            if not items and not self._stopping:  # checked after raising the flag: no wake-up can be missed
-                self._wake.wait()
-            self._sleeping = False
-            self._wake.clear()
+            finally:
+                self._idle = False
+            self._taken += 1
+            self._run += 1
+            if self._run == self._capacity:
+                self._settle_gaps(dropped=True)
+            attachment = sample.attachment
+            received = self._receive(
+                topic or str(sample.key_expr),
+                sample,
+                None if attachment is None else attachment.to_bytes(),
+                time.time_ns(),
+            )
+            if received is not None:
+                self._callback(received)
 
-    def _type_of(self, topic: str, encoding: str) -> str | None:
-        """The type a sample of ``topic`` with ``encoding`` is decoded as, None if it may not be (cached: this is
-        the same answer for every sample of a stream)."""
+    def _ran_empty(self) -> None:
+        """The ring is empty: the run that ended could not have overflowed it if it was shorter than the ring."""
+        if self._unsure:
+            self._settle_gaps(dropped=False)
+        self._run = 0
+
+    def _settle_gaps(self, *, dropped: bool) -> None:
+        for counts, n in self._unsure:
+            if dropped:
+                counts.dropped += n
+            else:
+                counts.gaps += n
+        self._unsure.clear()
+
+    def _stream(self, topic: str, encoding: str) -> _Stream:
+        """What every sample of ``topic`` with ``encoding`` shares: its counts and how it decodes (cached)."""
         key = (topic, encoding)
-        if key not in self._types:
+        stream = self._streams.get(key)
+        if stream is None:
             type_name = type_name_of(encoding)
             expected = self._registry.lookup(topic)
             known = type_name is not None and type_name in MESSAGE_TYPES
-            self._types[key] = type_name if known and (not expected or expected.type_name == type_name) else None
-        return self._types[key]
+            if known and (not expected or expected.type_name == type_name):
+                stream = _Stream(self._count(topic), type_name, MESSAGE_TYPES[type_name].FromString)
+            else:
+                why = f"{topic}: encoding {encoding!r}"
+                if expected:
+                    why += f", the registry says {expected.type_name}"
+                stream = _Stream(self._count(topic), None, None, why)
+            self._streams[key] = stream
+        return stream
 
-    def _receive(
-        self, topic: str, encoding: str, payload: bytes, attachment: bytes | None, recv_ns: int
-    ) -> Received | None:
-        counts = self._count(topic)
-        type_name = self._type_of(topic, encoding)
-        if type_name is None:
-            expected = self._registry.lookup(topic)
-            why = f"{topic}: encoding {encoding!r}" + (f", the registry says {expected.type_name}" if expected else "")
-            return self._failed(counts, why)
+    def _receive(self, topic: str, sample: zenoh.Sample, attachment: bytes | None, recv_ns: int) -> Received | None:
         publisher = seq = stamp = None
         if attachment is not None and len(attachment) == _ATTACHMENT.size:
             publisher, seq, stamp = _ATTACHMENT.unpack(attachment)
             stamp = None if stamp < 0 else stamp
+        # A roboreel publisher declares its encoding once, so its samples share its first sample's check.
+        stream = self._streams.get((topic, publisher)) if publisher else None
+        if stream is None:
+            encoding = str(sample.encoding)
+            stream = self._streams.get((topic, encoding)) or self._stream(topic, encoding)
+            if publisher:
+                self._streams[(topic, publisher)] = stream
+        counts, type_name = stream.counts, stream.type_name
+        if type_name is None:
+            return self._failed(counts, stream.why)
+        if publisher:
             self._track(counts, publisher, seq)
         counts.received += 1
+        payload = sample.payload.to_bytes()
         received = Received(topic, type_name, payload, recv_ns, stamp, seq, publisher)
         if self._decode:
             try:
-                received.message = MESSAGE_TYPES[type_name].FromString(payload)
+                received.message = stream.decode(payload)
             except DecodeError as exc:
                 return self._failed(counts, f"{topic}: {type_name} does not decode ({exc})")
         return received
@@ -334,32 +362,48 @@ class Subscriber:
             self.errors.append(why)
         return None
 
-    @staticmethod
-    def _track(counts: TopicCounts, publisher: bytes, seq: int) -> None:
+    def _track(self, counts: TopicCounts, publisher: bytes, seq: int) -> None:
         last = counts.last_seq.get(publisher)
         if last is None:
             counts.publishers += 1
         elif seq > last + 1:
-            counts.gaps += seq - last - 1
+            if self._run >= self._capacity:
+                counts.dropped += seq - last - 1
+            else:
+                self._unsure.append((counts, seq - last - 1))
         counts.last_seq[publisher] = seq
 
-    def pending(self) -> int:
-        return self._n_queued - self._n_handled
-
     def drain(self, timeout: float = 5.0) -> bool:
-        """Wait until every queued sample has been delivered; False on timeout."""
+        """Wait until every sample that has arrived has been delivered; False on timeout."""
         deadline = time.monotonic() + timeout
-        while self.pending():
-            if time.monotonic() > deadline:
+        while True:
+            taken = self._taken
+            if self._idle:
+                time.sleep(0.001)  # a sample that arrived just before may still be waking the thread
+                if self._idle and self._taken == taken:
+                    return True
+            elif time.monotonic() > deadline:
                 return False
-            time.sleep(0.002)
-        return True
+            else:
+                time.sleep(0.001)
 
     def close(self) -> None:
-        self._subscriber.undeclare()
-        self._stopping = True
-        self._wake.set()
+        """Stop: the thread delivers what the ring still holds, then ends."""
+        if self in _OPEN_SUBSCRIBERS:
+            _OPEN_SUBSCRIBERS.discard(self)
+            self._subscriber.undeclare()
         self._thread.join(timeout=5.0)
+
+
+_OPEN_SUBSCRIBERS: set[Subscriber] = set()
+
+
+@atexit.register
+def _close_subscribers() -> None:
+    """Close what is still open while the interpreter can still run our threads: once it is finalizing, Zenoh
+    closes the rings, and a thread woken from its wait then can only abort the process."""
+    for sub in list(_OPEN_SUBSCRIBERS):
+        sub.close()
 
 
 # --- services ------------------------------------------------------------------------------------

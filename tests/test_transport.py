@@ -47,10 +47,10 @@ def _joints(stamp: int) -> JointStates:
     return msg
 
 
-def _wait_for(predicate, timeout: float = 5.0) -> None:
+def _wait_for(predicate, timeout: float = 5.0, message=lambda: "") -> None:
     deadline = time.monotonic() + timeout
     while not predicate():
-        assert time.monotonic() < deadline, "timed out"
+        assert time.monotonic() < deadline, f"timed out {message()}"
         time.sleep(0.01)
 
 
@@ -105,18 +105,19 @@ def test_a_slow_consumer_drops_and_counts_without_blocking_zenoh(pair):
     sub = Subscriber(b, "panda/joint_states", lambda r: (release.wait(), got.append(r)), queue_size=8)
     time.sleep(0.3)
     pub = Publisher(a, "panda/joint_states", block=True)
+    pub.put(_joints(0))
+    _wait_for(lambda: "panda/joint_states" in sub.counts)  # the callback is stuck on it
+    counts = sub.counts["panda/joint_states"]
     started = time.monotonic()
-    for i in range(200):
+    for i in range(1, 200):
         pub.put(_joints(i))
     publish_seconds = time.monotonic() - started
-    _wait_for(lambda: "panda/joint_states" in sub.counts)
-    counts = sub.counts["panda/joint_states"]
-    _wait_for(lambda: counts.received + counts.dropped + sub.pending() >= 199)
     release.set()
-    _wait_for(lambda: sub.pending() == 0)
+    _wait_for(lambda: counts.received + counts.dropped == 200, message=lambda: counts)
+    assert sub.drain()
     sub.close()
     assert counts.dropped > 150  # the queue holds 8; the callback was stuck
-    assert counts.received + counts.dropped == 200
+    assert counts.gaps == 0  # nothing was lost on the way: the queue discarded them
     assert publish_seconds < 2.0  # Zenoh's threads never waited for the consumer
 
 
