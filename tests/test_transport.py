@@ -134,7 +134,7 @@ def test_sequence_gaps_and_restarted_publishers_are_counted(pair):
     _wait_for(lambda: len(got) == 3)
     sub.close()
     counts = sub.counts["panda/joint_states"]
-    assert counts.gaps == 3
+    assert counts.gaps == 3 and counts.dropped == 0  # lost on the way, not discarded by a full queue
     assert counts.publishers == 2
 
 
