@@ -7,7 +7,7 @@ import os
 import sys
 from importlib import metadata
 
-from . import log_cmd, ls_cmd, node_cmd, record_cmd, replay_cmd, task_cmd, video_cmd
+from . import log_cmd, ls_cmd, node_cmd, record_cmd, replay_cmd, task_cmd, video_cmd, view_cmd
 from .render import errors
 
 # Errors a user can act on: print the message, no traceback.
@@ -28,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     record_cmd.add_parser(sub)
     replay_cmd.add_parser(sub)
     video_cmd.add_parser(sub)
+    view_cmd.add_parser(sub)
     return parser
 
 

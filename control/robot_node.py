@@ -228,8 +228,9 @@ class RobotNode:
         self._put("object_states", msgs.object_states(self.env, stamp))
         self._put("task_status", msgs.task_status(self.env, stamp))
         self._put("sim_state", msgs.sim_state(self.env, stamp))
-        for camera in self.config.cameras:
-            frame = self.env.render(camera)
+        frames = {camera: self.env.render(camera) for camera in self.config.cameras}
+        self._put("tf", msgs.frame_transforms(self.env, frames, stamp))
+        for camera, frame in frames.items():
             for topic, message in msgs.camera_messages(
                 self.prefix, camera, frame, stamp, jpeg=self.config.jpeg
             ).items():

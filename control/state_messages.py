@@ -59,6 +59,14 @@ def object_states(env: PandaEnv, stamp: int) -> Message:
     return build.object_states(env.object_poses(), stamp)
 
 
+def frame_transforms(env: PandaEnv, cameras: dict[str, CameraFrame], stamp: int) -> Message:
+    """Where the robot's base and each camera are in the world (camera poses in OpenCV axes), as a driver's tf."""
+    base = np.eye(4)
+    base[:3, 3] = env.base_pos
+    poses = {BASE_FRAME: base} | {camera: frame.extrinsics for camera, frame in cameras.items()}
+    return build.frame_transforms(build.WORLD_FRAME, poses, stamp)
+
+
 def task_status(env: PandaEnv, stamp: int) -> Message:
     return build.task_status(env.task.name, env.goal_values(), stamp)
 

@@ -120,14 +120,15 @@ def quaternion_wxyz(rotation: np.ndarray) -> np.ndarray:
     return quat
 
 
-def camera_transform(parent: str, camera: str, pose: np.ndarray, stamp: int) -> Message:
-    """FrameTransforms with the 4x4 ``pose`` of ``camera`` in ``parent``."""
+def frame_transforms(parent: str, poses: Mapping[str, np.ndarray], stamp: int) -> Message:
+    """FrameTransforms with the 4x4 pose in ``parent`` of each child frame in ``poses``."""
     msg = FrameTransforms()
-    t = msg.transforms.add(parent_frame_id=parent, child_frame_id=camera)
-    codec.set_ns(t.timestamp, stamp)
-    t.translation.x, t.translation.y, t.translation.z = (float(v) for v in pose[:3, 3])
-    w, x, y, z = quaternion_wxyz(pose[:3, :3])
-    t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z = float(w), float(x), float(y), float(z)
+    for child, pose in poses.items():
+        t = msg.transforms.add(parent_frame_id=parent, child_frame_id=child)
+        codec.set_ns(t.timestamp, stamp)
+        t.translation.x, t.translation.y, t.translation.z = (float(v) for v in pose[:3, 3])
+        w, x, y, z = quaternion_wxyz(pose[:3, :3])
+        t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z = float(w), float(x), float(y), float(z)
     return msg
 
 

@@ -81,7 +81,7 @@ def frame_messages(info: SourceInfo, frame: VideoFrame, jpeg_quality: int) -> It
         segmentation = frame.segmentation.astype("<i4", copy=False)
         yield f"{base}/segmentation", builders.raw_image(camera, segmentation, "32SC1", stamp)
     if frame.camera_pose is not None:
-        yield f"{info.prefix}/tf", builders.camera_transform(builders.WORLD_FRAME, camera, frame.camera_pose, stamp)
+        yield f"{info.prefix}/tf", builders.frame_transforms(builders.WORLD_FRAME, {camera: frame.camera_pose}, stamp)
     if frame.objects is not None:
         yield f"{info.prefix}/object_states", builders.object_states(frame.objects, stamp)
     if frame.goal is not None:

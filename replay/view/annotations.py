@@ -1,0 +1,43 @@
+"""Annotations kept next to an episode: skill segments, plans, policy outputs (DESIGN.md section 4).
+
+A closed episode is never rewritten, so whatever is learned about it later lives in sidecar
+MCAP files beside it, ``<episode>.<what>.mcap`` (``pick-s0001.skills.mcap``), with typed
+messages on the registry's topics (``annotations/skills``, ``<robot>/policy_output``, ...).
+The view imports each sidecar like the episode, on the same timelines.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from roboreel.schemas.codec import to_ns
+
+from .streams import Stream, at
+
+
+def sidecars(episode: Path) -> list[Path]:
+    """The closed sidecar files of ``episode`` (``<stem>.*.mcap``), in name order."""
+    stem = episode.name.removesuffix(".mcap")
+    return sorted(p for p in episode.parent.glob(f"{stem}.*.mcap") if p != episode)
+
+
+def skill_segments(rec: rr.RecordingStream, entity: str, stream: Stream) -> str:
+    """Each segment as the active skill index over its span (a step series) and its label at its start."""
+    starts = np.array([to_ns(m.start) for m in stream.messages], dtype=np.int64)
+    ends = np.array([to_ns(m.end) for m in stream.messages], dtype=np.int64)
+    index = np.array([m.skill_index for m in stream.messages], dtype=float)
+    # The series steps to the skill at its start and back to -1 (no skill) at its end.
+    times = np.concatenate([starts, ends])
+    values = np.concatenate([index, np.full(len(ends), -1.0)])
+    order = np.argsort(times, kind="stable")
+    rec.send_columns(
+        f"{entity}/skill_index", indexes=at(times[order]), columns=rr.Scalars.columns(scalars=values[order])
+    )
+    labels = [m.label or f"skill {m.skill_index}" for m in stream.messages]
+    first = np.argsort(starts, kind="stable")
+    texts = rr.TextLog.columns(text=[labels[i] for i in first])
+    rec.send_columns(f"{entity}/labels", indexes=at(starts[first]), columns=texts)
+    return f"{len(stream)} skill segments"
