@@ -3,37 +3,48 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 from importlib import metadata
 
-from . import log_cmd, ls_cmd, node_cmd, record_cmd, replay_cmd, task_cmd, video_cmd, view_cmd
 from .render import errors
+
+#: Each subcommand and the module that defines it, in the order ``reel --help`` lists them. A command line
+#: naming one imports only its module: the others pull in MuJoCo, PLACO, polars, rerun... for nothing.
+COMMANDS = {
+    "log": "log_cmd",
+    "ls": "ls_cmd",
+    "task": "task_cmd",
+    "router": "node_cmd",
+    "robot": "node_cmd",
+    "record": "record_cmd",
+    "replay": "replay_cmd",
+    "record-video": "video_cmd",
+    "view": "view_cmd",
+}
 
 # Errors a user can act on: print the message, no traceback.
 _USER_ERRORS = (OSError, ValueError, KeyError)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every subcommand, or only of ``command`` when it names one."""
     parser = argparse.ArgumentParser(
         prog="reel",
         description="roboreel: record demonstrations as typed MCAP episodes, learn from them, replay and inspect them.",
     )
     parser.add_argument("--version", action="version", version=f"roboreel {metadata.version('roboreel')}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    log_cmd.add_parser(sub)
-    ls_cmd.add_parser(sub)
-    task_cmd.add_parser(sub)
-    node_cmd.add_parser(sub)
-    record_cmd.add_parser(sub)
-    replay_cmd.add_parser(sub)
-    video_cmd.add_parser(sub)
-    view_cmd.add_parser(sub)
+    modules = [COMMANDS[command]] if command in COMMANDS else list(dict.fromkeys(COMMANDS.values()))
+    for name in modules:
+        importlib.import_module(f"{__package__}.{name}").add_parser(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser(argv[0] if argv else None).parse_args(argv)
     try:
         return args.run(args)
     except BrokenPipeError:  # output piped into `head` and the like

@@ -40,7 +40,7 @@ class SyntheticSpec:
     image_size: int = 64  # 0: no camera
     jpeg: bool = True
     robot: str = "panda"
-    camera: str = "agentview"
+    cameras: tuple[str, ...] = ("agentview",)
 
 
 def _joint_states(t: float, stamp: int) -> JointStates:
@@ -72,7 +72,14 @@ def _camera_messages(step: int, stamp: int, spec: SyntheticSpec, rng: np.random.
     c = spec.image_size / 2
     k = np.array([[f, 0.0, c], [0.0, f, c], [0.0, 0.0, 1.0]])
     quality = JPEG_QUALITY if spec.jpeg else None
-    return dict(build.camera_frame(spec.robot, spec.camera, rgb, depth_mm, k, stamp, jpeg_quality=quality))
+    messages: dict[str, object] = {}
+    poses = {}
+    for i, camera in enumerate(spec.cameras):
+        messages.update(build.camera_frame(spec.robot, camera, rgb, depth_mm, k, stamp, jpeg_quality=quality))
+        poses[camera] = np.eye(4)
+        poses[camera][:3, 3] = [1.0 + 0.2 * i, 0.0, 1.0]  # somewhere in front of the robot, one beside the other
+    messages[f"{spec.robot}/tf"] = build.frame_transforms(build.WORLD_FRAME, poses, stamp)
+    return messages
 
 
 def _control_messages(t: float, stamp: int, obs_stamp: int, spec: SyntheticSpec, success: bool) -> dict[str, object]:

@@ -19,3 +19,12 @@ def test_log_io_benchmark_quick_run_reports_every_target(tmp_path):
     targets = [line for line in done.stdout.splitlines() if line.endswith(("PASS", "FAIL"))]
     assert sum("writer ratio" in t for t in targets) == 6 and sum("reader ratio" in t for t in targets) == 6
     assert sum(t.startswith("latest_at p95") for t in targets) == 2
+
+
+def test_view_benchmark_quick_run_reports_its_targets(tmp_path):
+    done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "view.py"), "--quick", "--dir", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    targets = [line for line in done.stdout.splitlines() if line.endswith(("PASS", "FAIL"))]
+    assert any(t.startswith("view time ours/rerun") for t in targets)
+    assert "view rrd verifies: PASS" in targets

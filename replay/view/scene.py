@@ -50,10 +50,7 @@ class RobotModel:
 
     def pose_joints(self, rec: rr.RecordingStream, tf_entity: str, stream: Stream) -> list[str]:
         """One transform per message for every joint the messages name; returns the joints posed."""
-        values: dict[str, list[float]] = {}
-        for i, msg in enumerate(stream.messages):
-            for joint in msg.joints:
-                values.setdefault(joint.name, [np.nan] * len(stream))[i] = joint.position
+        values = stream.joint_positions()
         posed = []
         for name, series in values.items():
             joint = self.tree.get_joint_by_name(name)

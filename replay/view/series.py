@@ -6,7 +6,7 @@ series is sent in one ``send_columns`` call, never one ``log`` per message.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import rerun as rr
@@ -22,13 +22,11 @@ ACTION_DIMENSIONS = {
 TELEOP_FIELDS = ("vx", "vy", "vz", "wx", "wy", "wz", "gripper")
 
 
-def send_series(rec: rr.RecordingStream, entity: str, stream: Stream, values: Iterable[float], rows=None) -> None:
-    rec.send_columns(
-        entity, indexes=stream.times(rows), columns=rr.Scalars.columns(scalars=np.asarray(list(values), dtype=float))
-    )
+def send_series(rec: rr.RecordingStream, entity: str, stream: Stream, values: Sequence[float], rows=None) -> None:
+    rec.send_columns(entity, indexes=stream.times(rows), columns=rr.Scalars.columns(scalars=np.asarray(values, float)))
 
 
-def _columns(rec: rr.RecordingStream, base: str, stream: Stream, table: dict[str, list[float]]) -> list[str]:
+def _columns(rec: rr.RecordingStream, base: str, stream: Stream, table: Mapping[str, Sequence[float]]) -> list[str]:
     for name, values in table.items():
         path = "/".join(rr.escape_entity_path_part(part) for part in name.split("/"))
         send_series(rec, f"{base}/{path}", stream, values)
@@ -37,11 +35,7 @@ def _columns(rec: rr.RecordingStream, base: str, stream: Stream, table: dict[str
 
 def joint_series(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
     """Positions of every joint the messages name (a joint missing from a message leaves a gap)."""
-    table: dict[str, list[float]] = {}
-    for i, msg in enumerate(stream.messages):
-        for joint in msg.joints:
-            table.setdefault(joint.name, [np.nan] * len(stream))[i] = joint.position
-    names = _columns(rec, base, stream, table)
+    names = _columns(rec, base, stream, stream.joint_positions())
     return f"series of {len(names)} joint positions"
 
 

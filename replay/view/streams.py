@@ -34,6 +34,7 @@ class Stream:
     publish: list[int] = field(default_factory=list)
     stamp: list[int] = field(default_factory=list)
     messages: list[Any] = field(default_factory=list)
+    _joints: dict[str, np.ndarray] | None = field(default=None, repr=False)
 
     def add(self, log_time: int, publish_time: int, stamp: int | None, message: Any) -> None:
         self.log.append(log_time)
@@ -43,6 +44,33 @@ class Stream:
 
     def __len__(self) -> int:
         return len(self.messages)
+
+    def in_log_order(self) -> Stream:
+        """The stream sorted by log time (read in file order, a foreign file's topic may be out of order)."""
+        log = np.asarray(self.log)
+        if len(log) < 2 or (np.diff(log) >= 0).all():
+            return self
+        order = np.argsort(log, kind="stable")
+        pick = [list(np.asarray(values, dtype=object)[order]) for values in (self.log, self.publish, self.stamp)]
+        return Stream(self.topic, self.type_name, *pick, [self.messages[i] for i in order])
+
+    def joint_positions(self) -> dict[str, np.ndarray]:
+        """JointStates positions by joint name (NaN where a message leaves a joint out)."""
+        if self._joints is None:
+            names = tuple(j.name for j in self.messages[0].joints) if self.messages else ()
+            rows = [[j.position for j in m.joints] for m in self.messages]
+            if all(len(r) == len(names) for r in rows) and all(
+                tuple(j.name for j in m.joints) == names for m in self.messages
+            ):
+                table = np.array(rows, dtype=float).reshape(len(rows), len(names))
+                self._joints = {name: table[:, k] for k, name in enumerate(names)}
+            else:  # joints come and go between messages
+                columns: dict[str, np.ndarray] = {}
+                for i, m in enumerate(self.messages):
+                    for j in m.joints:
+                        columns.setdefault(j.name, np.full(len(self.messages), np.nan))[i] = j.position
+                self._joints = columns
+        return self._joints
 
     def times(self, rows: slice | None = None) -> list[rr.TimeColumn]:
         """The three timelines of the messages (or of ``rows`` of them), for ``send_columns``."""

@@ -136,10 +136,10 @@ class EpisodeLogger:
             elif not topic.shown:
                 topic.skipped = f"no view for {info.type_name}; rerun's importer keeps the raw message"
         streams = {t: Stream(t, wanted[t].type_name) for t in wanted}
-        for m in reader.messages(list(wanted)) if wanted else ():
+        for m in reader.messages(list(wanted), merged=False) if wanted else ():
             streams[m.topic].add(m.log_time, m.publish_time, message_time_ns(m.message), m.message)
         for topic, stream in streams.items():
-            shown = HANDLERS[stream.type_name](self, stream)
+            shown = HANDLERS[stream.type_name](self, stream.in_log_order())
             if shown:
                 wanted[topic].shown.append(shown)
         for topic in depth:
@@ -150,7 +150,7 @@ class EpisodeLogger:
         topic = report.topic.split(" (")[0]
         batch = Stream(topic, report.type_name)
         shown = None
-        for m in reader.messages(topic):
+        for m in reader.messages(topic, merged=False):
             if not batch and m.message.encoding not in scene.DEPTH_FORMATS:
                 return  # colour, not depth: the importer's image is all there is to show
             batch.add(m.log_time, m.publish_time, message_time_ns(m.message), m.message)

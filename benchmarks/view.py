@@ -1,0 +1,137 @@
+"""Viewer benchmark: ``reel view`` against rerun's own ``rerun mcap convert`` of the same episode.
+
+Run ``python benchmarks/view.py`` (about a minute) or ``python benchmarks/view.py --quick``
+(a 10 s episode, used by a smoke test).
+
+What is measured, and why
+-------------------------
+``reel view`` imports an episode with rerun's own MCAP importer and adds what the importer
+cannot know (the robot posed from its URDF, the TCP path, objects, metric depth, the series,
+a layout), so it cannot be faster than the importer alone; what matters is how much it adds.
+The episode: 60 s of a simulated Panda's streams (``roboreel.recorder.synthetic``: joint
+states and TCP pose at 100 Hz; actions, simulator state, objects and task status at 20 Hz;
+two 128x128 cameras at 20 Hz, each JPEG RGB + 16-bit depth + calibration, and their poses
+on ``panda/tf``). Each tool runs as its own process writing an .rrd file:
+``reel view EPISODE -o ours.rrd`` and ``rerun mcap convert EPISODE -o theirs.rrd``. Reported:
+wall time (best of ``repeats``, the two alternating), the process's peak resident memory
+(``ru_maxrss`` from ``wait4``), the .rrd size, and whether ``rerun rrd verify`` accepts the
+file. Target: ours/rerun time <= 2.
+
+The exit code is 0 whatever the results (this is a report) unless a tool fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from report import pass_mark, run_in_scratch, version
+from rich.console import Console
+from rich.table import Table
+
+from roboreel.recorder.synthetic import SyntheticSpec, write_synthetic_episode
+from roboreel.replay.episode_reader import EpisodeReader
+
+TARGET = 2.0
+RERUN = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+REEL = [sys.executable, "-m", "roboreel.cli.main"]
+
+
+@dataclass(frozen=True)
+class Sizes:
+    seconds: float
+    repeats: int
+
+
+FULL = Sizes(seconds=60.0, repeats=3)
+QUICK = Sizes(seconds=10.0, repeats=1)
+
+
+@dataclass
+class Run:
+    seconds: float = float("inf")
+    peak_rss: int = 0  # bytes
+    rrd_bytes: int = 0
+    verified: bool = False
+
+
+def run_tool(command: list[str], rrd: Path) -> Run:
+    """Run ``command`` as a child process; its wall time and peak memory, and the .rrd it wrote."""
+    start = time.perf_counter()
+    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(child.pid, 0)
+    seconds = time.perf_counter() - start
+    stderr = child.stderr.read().decode(errors="replace") if child.stderr else ""
+    child.returncode = os.waitstatus_to_exitcode(status)
+    if child.returncode != 0:
+        raise SystemExit(f"error: {' '.join(command)} failed ({child.returncode}): {stderr[-2000:]}")
+    verify = subprocess.run([RERUN, "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=600)
+    return Run(seconds, usage.ru_maxrss * 1024, rrd.stat().st_size, verify.returncode == 0)
+
+
+def run(sizes: Sizes, directory: Path, console: Console) -> None:
+    console.print(
+        f"python {platform.python_version()}, rerun-sdk {version('rerun-sdk')}, mcap {version('mcap')}, "
+        f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f}",
+        highlight=False,
+    )
+    spec = SyntheticSpec(duration_s=sizes.seconds, image_size=128, camera_hz=20.0, cameras=("agentview", "eye_in_hand"))
+    start = time.perf_counter()
+    episode = write_synthetic_episode(directory, "view-bench", spec, start_ns=1_700_000_000_000_000_000)
+    with EpisodeReader(episode) as reader:
+        messages = reader.message_count
+    console.print(
+        f"episode: {sizes.seconds:g} s, {messages:,} messages, {episode.stat().st_size / 1e6:.1f} MB, two 128x128 "
+        f"cameras at 20 Hz; written in {time.perf_counter() - start:.1f} s",
+        highlight=False,
+    )
+    ours, theirs = Run(), Run()
+    commands = {
+        "ours": [*REEL, "view", str(episode), "-o", str(directory / "ours.rrd")],
+        "theirs": [RERUN, "mcap", "convert", str(episode), "-o", str(directory / "theirs.rrd")],
+    }
+    for rep in range(sizes.repeats):
+        for who in ("ours", "theirs") if rep % 2 == 0 else ("theirs", "ours"):
+            result = run_tool(commands[who], directory / f"{who}.rrd")
+            best = ours if who == "ours" else theirs
+            if result.seconds < best.seconds:
+                best.__dict__.update(result.__dict__)
+    ratio = ours.seconds / theirs.seconds
+    table = Table(title=f"reel view vs rerun mcap convert, best of {sizes.repeats}", title_justify="left")
+    for name in ("tool", "seconds", "peak RSS MB", ".rrd MB", "rrd verify", "ours/rerun"):
+        table.add_column(name, justify="left" if name == "tool" else "right")
+    style = "green" if ratio <= TARGET else "red"
+    for name, result, shown in (("ours: reel view -o", ours, f"[{style}]{ratio:.2f}[/{style}]"),
+                                ("rerun mcap convert -o", theirs, "")):  # fmt: skip
+        table.add_row(name, f"{result.seconds:.2f}", f"{result.peak_rss / 1e6:,.0f}", f"{result.rrd_bytes / 1e6:.1f}",
+                      "ok" if result.verified else "FAILED", shown)  # fmt: skip
+    console.print(table)
+    console.print(
+        "Times include each process's start (Python importing rerun and roboreel for ours; a native binary for "
+        f"rerun). Memory: ours/rerun {ours.peak_rss / theirs.peak_rss:.2f}.",
+        highlight=False,
+    )
+    console.print("\n[bold]Targets[/bold]")
+    console.print(f"view time ours/rerun {ratio:.2f} <= {TARGET:g}: {pass_mark(ratio <= TARGET)}", highlight=False)
+    console.print(f"view rrd verifies: {pass_mark(ours.verified)}", highlight=False)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n", 1)[0])
+    parser.add_argument("--quick", action="store_true", help="a 10 s episode, one run each (< 30 s)")
+    parser.add_argument("--dir", type=Path, default=None, help="scratch directory (default: a temporary one)")
+    parser.add_argument("--keep", action="store_true", help="keep the scratch directory")
+    args = parser.parse_args(argv)
+    return run_in_scratch(functools.partial(run, QUICK if args.quick else FULL), "roboreel-view-", args.dir, args.keep)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
