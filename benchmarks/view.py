@@ -77,6 +77,13 @@ def run_tool(command: list[str], rrd: Path) -> Run:
     return Run(seconds, usage.ru_maxrss * 1024, rrd.stat().st_size, verify.returncode == 0)
 
 
+def _import_seconds() -> float:
+    """How long a Python process takes to start and import what ``reel view`` needs, before it does anything."""
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import roboreel.cli.view_cmd"], check=True)
+    return time.perf_counter() - start
+
+
 def run(sizes: Sizes, directory: Path, console: Console) -> None:
     console.print(
         f"python {platform.python_version()}, rerun-sdk {version('rerun-sdk')}, mcap {version('mcap')}, "
@@ -105,6 +112,7 @@ def run(sizes: Sizes, directory: Path, console: Console) -> None:
             if result.seconds < best.seconds:
                 best.__dict__.update(result.__dict__)
     ratio = ours.seconds / theirs.seconds
+    imports = min(_import_seconds() for _ in range(sizes.repeats))
     table = Table(title=f"reel view vs rerun mcap convert, best of {sizes.repeats}", title_justify="left")
     for name in ("tool", "seconds", "peak RSS MB", ".rrd MB", "rrd verify", "ours/rerun"):
         table.add_column(name, justify="left" if name == "tool" else "right")
@@ -115,8 +123,8 @@ def run(sizes: Sizes, directory: Path, console: Console) -> None:
                       "ok" if result.verified else "FAILED", shown)  # fmt: skip
     console.print(table)
     console.print(
-        "Times include each process's start (Python importing rerun and roboreel for ours; a native binary for "
-        f"rerun). Memory: ours/rerun {ours.peak_rss / theirs.peak_rss:.2f}.",
+        f"Times include each process's start: for ours, Python importing rerun and roboreel takes {imports:.2f} s "
+        f"of it (rerun's is a native binary). Memory: ours/rerun {ours.peak_rss / theirs.peak_rss:.2f}.",
         highlight=False,
     )
     console.print("\n[bold]Targets[/bold]")

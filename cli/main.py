@@ -22,6 +22,7 @@ COMMANDS = {
     "replay": "replay_cmd",
     "record-video": "video_cmd",
     "view": "view_cmd",
+    "debug": "debug_cmd",
 }
 
 # Errors a user can act on: print the message, no traceback.

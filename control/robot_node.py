@@ -147,6 +147,9 @@ class RobotNode:
     # --- the loop --------------------------------------------------------------------------
     def _reset(self, seed: int) -> None:
         self.env.reset(seed)
+        # The new episode's first samples get a stamp of their own: at the old clock they would share it with
+        # the last samples of what was reset, and a recorder starting at the reset's stamp would take both.
+        self.clock_ns += self._per_state * self._dt_ns
         with self._lock:
             self._latest = None  # a command for the previous episode must not move the new one
         self.stats.resets += 1
