@@ -32,7 +32,8 @@ demo: $(STAMP)
 	$(VENV)/bin/reel record --task pick_place_cube --device scripted --episodes 3 --cameras agentview --speed 4 --out $(DEMO_DIR)
 	$(VENV)/bin/reel ls $(DEMO_DIR)
 	$(VENV)/bin/reel log check $(DEMO_DIR)/*.mcap
-	@echo "look at one: $(VENV)/bin/rerun $$(ls $(DEMO_DIR)/*.mcap | head -1)"
+	$(VENV)/bin/reel view $$(ls $(DEMO_DIR)/*.mcap | head -1) -o $(DEMO_DIR)/first.rrd
+	@echo "look at it: $(VENV)/bin/rerun $(DEMO_DIR)/first.rrd; debug it: $(VENV)/bin/reel debug $$(ls $(DEMO_DIR)/*.mcap | head -1) --resim"
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[dev,bench]'
