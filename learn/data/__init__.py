@@ -1,0 +1,1 @@
+"""Datasets from episodes: which ones, aligned how, decoded once into a memory-mapped cache (DESIGN.md section 7)."""

@@ -1,0 +1,64 @@
+"""What a dataset is made of: which episodes, which observations and actions, over how many steps.
+
+A typed dataclass, loadable from YAML (the ``data:`` section of a training config) and
+overridable key by key, so a run names its data exactly and the cache knows what to decode.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field, fields
+
+#: Low-dimensional observation keys and where each comes from (``<robot>/<topic>``).
+LOW_DIM_KEYS = {
+    "joint_pos": "joint_states",  # arm joint positions
+    "gripper": "gripper",  # finger positions
+    "ee_pos": "ee_pose",  # TCP position, base frame
+    "ee_quat": "ee_pose",  # TCP orientation (w, x, y, z)
+    "objects": "object_states",  # every object's position and orientation (x, y, z, qw, qx, qy, qz), by name
+}
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    episodes: str  # a dataset directory
+    where: str = "outcome = 'success'"  # SQL over the index (`reel ls` columns); "" takes every episode
+    robot: str = "panda"
+    obs_keys: tuple[str, ...] = ("joint_pos", "gripper", "ee_pos", "ee_quat", "objects")
+    cameras: tuple[str, ...] = ()  # image observations, by camera name
+    image_size: int = 84
+    history: int = 1  # observation frames per sample, the newest last
+    horizon: int = 1  # future actions per sample, the current first
+    control_hz: float = 20.0
+    val_fraction: float = 0.1
+    seed: int = 0
+    extra: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        unknown = [k for k in self.obs_keys if k not in LOW_DIM_KEYS]
+        if unknown:
+            raise ValueError(f"unknown observation keys {unknown}; known: {', '.join(LOW_DIM_KEYS)}")
+        if self.history < 1 or self.horizon < 1:
+            raise ValueError("history and horizon are counts of steps: at least 1")
+        if not 0 <= self.val_fraction < 1:
+            raise ValueError(f"val_fraction {self.val_fraction} must be in [0, 1)")
+
+    @classmethod
+    def from_dict(cls, data: dict) -> DatasetSpec:
+        known = {f.name for f in fields(cls)}
+        extra = sorted(set(data) - known)
+        if extra:
+            raise ValueError(f"unknown dataset settings {extra}; known: {', '.join(sorted(known))}")
+        values = dict(data)
+        for key in ("obs_keys", "cameras"):
+            if key in values:
+                values[key] = tuple(values[key])
+        return cls(**values)
+
+    def decoding_key(self) -> str:
+        """What decoding depends on (not the split or the windowing): part of every cache entry's name."""
+        decoding = {
+            k: v for k, v in asdict(self).items() if k in ("robot", "obs_keys", "cameras", "image_size", "control_hz")
+        }
+        return hashlib.blake2b(json.dumps(decoding, sort_keys=True).encode(), digest_size=8).hexdigest()

@@ -1,0 +1,147 @@
+"""Datasets from episodes: alignment through obs_stamp, the content-hash cache, splits, windows, statistics."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from roboreel.learn.data.align import DatasetError, align_episode
+from roboreel.learn.data.cache import EpisodeCache
+from roboreel.learn.data.dataset import build_datasets
+from roboreel.learn.data.spec import DatasetSpec
+from roboreel.recorder.episode_writer import EpisodeWriter
+from roboreel.recorder.synthetic import SyntheticSpec, write_synthetic_episode
+from roboreel.schemas import builders
+from roboreel.schemas.episode_meta import EpisodeMetadata
+from roboreel.schemas.messages import JointStates, PoseInFrame
+from tests.conftest import T0
+
+MS = 1_000_000
+STEPS = 12
+
+
+def _joints(names: list[str], value: float, stamp: int) -> JointStates:
+    msg = JointStates()
+    for name in names:
+        msg.joints.add(name=name, position=value)
+    return builders.stamped(msg, stamp)
+
+
+def write_known_episode(directory: Path, name: str, *, offset: float = 0.0, objects: bool = True) -> Path:
+    """Joint states at 100 Hz whose position is their index; TCP, objects and actions at 20 Hz numbered by step;
+    each action answers the observation 3 ms before it. One joint state stamped 1 ns after an obs_stamp
+    carries -999: alignment must never take it."""
+    arm = [f"panda_joint{i}" for i in range(1, 8)]
+    writer = EpisodeWriter(directory, EpisodeMetadata(episode_id=name, task_id="known", outcome="unknown"))
+    for i in range(STEPS * 5 + 5):
+        stamp = T0 + i * 10 * MS
+        writer.write("panda/joint_states", _joints(arm, i + offset, stamp), log_time=stamp)
+        writer.write("panda/gripper", _joints(["f1", "f2"], i * 0.001, stamp), log_time=stamp)
+        if i % 5 == 0:
+            k = i // 5
+            pose = PoseInFrame(frame_id="panda_link0")
+            pose.pose.position.x, pose.pose.orientation.w = float(k), 1.0
+            writer.write("panda/ee_pose", builders.stamped(pose, stamp), log_time=stamp)
+            if objects:
+                poses = {"b_block": [-k, 0, 0, 1, 0, 0, 0], "a_block": [k, 0, 0, 1, 0, 0, 0]}
+                writer.write("panda/object_states", builders.object_states(poses, stamp), log_time=stamp)
+            obs = stamp + 3 * MS
+            if k == 3:
+                writer.write("panda/joint_states", _joints(arm, -999.0, obs + 1), log_time=obs + 1)
+            action = builders.make_action(
+                "ee_delta", [k, 0, 0, 0, 0, 0], (-1) ** k, stamp=obs, obs_stamp=obs, source="test"
+            )
+            if k < STEPS:
+                writer.write("panda/action", action, log_time=obs)
+    return writer.close("success")
+
+
+def test_observations_are_the_latest_at_or_before_each_actions_obs_stamp(tmp_path):
+    path = write_known_episode(tmp_path, "known")
+    arrays = align_episode(path, DatasetSpec(episodes=str(tmp_path)))
+    k = np.arange(STEPS)
+    np.testing.assert_array_equal(arrays["stamps"], T0 + k * 50 * MS + 3 * MS)
+    np.testing.assert_array_equal(arrays["action"][:, 0], k)
+    np.testing.assert_array_equal(arrays["action"][:, -1], (-1.0) ** k)
+    np.testing.assert_array_equal(arrays["obs/joint_pos"], np.repeat(5 * k[:, None], 7, axis=1))  # never -999
+    np.testing.assert_allclose(arrays["obs/gripper"][:, 0], 5 * k * 0.001, rtol=1e-6)
+    np.testing.assert_array_equal(arrays["obs/ee_pos"][:, 0], k)
+    np.testing.assert_array_equal(arrays["obs/ee_quat"][0], [1, 0, 0, 0])
+    assert arrays["obs/objects"].shape == (STEPS, 14)
+    np.testing.assert_array_equal(arrays["obs/objects"][:, 0], k)  # a_block first: objects are in name order
+    np.testing.assert_array_equal(arrays["obs/objects"][:, 7], -k)
+
+
+def test_a_lower_control_rate_keeps_every_other_step(tmp_path):
+    path = write_known_episode(tmp_path, "known")
+    arrays = align_episode(path, DatasetSpec(episodes=str(tmp_path), control_hz=10.0))
+    np.testing.assert_array_equal(arrays["action"][:, 0], np.arange(0, STEPS, 2))
+
+
+def test_an_episode_missing_a_stream_is_named_in_the_error(tmp_path):
+    path = write_known_episode(tmp_path, "no_objects", objects=False)
+    with pytest.raises(
+        DatasetError, match=r"no_objects\.mcap: no panda/object_states, needed for the observation 'objects'"
+    ):
+        align_episode(path, DatasetSpec(episodes=str(tmp_path)))
+
+
+def test_the_cache_decodes_once_and_again_when_the_episode_changes(tmp_path):
+    episodes, cache_dir = tmp_path / "episodes", tmp_path / "cache"
+    episodes.mkdir()
+    spec = DatasetSpec(episodes=str(episodes))
+    path = write_known_episode(episodes, "ep")
+    cache = EpisodeCache(cache_dir)
+    first = cache.load(path, spec)
+    again = cache.load(path, spec)
+    assert cache.decoded == 1 and isinstance(again["obs/joint_pos"], np.memmap)
+    np.testing.assert_array_equal(first["obs/joint_pos"], again["obs/joint_pos"])
+    path.unlink()
+    write_known_episode(episodes, "ep", offset=0.5)  # same name, other content
+    changed = cache.load(path, spec)
+    assert cache.decoded == 2 and changed["obs/joint_pos"][0, 0] == 0.5
+    assert cache.load(path, DatasetSpec(episodes=str(episodes), obs_keys=("ee_pos",))).keys() == {
+        "stamps",
+        "action",
+        "obs/ee_pos",
+    }
+    assert cache.decoded == 3  # another spec, another entry
+    assert not list(cache_dir.glob(".*")), "no temporary entry is left behind"
+
+
+def test_datasets_split_by_episode_and_window_with_padding(tmp_path):
+    episodes = tmp_path / "episodes"
+    episodes.mkdir()
+    for i in range(5):
+        write_known_episode(episodes, f"ep{i}", offset=i)
+    spec = DatasetSpec(episodes=str(episodes), obs_keys=("joint_pos", "ee_pos"), history=3, horizon=4, val_fraction=0.4)
+    train, val, stats = build_datasets(spec, tmp_path / "cache")
+    assert len(train.episodes) == 3 and len(val.episodes) == 2
+    assert len(train) == 3 * STEPS and len(val) == 2 * STEPS
+    train_first = {float(e["obs/joint_pos"][0, 0]) for e in train.episodes}
+    assert train_first.isdisjoint({float(e["obs/joint_pos"][0, 0]) for e in val.episodes})
+    sample = train[0]  # step 0 of the first episode: the history repeats the first observation
+    assert sample["obs/joint_pos"].shape == (3, 7) and sample["action"].shape == (4, 7)
+    raw = stats.denormalize("obs/joint_pos", sample["obs/joint_pos"].numpy())
+    np.testing.assert_allclose(raw[:, 0], [raw[0, 0]] * 3, rtol=1e-5)
+    last = train[STEPS - 1]  # the last step: the future repeats the last action
+    np.testing.assert_allclose(stats.denormalize("action", last["action"].numpy())[:, 0], [STEPS - 1] * 4, rtol=1e-5)
+    all_actions = np.concatenate([e["action"] for e in train.episodes])
+    np.testing.assert_allclose(stats["action"].mean, all_actions.mean(0), rtol=1e-6)
+
+
+def test_images_are_decoded_at_the_control_steps_and_resized(tmp_path):
+    path = write_synthetic_episode(tmp_path, "cam", SyntheticSpec(duration_s=1.0, image_size=64, camera_hz=10))
+    arrays = align_episode(
+        path, DatasetSpec(episodes=str(tmp_path), obs_keys=("joint_pos",), cameras=("agentview",), image_size=32)
+    )
+    images = arrays["image/agentview"]
+    assert images.shape == (len(arrays["action"]), 32, 32, 3) and images.dtype == np.uint8 and images.std() > 0
+
+
+def test_no_matching_episode_is_a_clear_error(tmp_path):
+    write_known_episode(tmp_path, "ep")
+    with pytest.raises(DatasetError, match="no episode of"):
+        build_datasets(DatasetSpec(episodes=str(tmp_path), where="task_id = 'kitchen'"), tmp_path / "cache")
