@@ -23,6 +23,7 @@ COMMANDS = {
     "record-video": "video_cmd",
     "view": "view_cmd",
     "debug": "debug_cmd",
+    "train": "train_cmd",
 }
 
 # Errors a user can act on: print the message, no traceback.

@@ -29,7 +29,9 @@ def _joints(names: list[str], value: float, stamp: int) -> JointStates:
     return builders.stamped(msg, stamp)
 
 
-def write_known_episode(directory: Path, name: str, *, offset: float = 0.0, objects: bool = True) -> Path:
+def write_known_episode(
+    directory: Path, name: str, *, offset: float = 0.0, objects: bool = True, gripper=lambda k: (-1) ** k
+) -> Path:
     """Joint states at 100 Hz whose position is their index; TCP, objects and actions at 20 Hz numbered by step;
     each action answers the observation 3 ms before it. One joint state stamped 1 ns after an obs_stamp
     carries -999: alignment must never take it."""
@@ -51,7 +53,7 @@ def write_known_episode(directory: Path, name: str, *, offset: float = 0.0, obje
             if k == 3:
                 writer.write("panda/joint_states", _joints(arm, -999.0, obs + 1), log_time=obs + 1)
             action = builders.make_action(
-                "ee_delta", [k, 0, 0, 0, 0, 0], (-1) ** k, stamp=obs, obs_stamp=obs, source="test"
+                "ee_delta", [k, 0, 0, 0, 0, 0], gripper(k), stamp=obs, obs_stamp=obs, source="test"
             )
             if k < STEPS:
                 writer.write("panda/action", action, log_time=obs)

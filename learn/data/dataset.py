@@ -62,11 +62,18 @@ class Stats(dict[str, KeyStats]):
         )
 
     def normalize(self, key: str, values: np.ndarray) -> np.ndarray:
+        """Observations to zero mean and unit deviation; actions to [-1, 1] by their range (robomimic's), which a
+        policy's tanh-squashed output covers."""
         s = self[key]
+        if key == "action":
+            half = np.maximum((s.max - s.min) / 2, STD_FLOOR)
+            return ((values - (s.max + s.min) / 2) / half).astype(np.float32)
         return ((values - s.mean) / s.std).astype(np.float32)
 
     def denormalize(self, key: str, values: np.ndarray) -> np.ndarray:
         s = self[key]
+        if key == "action":
+            return values * np.maximum((s.max - s.min) / 2, STD_FLOOR) + (s.max + s.min) / 2
         return values * s.std + s.mean
 
 

@@ -1,0 +1,27 @@
+# Low-dimensional BC-RNN with a GMM head (robomimic's recipe): joints, gripper, TCP and object poses,
+# a history of 10 steps, 5 mixture modes.
+#   reel train --config learn/configs/bc_rnn_lowdim.yaml --set data=DIR --set out=RUN
+data:
+  episodes: demos
+  where: "outcome = 'success'"
+  obs_keys: [joint_pos, gripper, ee_pos, ee_quat, objects]
+  history: 10
+  horizon: 1
+  control_hz: 20.0
+  val_fraction: 0.1
+model:
+  policy: bc_rnn
+  head: gmm
+  modes: 5
+  rnn_hidden: 400
+  rnn_layers: 2
+  hidden: []
+optim:
+  lr: 0.0001
+  weight_decay: 0.0
+  steps: 20000
+  batch_size: 100
+  grad_clip: 10.0
+out: runs/bc_rnn_lowdim
+checkpoint_every: 2000
+log_every: 50

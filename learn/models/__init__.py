@@ -1,0 +1,1 @@
+"""Policies for behavioural cloning: observation encoders, action heads, and the BC family."""

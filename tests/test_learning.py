@@ -1,0 +1,157 @@
+"""Models and training: the GMM head against a closed form, a tiny policy overfitting a tiny dataset,
+checkpoints that give back the same outputs, resuming, configs."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from roboreel.cli.main import main as reel
+from roboreel.learn.checkpoint import load_checkpoint
+from roboreel.learn.config import TrainConfig
+from roboreel.learn.data.dataset import build_datasets
+from roboreel.learn.models.heads import GMMHead
+from roboreel.learn.models.policies import ModelConfig, make_policy, temporal_encoding
+from roboreel.learn.train import train
+from tests.test_datasets import STEPS, write_known_episode
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_gmm_log_likelihood_is_the_mixtures_closed_form():
+    head = GMMHead(features=1, action_dim=2, modes=2, min_std=1e-4)
+    means, raw_scales, logits = np.array([[0.3, -0.2], [-0.5, 0.6]]), np.array([[0.1, -0.4], [0.7, 0.2]]), [0.4, -0.9]
+    with torch.no_grad():
+        for layer in (head.means, head.scales, head.logits):
+            layer.weight.zero_()
+        head.means.bias.copy_(torch.tensor(np.arctanh(means).ravel()))  # tanh gives the means back
+        head.scales.bias.copy_(torch.tensor(raw_scales.ravel()))
+        head.logits.bias.copy_(torch.tensor(logits))
+        x = torch.tensor([[0.1, 0.2]])
+        ours = float(head.distribution(torch.zeros(1, 1)).log_prob(x))
+    stds = np.log1p(np.exp(raw_scales)) + 1e-4  # softplus + the floor
+    weights = np.exp(logits) / np.exp(logits).sum()
+    density = sum(
+        w * np.prod(np.exp(-0.5 * ((x.numpy()[0] - m) / s) ** 2) / (s * math.sqrt(2 * math.pi)))
+        for w, m, s in zip(weights, means, stds, strict=True)
+    )
+    assert ours == pytest.approx(math.log(density), rel=1e-6)
+
+
+def test_the_temporal_encoding_uses_the_given_base():
+    pe = temporal_encoding(3, 4, base=10.0)
+    np.testing.assert_allclose(
+        pe[2].numpy(), [math.sin(2), math.cos(2), math.sin(2 / 10**0.5), math.cos(2 / 10**0.5)], rtol=1e-6
+    )
+
+
+@pytest.fixture
+def dataset_dir(tmp_path) -> Path:
+    directory = tmp_path / "episodes"
+    directory.mkdir()
+    for i in range(2):
+        write_known_episode(directory, f"ep{i}", offset=i, gripper=lambda k: 1.0 if k > STEPS // 2 else -1.0)
+    return directory
+
+
+def _config(dataset_dir: Path, out: Path, **model) -> TrainConfig:
+    return TrainConfig.from_dict(
+        {
+            "data": {
+                "episodes": str(dataset_dir),
+                "obs_keys": ["joint_pos", "ee_pos"],
+                "history": 2,
+                "val_fraction": 0,
+            },
+            "model": {"policy": "bc", "head": "deterministic", "hidden": [64, 64], **model},
+            "optim": {"lr": 3e-3, "steps": 600, "batch_size": 8},
+            "out": str(out),
+            "checkpoint_every": 100,
+            "log_every": 20,
+        }
+    )
+
+
+def test_a_tiny_policy_overfits_a_tiny_dataset_and_its_checkpoint_gives_the_same_actions(dataset_dir, tmp_path):
+    config = _config(dataset_dir, tmp_path / "run")
+    result = train(config)
+    assert result.steps == 600 and result.train_loss < 2e-3  # normalised actions: MSE near zero
+    with open(result.out / "loss.csv") as f:
+        losses = [float(r["train_loss"]) for r in csv.DictReader(f)]
+    assert losses[0] > 10 * losses[-1] and (result.out / "loss.png").stat().st_size > 0
+    saved = load_checkpoint(result.checkpoint)
+    train_set, _, stats = build_datasets(config.data, config.cache_dir)
+    batch = torch.utils.data.default_collate([train_set[i] for i in range(len(train_set))])
+    predicted = stats.denormalize("action", saved.policy.act(batch).numpy())
+    target = stats.denormalize("action", batch["action"][:, 0].numpy())
+    np.testing.assert_allclose(predicted[:, 0], target[:, 0], atol=0.3)  # the step number, from joint positions
+    fresh = load_checkpoint(result.checkpoint)
+    assert torch.equal(fresh.policy.act(batch), saved.policy.act(batch))
+    assert saved.step == 600 and saved.config == config and saved.stats.keys() == stats.keys()
+
+
+@pytest.mark.parametrize("policy", ["bc_rnn", "bc_transformer"])
+def test_recurrent_and_transformer_policies_learn_with_a_gmm_head(dataset_dir, tmp_path, policy):
+    config = _config(dataset_dir, tmp_path / policy, policy=policy, head="gmm", rnn_hidden=32, d_model=24, heads=6,
+                     layers=1, ffn=32, hidden=[32])  # fmt: skip
+    result = train(config)
+    with open(result.out / "loss.csv") as f:
+        losses = [float(r["train_loss"]) for r in csv.DictReader(f)]
+    assert losses[-1] < losses[0] - 2.0  # the negative log-likelihood falls well below where it started
+
+
+def test_a_run_resumes_from_its_latest_checkpoint(dataset_dir, tmp_path):
+    out = tmp_path / "run"
+    first = train(
+        TrainConfig.from_dict(
+            {**_as_dict(_config(dataset_dir, out)), "optim": {"lr": 3e-3, "steps": 100, "batch_size": 8}}
+        )
+    )
+    assert (out / "latest").read_text().strip() == "step-100" and first.steps == 100
+    resumed = train(_config(dataset_dir, out), resume=True)
+    assert resumed.steps == 600
+    with open(out / "loss.csv") as f:
+        steps = [int(r["step"]) for r in csv.DictReader(f)]
+    assert steps == sorted(steps) and steps[-1] == 600 and 120 in steps
+
+
+def _as_dict(config: TrainConfig) -> dict:
+    import json
+
+    return json.loads(config.to_json())
+
+
+def test_configs_load_with_typed_overrides_and_reject_unknown_keys(tmp_path):
+    config = TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim.yaml", ["data=somewhere", "out=RUN", "optim.steps=7"])
+    assert config.data.episodes == "somewhere" and config.out == "RUN" and config.optim.steps == 7
+    assert config.model.policy == "bc_rnn" and config.data.history == 10 and config.model.modes == 5
+    image = TrainConfig.load(ROOT / "learn/configs/bc_transformer_image.yaml")
+    assert image.data.cameras == ("agentview", "eye_in_hand") and image.model.heads == 6 and image.model.layers == 4
+    with pytest.raises(ValueError, match=r"unknown setting optim\.stepz"):
+        TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim.yaml", ["optim.stepz=7"])
+    with pytest.raises(ValueError, match="unknown policy"):
+        TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim.yaml", ["model.policy=gpt"])
+
+
+def test_reel_train_runs_a_config_as_written(dataset_dir, tmp_path, capsys):
+    args = ["--set", f"data={dataset_dir}", "--set", f"out={tmp_path / 'run'}", "--set", "optim.steps=20",
+            "--set", "model.rnn_hidden=16", "--set", "data.val_fraction=0.5", "--set", "log_every=5"]  # fmt: skip
+    assert reel(["train", "--config", str(ROOT / "learn/configs/bc_rnn_lowdim.yaml"), *args]) == 0
+    printed = capsys.readouterr().out
+    assert (
+        "validation loss" in printed and (tmp_path / "run" / "checkpoints" / "step-20" / "model.safetensors").exists()
+    )
+
+
+def test_a_policy_takes_extra_tokens(dataset_dir):
+    config = ModelConfig(policy="bc_transformer", d_model=12, heads=2, layers=1, ffn=16, hidden=())
+    policy = make_policy(config, {"joint_pos": 7}, [], 7)
+    batch = {"obs/joint_pos": torch.zeros(2, 3, 7)}
+    assert policy.tokens(batch).shape == (2, 3, 12)
+    assert policy.tokens(batch, extra=torch.zeros(2, 4, 12)).shape == (2, 7, 12)  # e.g. one token per object
+    assert STEPS > 0
