@@ -24,6 +24,7 @@ COMMANDS = {
     "view": "view_cmd",
     "debug": "debug_cmd",
     "train": "train_cmd",
+    "eval": "eval_cmd",
 }
 
 # Errors a user can act on: print the message, no traceback.

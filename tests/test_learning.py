@@ -155,3 +155,27 @@ def test_a_policy_takes_extra_tokens(dataset_dir):
     assert policy.tokens(batch).shape == (2, 3, 12)
     assert policy.tokens(batch, extra=torch.zeros(2, 4, 12)).shape == (2, 7, 12)  # e.g. one token per object
     assert STEPS > 0
+
+
+def test_reel_eval_records_every_rollout_and_reports_success_per_seed(dataset_dir, tmp_path, capsys):
+    import json
+
+    from roboreel.replay.check import check_episode
+    from roboreel.replay.episode_reader import EpisodeReader
+
+    run = tmp_path / "run"
+    train(TrainConfig.from_dict({**_as_dict(_config(dataset_dir, run)), "optim": {"steps": 20, "batch_size": 8}}))
+    args = ["eval", str(run), "--task", "pick_place_cube", "--episodes", "2", "--seeds", "0,1", "--max-steps", "5"]
+    assert reel([*args, "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["task"] == "pick_place_cube" and [s["seed"] for s in result["per_seed"]] == [0, 1]
+    assert result["success_rate"] == 0.0 and all(s["episodes"] == 2 for s in result["per_seed"])
+    rollouts = sorted((run / "eval" / "pick_place_cube").glob("seed-*/*.mcap"))
+    assert len(rollouts) == 4
+    for path in rollouts:
+        assert check_episode(path) == []
+        with EpisodeReader(path) as r:
+            counts = {t.topic: t.count for t in r.topics()}
+            assert r.metadata.source == "policy" and r.metadata.outcome == "failure"
+        assert counts["panda/policy_output"] == counts["panda/action"] == 5
+    assert (run / "eval" / "pick_place_cube.md").read_text().count("seed") == 2
