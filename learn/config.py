@@ -16,6 +16,7 @@ from typing import Any
 
 import yaml
 
+from .data.augment import AugmentConfig
 from .data.spec import DatasetSpec
 from .models.policies import ModelConfig
 
@@ -36,6 +37,7 @@ class TrainConfig:
     out: str = "runs/run"
     model: ModelConfig = field(default_factory=ModelConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
+    augment: AugmentConfig = field(default_factory=AugmentConfig)  # applied to image observations only
     seed: int = 0
     checkpoint_every: int = 500
     log_every: int = 10
@@ -71,6 +73,10 @@ class TrainConfig:
         return cls.from_dict(data)
 
 
+#: The nested sections of a training config.
+SECTIONS = {"data": DatasetSpec, "model": ModelConfig, "optim": OptimConfig, "augment": AugmentConfig}
+
+
 def _assign(data: dict, keys: list[str], value: Any) -> None:
     for key in keys[:-1]:
         data = data.setdefault(key, {})
@@ -84,9 +90,7 @@ def _build(kind: type, data: dict[str, Any], where: str):
         raise ValueError(f"unknown setting {where}{unknown[0]}; known here: {', '.join(sorted(known))}")
     values = {}
     for name, value in data.items():
-        nested = (
-            {"data": DatasetSpec, "model": ModelConfig, "optim": OptimConfig}.get(name) if kind is TrainConfig else None
-        )
+        nested = SECTIONS.get(name) if kind is TrainConfig else None
         if nested is DatasetSpec and isinstance(value, str):
             value = {"episodes": value}  # data: DIR
         if nested is not None:

@@ -21,6 +21,7 @@ from torch.utils.data import DataLoader
 
 from .checkpoint import load_checkpoint, load_optimizer, save_checkpoint
 from .config import TrainConfig
+from .data.augment import augment
 from .data.dataset import EpisodeDataset, build_datasets
 from .models.policies import BCPolicy, make_policy
 
@@ -110,6 +111,8 @@ def train(
     policy.train()
     while step < config.optim.steps:
         batch = next(stream)
+        for key in [k for k in batch if k.startswith("image/")]:
+            batch[key] = augment(batch[key], config.augment)
         loss_t = policy.loss(batch)
         optimizer.zero_grad(set_to_none=True)
         loss_t.backward()

@@ -147,3 +147,23 @@ def test_no_matching_episode_is_a_clear_error(tmp_path):
     write_known_episode(tmp_path, "ep")
     with pytest.raises(DatasetError, match="no episode of"):
         build_datasets(DatasetSpec(episodes=str(tmp_path), where="task_id = 'kitchen'"), tmp_path / "cache")
+
+
+def test_augmentations_keep_shape_share_parameters_across_history_and_change_the_images():
+    import torch
+
+    from roboreel.learn.data.augment import AugmentConfig, augment, random_erase
+
+    g = torch.Generator().manual_seed(0)
+    frame = torch.randint(0, 256, (4, 1, 3, 32, 32), dtype=torch.uint8, generator=g)
+    images = frame.repeat(1, 2, 1, 1, 1)  # two identical history frames per sample
+    out = augment(images, AugmentConfig(), generator=g)
+    assert out.shape == images.shape and out.dtype == torch.uint8
+    assert torch.equal(out[:, 0], out[:, 1]), "a sample's frames share their shift, jitter and erasing"
+    assert not torch.equal(out, images)
+    erased = random_erase(torch.zeros(50, 1, 3, 40, 40), AugmentConfig(erase_p=1.0), generator=g)
+    fractions = (erased[:, 0].abs().sum(1) > 0).float().mean(dim=(1, 2))
+    assert ((fractions > 0.01) & (fractions <= 0.06)).all()  # scale (0.02, 0.05) of the image, rounding aside
+    shifted = augment(images, AugmentConfig(jitter=0, erase_p=0), generator=g)
+    assert not torch.equal(shifted, images)
+    assert float(shifted.float().mean()) == pytest.approx(float(images.float().mean()), rel=0.05)
