@@ -3,12 +3,20 @@
 A run directory holds ``config.json``, ``checkpoints/step-<N>/`` (see ``learn.checkpoint``),
 ``latest`` (the name of the newest checkpoint, which ``--resume`` continues from) and the
 loss curve as ``loss.csv`` and ``loss.png``.
+
+Started by ``torchrun`` (``WORLD_SIZE`` > 1), it trains data-parallel: each process takes
+its share of every epoch, DistributedDataParallel averages the gradients (gloo on CPU,
+NCCL on GPUs), process 0 writes the run, and at the end the processes compare digests of
+their weights (``replicas.json``): replicas that drifted apart are an error.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
+import json
 import math
+import os
 import random
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -17,7 +25,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
-from torch.utils.data import DataLoader
+import torch.distributed as dist
+from torch.nn.parallel import DistributedDataParallel
+from torch.utils.data import DataLoader, DistributedSampler
 
 from .checkpoint import load_checkpoint, load_optimizer, save_checkpoint
 from .config import TrainConfig
@@ -56,20 +66,43 @@ def schedule(optim) -> Callable[[int], float]:
     return factor
 
 
-def batches(dataset: EpisodeDataset, batch_size: int, seed: int, workers: int) -> Iterator[dict[str, torch.Tensor]]:
-    """Shuffled batches, epoch after epoch."""
-    generator = torch.Generator().manual_seed(seed)
-    loader = DataLoader(
-        dataset,
-        batch_size=min(batch_size, len(dataset)),
-        shuffle=True,
-        drop_last=True,
-        num_workers=workers,
-        generator=generator,
-        persistent_workers=workers > 0,
-    )
+def batches(
+    dataset: EpisodeDataset, batch_size: int, seed: int, workers: int, rank: int = 0, world: int = 1
+) -> Iterator[dict[str, torch.Tensor]]:
+    """Shuffled batches, epoch after epoch (this process's share of each epoch when data-parallel)."""
+    size = min(batch_size, len(dataset) // world)
+    if world > 1:
+        sampler = DistributedSampler(dataset, num_replicas=world, rank=rank, shuffle=True, seed=seed, drop_last=True)
+        loader = DataLoader(dataset, batch_size=size, sampler=sampler, drop_last=True, num_workers=workers)
+    else:
+        sampler = None
+        generator = torch.Generator().manual_seed(seed)
+        loader = DataLoader(dataset, batch_size=size, shuffle=True, drop_last=True, num_workers=workers,
+                            generator=generator, persistent_workers=workers > 0)  # fmt: skip
+    epoch = 0
     while True:
+        if sampler is not None:
+            sampler.set_epoch(epoch)
         yield from loader
+        epoch += 1
+
+
+def distributed() -> tuple[int, int]:
+    """(rank, world size): joins the process group ``torchrun`` describes in the environment, if any."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return 0, 1
+    if not dist.is_initialized():
+        dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+    return dist.get_rank(), world
+
+
+def weights_digest(policy: torch.nn.Module) -> str:
+    digest = hashlib.blake2b(digest_size=16)
+    for name, tensor in sorted(policy.state_dict().items()):
+        digest.update(name.encode())
+        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    return digest.hexdigest()
 
 
 def build_policy(config: TrainConfig, train: EpisodeDataset) -> BCPolicy:
@@ -92,10 +125,16 @@ def validation_loss(policy: BCPolicy, val: EpisodeDataset, config: TrainConfig) 
 def train(
     config: TrainConfig, *, resume: bool = False, progress: Callable[[int, float], None] = lambda s, loss: None
 ) -> TrainResult:
+    rank, world = distributed()
     seed_everything(config.seed)
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
-    train_set, val_set, stats = build_datasets(config.data, config.cache_dir)
+    if rank == 0:  # one process decodes what is new; the others find it in the cache
+        train_set, val_set, stats = build_datasets(config.data, config.cache_dir)
+    if world > 1:
+        dist.barrier()
+    if rank != 0:
+        train_set, val_set, stats = build_datasets(config.data, config.cache_dir)
     if len(train_set) == 0:
         raise ValueError(f"the training episodes of {config.data.episodes} have no control steps")
     policy = build_policy(config, train_set)
@@ -103,9 +142,12 @@ def train(
     step = _resume(out, policy, optimizer) if resume else 0
     # Resumed, the optimizer's groups carry their initial rates, and the schedule picks up at ``step``.
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, schedule(config.optim), last_epoch=step - 1)
-    (out / "config.json").write_text(config.to_json())
-    stream = batches(train_set, config.optim.batch_size, config.seed + step, config.workers)
-    curve = _Curve(out / "loss.csv", fresh=step == 0)
+    model = DistributedDataParallel(policy) if world > 1 else policy
+    writer = rank == 0
+    if writer:
+        (out / "config.json").write_text(config.to_json())
+    stream = batches(train_set, config.optim.batch_size, config.seed + step, config.workers, rank, world)
+    curve = _Curve(out / "loss.csv", fresh=step == 0) if writer else None
     loss = val = None
     checkpoint = out / "checkpoints" / f"step-{step}"
     policy.train()
@@ -113,7 +155,7 @@ def train(
         batch = next(stream)
         for key in [k for k in batch if k.startswith("image/")]:
             batch[key] = augment(batch[key], config.augment)
-        loss_t = policy.loss(batch)
+        loss_t = model(batch)
         optimizer.zero_grad(set_to_none=True)
         loss_t.backward()
         torch.nn.utils.clip_grad_norm_(policy.parameters(), config.optim.grad_clip)
@@ -123,15 +165,28 @@ def train(
         loss = float(loss_t.detach())
         if not math.isfinite(loss):
             raise FloatingPointError(f"the loss became {loss} at step {step}; lower optim.lr or check the data")
-        if step % config.log_every == 0 or step == config.optim.steps:
+        if writer and (step % config.log_every == 0 or step == config.optim.steps):
             val = validation_loss(policy, val_set, config)
             curve.add(step, loss, val)
         progress(step, loss)
-        if step % config.checkpoint_every == 0 or step == config.optim.steps:
+        if writer and (step % config.checkpoint_every == 0 or step == config.optim.steps):
             checkpoint = save_checkpoint(out / "checkpoints" / f"step-{step}", policy, config, stats, step, optimizer)
             (out / "latest").write_text(checkpoint.name + "\n")
-    curve.plot(out / "loss.png")
+    if world > 1:
+        _check_replicas(policy, out, rank, world)
+    if writer:
+        curve.plot(out / "loss.png")
     return TrainResult(out, step, loss if loss is not None else float("nan"), val, checkpoint)
+
+
+def _check_replicas(policy: BCPolicy, out: Path, rank: int, world: int) -> None:
+    digests: list[str | None] = [None] * world
+    dist.all_gather_object(digests, weights_digest(policy))
+    if rank == 0:
+        (out / "replicas.json").write_text(json.dumps({"world_size": world, "digests": digests}, indent=2))
+    dist.barrier()
+    if len(set(digests)) != 1:
+        raise RuntimeError(f"the {world} replicas ended with different weights: {digests}")
 
 
 def _resume(out: Path, policy: BCPolicy, optimizer) -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -179,3 +180,26 @@ def test_reel_eval_records_every_rollout_and_reports_success_per_seed(dataset_di
             assert r.metadata.source == "policy" and r.metadata.outcome == "failure"
         assert counts["panda/policy_output"] == counts["panda/action"] == 5
     assert (run / "eval" / "pick_place_cube.md").read_text().count("seed") == 2
+
+
+def test_torchrun_trains_two_data_parallel_replicas_that_end_identical(dataset_dir, tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    run = tmp_path / "ddp"
+    command = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29517",
+               "-m", "roboreel.cli.main", "train", "--config", str(ROOT / "learn/configs/bc_rnn_lowdim.yaml"),
+               "--set", f"data={dataset_dir}", "--set", "data.obs_keys=[joint_pos, ee_pos]", "--set", f"out={run}",
+               "--set", "optim.steps=10", "--set", "optim.batch_size=4", "--set", "model.rnn_hidden=16",
+               "--set", "data.history=2", "--set", "log_every=5"]  # fmt: skip
+    done = subprocess.run(
+        command, capture_output=True, text=True, timeout=300, env={**os.environ, "OMP_NUM_THREADS": "1"}
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    replicas = json.loads((run / "replicas.json").read_text())
+    assert replicas["world_size"] == 2 and len(set(replicas["digests"])) == 1
+    saved = load_checkpoint(run / "checkpoints" / "step-10")
+    from roboreel.learn.train import weights_digest
+
+    assert weights_digest(saved.policy) == replicas["digests"][0]

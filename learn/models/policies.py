@@ -94,6 +94,10 @@ class BCPolicy(nn.Module):
     def loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         return self.head.loss(self.features(batch), batch["action"][:, 0].float())
 
+    def forward(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The training loss (``forward`` is what DistributedDataParallel wraps to average the gradients)."""
+        return self.loss(batch)
+
     @torch.no_grad()
     def act(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         return self.head.act(self.features(batch))
