@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from rich.progress import Progress
 
-from roboreel.control.policy import load_policy
+from roboreel.learn.evaluate import policy_from
 from roboreel.replay.debugger.against_policy import compare_policy
 from roboreel.replay.debugger.branch import branch
 from roboreel.replay.debugger.recorded import load_run
@@ -38,7 +38,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     mode = debug.add_mutually_exclusive_group(required=True)
     mode.add_argument("--resim", action="store_true", help="re-simulate the recorded actions exactly")
     mode.add_argument(
-        "--policy", metavar="CKPT", help="a policy: zero, constant:dx,dy,dz,droll,dpitch,dyaw,g, or a checkpoint"
+        "--policy",
+        metavar="CKPT",
+        help="a policy: a training run or checkpoint directory, zero, or constant:dx,dy,dz,droll,dpitch,dyaw,g",
     )
     mode.add_argument("--step", action="store_true", help="step through the messages interactively")
     debug.add_argument("--tolerance", type=float, default=1e-9, help="--resim: largest allowed divergence in metres")
@@ -59,7 +61,7 @@ def run_debug(args: argparse.Namespace) -> int:
     run = load_run(args.episode)
     if args.resim:
         return _resim(run, args)
-    policy = load_policy(args.policy)
+    policy = policy_from(args.policy)
     if args.branch is not None:
         return _branch(run, policy, args)
     return _compare(run, policy, args)

@@ -115,8 +115,16 @@ def run_robot(args: argparse.Namespace) -> int:
             table(
                 f"robot {args.robot}",
                 ["control steps", "commands applied", "rejected", "malformed", "late steps", "resets"],
-                [(s.control_steps, s.commands_applied, s.commands_rejected, s.commands_malformed, s.late_steps,
-                  s.resets)],
+                [
+                    (
+                        s.control_steps,
+                        s.commands_applied,
+                        s.commands_rejected,
+                        s.commands_malformed,
+                        s.late_steps,
+                        s.resets,
+                    )
+                ],
             )
         )
     return 0

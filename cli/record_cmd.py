@@ -45,8 +45,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     record.add_argument("--max-steps", type=int, default=3000, help="control steps per episode before it fails")
     record.add_argument("--operator", default="", help="operator name written into the episodes")
     record.add_argument(
-        "--ring", type=float, default=0.0, metavar="SECONDS", help="keep the last SECONDS in memory; the device's "
-        "save button writes them into an episode of their own"
+        "--ring",
+        type=float,
+        default=0.0,
+        metavar="SECONDS",
+        help="keep the last SECONDS in memory; the device's save button writes them into an episode of their own",
     )
     record.add_argument(
         "--robot-remote", action="store_true", help="record a robot node started elsewhere (`reel robot`)"

@@ -1,8 +1,7 @@
 """Policies as the robot sees them: an observation in, a controller command out.
 
-Trained policies (BC, BC-RNN, ...) arrive with the learning package, as checkpoints loaded
-from a directory; until then the debugger and the tests drive the same path with the
-fixed policies here, which need no training.
+Trained policies (BC, BC-RNN, ...) are checkpoints that ``roboreel.learn`` loads (this package
+may not import it); the fixed policies here need no training and drive the same path.
 """
 
 from __future__ import annotations
@@ -39,7 +38,8 @@ class ConstantPolicy:
 
 
 def load_policy(spec: str) -> Policy:
-    """``zero``, ``constant:v1,...,vN,gripper`` (``ee_delta`` values), or a checkpoint directory."""
+    """``zero`` or ``constant:v1,...,vN,gripper`` (``ee_delta`` values); trained checkpoints are loaded by
+    ``roboreel.learn.evaluate.policy_from``, which falls back on this."""
     if spec == "zero":
         return ConstantPolicy()
     if spec.startswith("constant:"):
@@ -52,6 +52,6 @@ def load_policy(spec: str) -> Policy:
             raise ValueError(f"policy {spec!r}: ee_delta takes {expected - 1} values and a gripper, got {len(numbers)}")
         return ConstantPolicy("ee_delta", np.array(numbers[:-1]), numbers[-1])
     raise ValueError(
-        f"policy {spec!r}: no trained-policy loader is installed yet (checkpoints come with the learning "
-        "package); use zero or constant:dx,dy,dz,droll,dpitch,dyaw,gripper"
+        f"policy {spec!r} is not a directory (a run of `reel train` or one of its checkpoints), zero, or "
+        "constant:dx,dy,dz,droll,dpitch,dyaw,gripper"
     )

@@ -22,6 +22,7 @@ import torch
 
 from roboreel.control.controller import SPACES, Command
 from roboreel.control.env import EnvConfig, PandaEnv
+from roboreel.control.policy import Policy, load_policy
 from roboreel.control.tasks.registry import get_task
 from roboreel.control.tasks.variants import apply_variant
 from roboreel.replay.rollout import record_rollout
@@ -126,6 +127,13 @@ class Evaluation:
         md.append(f"| mean ± std | {self.success_rate:.1%} ± {self.std:.1%} |")
         stem.with_suffix(".md").write_text("\n".join(md) + "\n")
         return stem.with_suffix(".csv"), stem.with_suffix(".md")
+
+
+def policy_from(spec: str) -> Policy:
+    """A policy by name: a training run or checkpoint directory, else what ``control.policy.load_policy`` knows."""
+    if Path(spec).is_dir():
+        return CheckpointPolicy(load_checkpoint(latest_checkpoint(spec)))
+    return load_policy(spec)
 
 
 def latest_checkpoint(run: str | Path) -> Path:

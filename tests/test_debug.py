@@ -111,7 +111,7 @@ def test_an_episode_without_simulator_state_is_a_clear_error(tmp_path, capsys):
 
 
 def test_unknown_policies_say_what_is_available():
-    with pytest.raises(ValueError, match="zero or constant"):
+    with pytest.raises(ValueError, match="is not a directory"):
         load_policy("runs/bc/checkpoint")
     with pytest.raises(ValueError, match="takes 6 values and a gripper"):
         load_policy("constant:1,2")

@@ -203,3 +203,20 @@ def test_torchrun_trains_two_data_parallel_replicas_that_end_identical(dataset_d
     from roboreel.learn.train import weights_digest
 
     assert weights_digest(saved.policy) == replicas["digests"][0]
+
+
+def test_a_trained_run_is_a_policy_for_the_debugger(dataset_dir, tmp_path, capsys):
+    run = tmp_path / "run"
+    train(TrainConfig.from_dict({**_as_dict(_config(dataset_dir, run)), "optim": {"steps": 10, "batch_size": 8}}))
+    demos = tmp_path / "demos"
+    record = ["record", "--task", "pick_place_cube", "--device", "scripted", "--episodes", "1", "--out", str(demos)]
+    assert reel([*record, "--speed", "8", "--max-steps", "60"]) == 0
+    episode = next(demos.glob("*.mcap"))
+    capsys.readouterr()
+    assert reel(["debug", str(episode), "--policy", str(run)]) == 0
+    assert "mean_error" in capsys.readouterr().out
+    assert (
+        reel(["debug", str(episode), "--policy", str(run), "--branch", "5", "--max-steps", "3", "--out", str(tmp_path)])
+        == 0
+    )
+    assert len(list(tmp_path.glob("*branch5*.mcap"))) == 1

@@ -84,4 +84,3 @@ class SkillContext:
             for end in ends
         ]
         return min(gaps, default=np.inf)
-

@@ -30,8 +30,17 @@ _CANONICAL = {name.lower(): name for name in PREDICATES}
 #: long tables. Regions in LIBERO's files are laid out for a robot that far back.
 LIBERO_ROBOT_X = -0.66
 _TOKEN = re.compile(r"[()]|[^\s()]+")
-_SECTIONS = ("problem", ":domain", ":language", ":regions", ":fixtures", ":objects", ":obj_of_interest", ":init",
-             ":goal")
+_SECTIONS = (
+    "problem",
+    ":domain",
+    ":language",
+    ":regions",
+    ":fixtures",
+    ":objects",
+    ":obj_of_interest",
+    ":init",
+    ":goal",
+)
 _REQUIRED_SECTIONS = ("problem", ":language", ":fixtures", ":goal")
 
 

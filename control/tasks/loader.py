@@ -192,12 +192,14 @@ def _regions(value: object, source: str) -> list[Region]:
             raise TaskSpecError(
                 f"{source}: field {field!r} needs 'target' and may have 'ranges' and 'yaw', got {', '.join(fields)}"
             )
-        regions.append(make_region(
-            target=_string(fields["target"], f"{field}.target", source),
-            local_name=_string(local_name, f"{field} (its name)", source),
-            ranges=_rows(fields.get("ranges", []), 4, f"{field}.ranges", source),
-            yaw_ranges=_rows(fields.get("yaw", []), 2, f"{field}.yaw", source),
-        ))
+        regions.append(
+            make_region(
+                target=_string(fields["target"], f"{field}.target", source),
+                local_name=_string(local_name, f"{field} (its name)", source),
+                ranges=_rows(fields.get("ranges", []), 4, f"{field}.ranges", source),
+                yaw_ranges=_rows(fields.get("yaw", []), 2, f"{field}.yaw", source),
+            )
+        )
     return regions
 
 

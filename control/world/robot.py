@@ -70,13 +70,21 @@ def add_panda(scene: mujoco.MjSpec, base_pos: tuple[float, float, float], names:
     # The scene's XML (attached to episodes so they can be re-simulated) names the robot's meshes by file name:
     # it compiles on its own only if it says where they are. The scene has no other mesh files.
     scene.meshdir = robot.meshdir
-    arm = zip(names.arm_joints, names.arm_actuators, panda.KP, panda.KD, panda.EFFORT, panda.LOWER, panda.UPPER,
-              strict=True)
+    arm = zip(
+        names.arm_joints, names.arm_actuators, panda.KP, panda.KD, panda.EFFORT, panda.LOWER, panda.UPPER, strict=True
+    )
     for joint, actuator, kp, kd, effort, lower, upper in arm:
         _servo(scene, actuator, joint, kp, kd, effort, (lower, upper))
     finger1, finger2 = names.finger_joints
-    _servo(scene, names.gripper_actuator, finger1, GRIPPER_KP, GRIPPER_KV, GRIPPER_FORCE,
-           (panda.FINGER_SQUEEZE, panda.FINGER_OPEN))
+    _servo(
+        scene,
+        names.gripper_actuator,
+        finger1,
+        GRIPPER_KP,
+        GRIPPER_KV,
+        GRIPPER_FORCE,
+        (panda.FINGER_SQUEEZE, panda.FINGER_OPEN),
+    )
     for finger in ("panda_leftfinger", "panda_rightfinger"):
         for pad in scene.body(names.prefix + finger).geoms:
             # Stiff, high-friction pads that win contact-parameter mixing: soft defaults let 70 N sink them in.
@@ -90,8 +98,9 @@ def add_panda(scene: mujoco.MjSpec, base_pos: tuple[float, float, float], names:
     tie.solref = [0.005, 1.0]
 
 
-def _servo(scene: mujoco.MjSpec, name: str, joint: str, kp: float, kd: float, force: float,
-           ctrl_range: tuple[float, float]) -> None:
+def _servo(
+    scene: mujoco.MjSpec, name: str, joint: str, kp: float, kd: float, force: float, ctrl_range: tuple[float, float]
+) -> None:
     """A position servo with damping, saturated at ``force``: ctrl is the joint target."""
     servo = scene.add_actuator(name=name, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
     servo.gainprm[0] = kp
