@@ -25,15 +25,23 @@ install: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-# Record three demonstrations of the embedded default (the scripted expert on the simulated Panda, with the
-# agentview camera, four times faster than real time), list and check them.
+# The main job on the embedded default: record 30 scripted pick_place_cube demonstrations through the recorder (as
+# fast as the simulator runs), index and check them, train a low-dimensional BC-RNN (GMM head) on them, evaluate it
+# on 20 recorded rollouts, write rerun views of one demonstration and one rollout, re-simulate the demonstration.
+DEMO_STEPS ?= 2000
 demo: $(STAMP)
 	rm -rf $(DEMO_DIR)
-	$(VENV)/bin/reel record --task pick_place_cube --device scripted --episodes 3 --cameras agentview --speed 4 --out $(DEMO_DIR)
-	$(VENV)/bin/reel ls $(DEMO_DIR)
-	$(VENV)/bin/reel log check $(DEMO_DIR)/*.mcap
-	$(VENV)/bin/reel view $$(ls $(DEMO_DIR)/*.mcap | head -1) -o $(DEMO_DIR)/first.rrd
-	@echo "look at it: $(VENV)/bin/rerun $(DEMO_DIR)/first.rrd; debug it: $(VENV)/bin/reel debug $$(ls $(DEMO_DIR)/*.mcap | head -1) --resim"
+	$(VENV)/bin/reel record --task pick_place_cube --device scripted --episodes 30 --speed 0 --out $(DEMO_DIR)/demos
+	$(VENV)/bin/reel ls $(DEMO_DIR)/demos
+	$(VENV)/bin/reel log check $(DEMO_DIR)/demos/*.mcap | tail -1
+	$(VENV)/bin/reel train --config learn/configs/bc_rnn_lowdim.yaml --set data=$(DEMO_DIR)/demos \
+		--set out=$(DEMO_DIR)/run --set optim.steps=$(DEMO_STEPS) --set optim.lr=0.001 --set checkpoint_every=1000
+	$(VENV)/bin/reel eval $(DEMO_DIR)/run --task pick_place_cube --episodes 20 --seeds 0
+	$(VENV)/bin/reel view $$(ls $(DEMO_DIR)/demos/*.mcap | head -1) -o $(DEMO_DIR)/demo.rrd | tail -1
+	$(VENV)/bin/reel view $$(ls $(DEMO_DIR)/run/eval/pick_place_cube/seed-0/*.mcap | head -1) -o $(DEMO_DIR)/rollout.rrd | tail -1
+	$(VENV)/bin/reel debug $$(ls $(DEMO_DIR)/demos/*.mcap | head -1) --resim | tail -1
+	@echo "look at the results: $(VENV)/bin/rerun $(DEMO_DIR)/demo.rrd $(DEMO_DIR)/rollout.rrd;" \
+		"the loss curve: $(DEMO_DIR)/run/loss.png; the success table: $(DEMO_DIR)/run/eval/pick_place_cube.md"
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[dev,bench]'
