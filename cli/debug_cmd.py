@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 from rich.progress import Progress
 
-from roboreel.learn.evaluate import policy_from
 from roboreel.replay.debugger.against_policy import compare_policy
 from roboreel.replay.debugger.branch import branch
 from roboreel.replay.debugger.recorded import load_run
@@ -61,6 +60,8 @@ def run_debug(args: argparse.Namespace) -> int:
     run = load_run(args.episode)
     if args.resim:
         return _resim(run, args)
+    from roboreel.learn.evaluate import policy_from  # torch: only when a policy is asked for
+
     policy = policy_from(args.policy)
     if args.branch is not None:
         return _branch(run, policy, args)

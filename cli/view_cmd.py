@@ -62,7 +62,7 @@ def run_view(args: argparse.Namespace) -> int:
 
 
 def _summary(report: EpisodeReport) -> None:
-    rows = [(t.topic, t.type_name, f"{t.count:,}", "; ".join(t.shown) or "-", t.skipped or "") for t in report.topics]
+    rows = [(t.label, t.type_name, f"{t.count:,}", "; ".join(t.shown) or "-", t.skipped or "") for t in report.topics]
     title = f"{report.name}: {len(report.topics) - len(report.skipped)} topics shown, {len(report.skipped)} skipped"
     console.print(table(title, ["topic", "type", "messages", "shown as", "skipped"], rows, right=["messages"]))
     for note in report.notes:

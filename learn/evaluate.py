@@ -155,7 +155,8 @@ def evaluate(
     progress: Callable[[int], None] = lambda n: None,
 ) -> Evaluation:
     run = Path(run)
-    checkpoint = load_checkpoint(latest_checkpoint(run))
+    checkpoint_dir = latest_checkpoint(run)
+    checkpoint = load_checkpoint(checkpoint_dir)
     policy = CheckpointPolicy(checkpoint)
     cameras = tuple(checkpoint.cameras)
     results = []
@@ -176,7 +177,7 @@ def evaluate(
                     source="policy",
                     operator=str(run),
                     seed=reset_seed,
-                    extra={"checkpoint": str(latest_checkpoint(run)), "eval_seed": str(seed), "variant": variant or ""},
+                    extra={"checkpoint": str(checkpoint_dir), "eval_seed": str(seed), "variant": variant or ""},
                 )
                 rollout = record_rollout(env, policy, out, metadata, start_stamp=time.time_ns(), max_steps=max_steps)
             finally:

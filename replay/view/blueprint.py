@@ -34,8 +34,7 @@ def _plots(report: EpisodeReport) -> list[rrb.TimeSeriesView]:
     plotted = [t for t in report.topics if any(s.startswith(("series", "outcome", "skill")) for s in t.shown)]
     views = []
     for t in plotted:
-        topic = t.topic.split(" (")[0]
-        views.append(rrb.TimeSeriesView(origin=f"{report.base}/plots/{topic}", name=topic))
+        views.append(rrb.TimeSeriesView(origin=f"{report.base}/plots/{t.topic}", name=t.topic))
     return views
 
 

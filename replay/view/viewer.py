@@ -48,6 +48,11 @@ class TopicReport:
     count: int
     shown: list[str] = field(default_factory=list)
     skipped: str = ""
+    source: str = ""  # the sidecar file it came from; "" for the episode itself
+
+    @property
+    def label(self) -> str:
+        return f"{self.topic} ({self.source})" if self.source else self.topic
 
 
 @dataclass
@@ -78,6 +83,7 @@ class EpisodeLogger:
     def __init__(self, rec: rr.RecordingStream, path: Path, base: str, robots: dict[str, scene.RobotModel | None]):
         self.rec, self.path, self.base = rec, path, base
         self._robots = robots  # robot name -> its model, shared by the episodes of one recording
+        self.robot: scene.RobotModel | None = None  # this episode's, once its metadata is read
 
     def entity(self, *parts: str) -> str:
         return "/".join((self.base, *parts))
@@ -118,7 +124,7 @@ class EpisodeLogger:
         wanted: dict[str, TopicReport] = {}
         depth: list[TopicReport] = []
         for info in reader.topics():
-            topic = TopicReport(info.topic + (f" ({source})" if source else ""), info.type_name, info.count)
+            topic = TopicReport(info.topic, info.type_name, info.count, source=source)
             report.topics.append(topic)
             if not info.decodable:
                 topic.skipped = f"{reader.undecodable.get(info.topic, 'not decodable')}; rerun's importer keeps it raw"
@@ -147,7 +153,7 @@ class EpisodeLogger:
 
     def _depth(self, reader: EpisodeReader, report: TopicReport) -> None:
         """A RawImage topic holding depth becomes metric depth too (sent in batches)."""
-        topic = report.topic.split(" (")[0]
+        topic = report.topic
         batch = Stream(topic, report.type_name)
         shown = None
         for m in reader.messages(topic, merged=False):
