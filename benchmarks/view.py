@@ -5,9 +5,10 @@ Run ``python benchmarks/view.py`` (about a minute) or ``python benchmarks/view.p
 
 What is measured, and why
 -------------------------
-``reel view`` imports an episode with rerun's own MCAP importer and adds what the importer
-cannot know (the robot posed from its URDF, the TCP path, objects, metric depth, the series,
-a layout), so it cannot be faster than the importer alone; what matters is how much it adds.
+``reel view`` imports an episode with rerun's own MCAP importer (``rerun.chunk.McapReader``,
+the one behind ``rerun mcap convert``) and adds what the importer cannot know (the robot
+posed from its URDF, the TCP path, objects, metric depth, the series, a layout), so it cannot
+be faster than the importer alone; what matters is how much it adds.
 The episode: 60 s of a simulated Panda's streams (``roboreel.recorder.synthetic``: joint
 states and TCP pose at 100 Hz; actions, simulator state, objects and task status at 20 Hz;
 two 128x128 cameras at 20 Hz, each JPEG RGB + 16-bit depth + calibration, and their poses
@@ -17,6 +18,12 @@ wall time (best of ``repeats``, the two alternating), the process's peak residen
 (``ru_maxrss`` from ``wait4``), the .rrd size, and whether ``rerun rrd verify`` accepts the
 file. Target: ours/rerun time <= 2.
 
+The processes' times include starting them: rerun's is a native binary, ours a Python
+interpreter that imports rerun. So the same two jobs are also timed inside one warm Python
+process, after every import: rerun's importer writing the .rrd
+(``McapReader(...).stream().write_rrd``) against ``reel view``'s work (``log_episodes``, the
+layout, the flush). That ratio is what roboreel adds to rerun's importer.
+
 The exit code is 0 whatever the results (this is a report) unless a tool fails.
 """
 
@@ -24,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import json
 import os
 import platform
 import shutil
@@ -77,6 +85,41 @@ def run_tool(command: list[str], rrd: Path) -> Run:
     return Run(seconds, usage.ru_maxrss * 1024, rrd.stat().st_size, verify.returncode == 0)
 
 
+IN_PROCESS = """
+import json, sys, time
+from pathlib import Path
+import rerun as rr
+from rerun.chunk import McapReader
+from roboreel.replay.view.blueprint import default_blueprint
+from roboreel.replay.view.viewer import log_episodes
+episode, directory, repeats = sys.argv[1], sys.argv[2], int(sys.argv[3])
+best = {"ours": float("inf"), "theirs": float("inf")}
+for rep in range(repeats):
+    for who in ("ours", "theirs") if rep % 2 == 0 else ("theirs", "ours"):
+        start = time.perf_counter()
+        if who == "theirs":
+            McapReader(episode).stream().write_rrd(f"{directory}/theirs-warm.rrd", application_id="bench",
+                                                   recording_id=f"theirs-{rep}")
+        else:
+            rec = rr.RecordingStream("bench", recording_id=f"ours-{rep}")
+            rec.save(f"{directory}/ours-warm.rrd")
+            rec.send_blueprint(default_blueprint(log_episodes(rec, [Path(episode)])))
+            rec.flush()
+            rec.disconnect()
+        best[who] = min(best[who], time.perf_counter() - start)
+print(json.dumps(best))
+"""
+
+
+def in_process(episode: Path, directory: Path, repeats: int) -> dict[str, float]:
+    """Best times of the two jobs inside one Python process that has already imported everything."""
+    command = [sys.executable, "-c", IN_PROCESS, str(episode), str(directory), str(repeats)]
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"error: the in-process run failed: {done.stderr[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
 def _import_seconds() -> float:
     """How long a Python process takes to start and import what ``reel view`` needs, before it does anything."""
     start = time.perf_counter()
@@ -113,6 +156,7 @@ def run(sizes: Sizes, directory: Path, console: Console) -> None:
                 best.__dict__.update(result.__dict__)
     ratio = ours.seconds / theirs.seconds
     imports = min(_import_seconds() for _ in range(sizes.repeats))
+    warm = in_process(episode, directory, sizes.repeats)
     table = Table(title=f"reel view vs rerun mcap convert, best of {sizes.repeats}", title_justify="left")
     for name in ("tool", "seconds", "peak RSS MB", ".rrd MB", "rrd verify", "ours/rerun"):
         table.add_column(name, justify="left" if name == "tool" else "right")
@@ -125,6 +169,11 @@ def run(sizes: Sizes, directory: Path, console: Console) -> None:
     console.print(
         f"Times include each process's start: for ours, Python importing rerun and roboreel takes {imports:.2f} s "
         f"of it (rerun's is a native binary). Memory: ours/rerun {ours.peak_rss / theirs.peak_rss:.2f}.",
+        highlight=False,
+    )
+    console.print(
+        f"In one warm Python process (no start, no imports): reel view's work {warm['ours']:.2f} s, rerun's importer "
+        f"writing the .rrd {warm['theirs']:.2f} s: ours/rerun {warm['ours'] / warm['theirs']:.2f}.",
         highlight=False,
     )
     console.print("\n[bold]Targets[/bold]")

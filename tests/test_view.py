@@ -77,9 +77,11 @@ def test_view_of_a_recorded_episode_has_images_robot_links_tcp_path_and_actions(
         len(rrd.rows(f"{camera}/rgb/compressed", "EncodedImage:blob"))
         == counts["panda/cameras/agentview/rgb/compressed"]
     )
-    assert len(rrd.rows(f"{camera}/depth/metric", "DepthImage:buffer")) == counts["panda/cameras/agentview/depth"]
-    assert rrd.rows(f"{camera}/depth/metric", "DepthImage:meter") == [[1000.0]]
-    assert rrd.rows(f"{camera}/depth/metric", "CoordinateFrame:frame") == [["agentview_image_plane"]]
+    assert len(rrd.rows(f"{camera}/depth", "DepthImage:buffer")) == counts["panda/cameras/agentview/depth"]
+    assert not rrd.rows(f"{camera}/depth", "Image:buffer"), "depth is relabelled, not imported twice"
+    assert rrd.rows(f"{camera}/depth", "DepthImage:meter") == [[1000.0]]
+    frames = rrd.rows(f"{camera}/depth", "CoordinateFrame:frame")
+    assert frames and all(f == ["agentview_image_plane"] for f in frames)
 
     # one transform per recorded joint state for every arm joint, with the recorded angle
     for i in range(1, 8):
@@ -169,3 +171,19 @@ def test_several_episodes_get_a_subtree_each(episode, tmp_path):
 def test_view_of_a_missing_file_is_a_clear_error(tmp_path, capsys):
     assert reel(["view", str(tmp_path / "nope.mcap"), "-o", str(tmp_path / "x.rrd")]) == 2
     assert "nope.mcap" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("joint", ["panda_joint1", "panda_joint4", "panda_joint7", "panda_finger_joint1"])
+def test_joint_transforms_equal_rerun_urdf_loader(joint):
+    """Our vectorised joint transforms give what rerun's own ``compute_transform`` gives, value by value."""
+    from roboreel.replay.view.kinematics import joint_transforms
+    from roboreel.replay.view.scene import RobotModel
+
+    urdf_joint = RobotModel.for_robot("panda", "robot").tree.get_joint_by_name(joint)
+    values = np.random.default_rng(0).uniform(urdf_joint.limit_lower, urdf_joint.limit_upper, 8)
+    translations, quaternions = joint_transforms(urdf_joint, values)
+    for value, t, q in zip(values, translations, quaternions, strict=True):
+        theirs = urdf_joint.compute_transform(value, clamp=False)
+        np.testing.assert_allclose(t, theirs.translation.as_arrow_array().to_pylist()[0], atol=1e-6)
+        expected = np.array(theirs.quaternion.as_arrow_array().to_pylist()[0])
+        np.testing.assert_allclose(q * np.sign(q @ expected), expected, atol=1e-6)  # q and -q are one rotation

@@ -13,9 +13,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from roboreel.schemas.codec import to_ns
-
-from .streams import Stream, at
+from .streams import Stream, at, numbers, stamp_ns
 
 
 def sidecars(episode: Path) -> list[Path]:
@@ -26,9 +24,9 @@ def sidecars(episode: Path) -> list[Path]:
 
 def skill_segments(rec: rr.RecordingStream, entity: str, stream: Stream) -> str:
     """Each segment as the active skill index over its span (a step series) and its label at its start."""
-    starts = np.array([to_ns(m.start) for m in stream.messages], dtype=np.int64)
-    ends = np.array([to_ns(m.end) for m in stream.messages], dtype=np.int64)
-    index = np.array([m.skill_index for m in stream.messages], dtype=float)
+    message = stream.message
+    starts, ends = stamp_ns(message.field("start")), stamp_ns(message.field("end"))
+    index = numbers(message.field("skill_index"))
     # The series steps to the skill at its start and back to -1 (no skill) at its end.
     times = np.concatenate([starts, ends])
     values = np.concatenate([index, np.full(len(ends), -1.0)])
@@ -36,7 +34,7 @@ def skill_segments(rec: rr.RecordingStream, entity: str, stream: Stream) -> str:
     rec.send_columns(
         f"{entity}/skill_index", indexes=at(times[order]), columns=rr.Scalars.columns(scalars=values[order])
     )
-    labels = [m.label or f"skill {m.skill_index}" for m in stream.messages]
+    labels = [label or f"skill {i:g}" for label, i in zip(message.field("label").to_pylist(), index, strict=True)]
     first = np.argsort(starts, kind="stable")
     texts = rr.TextLog.columns(text=[labels[i] for i in first])
     rec.send_columns(f"{entity}/labels", indexes=at(starts[first]), columns=texts)

@@ -7,26 +7,17 @@ import rerun.blueprint as rrb
 from .scene import WORLD_FRAME
 from .viewer import EpisodeReport
 
-CAMERA_STREAMS = ("rgb/compressed", "rgb", "depth/metric", "segmentation")
+CAMERA_STREAMS = ("rgb/compressed", "rgb", "depth", "segmentation")
 
 
 def _cameras(report: EpisodeReport) -> list[rrb.Spatial2DView]:
     """One panel per camera stream: colour, metric depth, segmentation (``<robot>/cameras/<name>/<stream>``)."""
     views = []
-    topics = {t.topic for t in report.topics}
-    depth = {t.topic for t in report.shown("metric depth")}
-    for topic in sorted(topics):
+    for topic in sorted({t.topic for t in report.topics}):
         parts = topic.split("/")
-        if len(parts) < 4 or parts[1] != "cameras":
-            continue
         stream = "/".join(parts[3:])
-        if stream == "depth" and topic in depth:
-            stream, entity = "depth", f"{report.base}/{topic}/metric"
-        elif stream in CAMERA_STREAMS:
-            entity = f"{report.base}/{topic}"
-        else:
-            continue
-        views.append(rrb.Spatial2DView(origin=entity, name=f"{parts[2]} {stream}"))
+        if len(parts) >= 4 and parts[1] == "cameras" and stream in CAMERA_STREAMS:
+            views.append(rrb.Spatial2DView(origin=f"{report.base}/{topic}", name=f"{parts[2]} {stream}"))
     return views
 
 

@@ -1,12 +1,12 @@
-"""The 3D scene rerun's importer cannot build alone: the robot, its TCP path, objects and metric depth.
+"""The 3D scene rerun's importer cannot build alone: the robot, its TCP path and the objects.
 
 Everything is placed through rerun's named transform frames, the ones the importer already
 uses for our Foxglove topics: ``<robot>/tf`` (FrameTransforms) puts the robot base and the
 cameras in ``world``; a camera's calibration becomes a pinhole from ``<camera>`` to
 ``<camera>_image_plane``, where its images live. We add the frames it cannot know: each
 URDF joint (rerun's URDF loader draws the links' meshes, posed here by the recorded joint
-values) and each object; depth becomes a ``DepthImage`` in the image plane, which rerun
-shows with its metric scale and back-projects into a point cloud in the 3D view.
+values) and each object. (Depth, a ``DepthImage`` in the image plane that rerun back-projects
+into a point cloud, is relabelled on its way through the importer: ``importer.py``.)
 """
 
 from __future__ import annotations
@@ -14,18 +14,17 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pyarrow.compute as pc
 import rerun as rr
 
 from roboreel.control.assets import panda, use_ros_package_path
 
-from .streams import Stream
+from .kinematics import joint_transforms
+from .streams import Stream, groups, numbers
 
 WORLD_FRAME = "world"
-#: rerun 0.41's MCAP importer names a calibrated camera's image plane this way.
-IMAGE_PLANE = "{frame}_image_plane"
 #: Robot descriptions by the episode's ``robot`` name.
 ROBOTS = {"panda": lambda: panda().urdf}
-DEPTH_FORMATS = {"16UC1": (rr.ChannelDatatype.U16, 1000.0), "32FC1": (rr.ChannelDatatype.F32, 1.0)}
 
 
 def link_world(rec: rr.RecordingStream) -> None:
@@ -54,18 +53,29 @@ class RobotModel:
         posed = []
         for name, series in values.items():
             joint = self.tree.get_joint_by_name(name)
-            if joint is None or np.isnan(series).any():
+            moved = joint_transforms(joint, series) if joint is not None and not np.isnan(series).any() else None
+            if moved is None:
                 continue
-            columns = joint.compute_transform_columns(series, clamp=False)
+            translations, quaternions = moved
+            columns = rr.Transform3D.columns(
+                translation=translations,
+                quaternion=quaternions,
+                parent_frame=[joint.parent_link] * len(series),
+                child_frame=[joint.child_link] * len(series),
+            )
             rec.send_columns(f"{tf_entity}/{name}", indexes=stream.times(), columns=columns)
             posed.append(name)
         return posed
 
 
 def tcp_path(rec: rr.RecordingStream, entity: str, stream: Stream) -> str:
-    """The whole path as one line (static) and the current TCP as a point, in the pose's own frame."""
-    positions = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in stream.messages])
-    frame = stream.messages[0].frame_id or WORLD_FRAME
+    """The whole path as one line (static) and the current TCP as a point, in the pose's own frame.
+
+    The poses are the importer's (a PoseInFrame becomes ``InstancePoses3D`` in a named frame)."""
+    positions = np.array(stream.component("InstancePoses3D:translations").to_pylist(), dtype=np.float32)
+    frame = WORLD_FRAME
+    if "CoordinateFrame:frame" in stream.columns.column_names:
+        frame = stream.component("CoordinateFrame:frame")[0].as_py() or WORLD_FRAME
     rec.log(f"{entity}/path", rr.LineStrips3D([positions], radii=0.002), rr.CoordinateFrame(frame), static=True)
     rec.log(f"{entity}/now", rr.CoordinateFrame(frame), static=True)
     rec.send_columns(f"{entity}/now", indexes=stream.times(), columns=rr.Points3D.columns(positions=positions))
@@ -74,16 +84,17 @@ def tcp_path(rec: rr.RecordingStream, entity: str, stream: Stream) -> str:
 
 def object_poses(rec: rr.RecordingStream, entity: str, stream: Stream) -> str:
     """Each object's pose as a frame of its own, drawn as axes with its name."""
-    tracks: dict[str, tuple[list[int], list[list[float]], list[list[float]]]] = {}
-    for i, msg in enumerate(stream.messages):
-        for obj in msg.objects:
-            rows, xyz, xyzw = tracks.setdefault(obj.name, ([], [], []))
-            p, q = obj.pose.position, obj.pose.orientation
-            rows.append(i)
-            xyz.append([p.x, p.y, p.z])
-            xyzw.append([q.x, q.y, q.z, q.w])
-    parent = stream.messages[0].frame_id or WORLD_FRAME
-    for name, (rows, xyz, xyzw) in tracks.items():
+    message = stream.message
+    objects = message.field("objects")
+    rows = pc.list_parent_indices(objects).to_numpy()
+    flat = pc.list_flatten(objects)
+    pose = flat.field("pose")
+    position, orientation = pose.field("position"), pose.field("orientation")
+    xyz = np.stack([numbers(position.field(a)) for a in "xyz"], axis=1)
+    xyzw = np.stack([numbers(orientation.field(a)) for a in "xyzw"], axis=1)
+    parent = message.field("frame_id")[0].as_py() or WORLD_FRAME
+    tracks = groups(flat.field("name"))
+    for name, where in tracks.items():
         frame, part = f"object/{name}", rr.escape_entity_path_part(name)
         rec.log(
             f"{entity}/{part}",
@@ -92,35 +103,14 @@ def object_poses(rec: rr.RecordingStream, entity: str, stream: Stream) -> str:
             rr.CoordinateFrame(frame),
             static=True,
         )
-        times = stream.times(np.asarray(rows)) if len(rows) != len(stream) else stream.times()
         rec.send_columns(
             f"{entity}/tf/{part}",
-            indexes=times,
+            indexes=stream.times(rows[where]),
             columns=rr.Transform3D.columns(
-                translation=xyz, quaternion=xyzw, parent_frame=[parent] * len(rows), child_frame=[frame] * len(rows)
+                translation=xyz[where],
+                quaternion=xyzw[where],
+                parent_frame=[parent] * len(where),
+                child_frame=[frame] * len(where),
             ),
         )
     return f"poses of {len(tracks)} objects"
-
-
-def depth_images(rec: rr.RecordingStream, entity: str, stream: Stream, *, first: bool = True) -> str | None:
-    """Depth frames as DepthImage with their metric scale, sent as they are stored (never decoded); ``first``
-    when this is a topic's first batch, which also logs the scale and the frame."""
-    head = stream.messages[0]
-    known = DEPTH_FORMATS.get(head.encoding)
-    if known is None:
-        return None
-    datatype, meter = known
-    if first:
-        rec.log(
-            entity,
-            rr.DepthImage.from_fields(meter=meter, colormap="turbo"),
-            rr.CoordinateFrame(IMAGE_PLANE.format(frame=head.frame_id)),
-            static=True,
-        )
-    formats = [
-        rr.components.ImageFormat(width=m.width, height=m.height, channel_datatype=datatype) for m in stream.messages
-    ]
-    buffers = [np.frombuffer(m.data, dtype=np.uint8) for m in stream.messages]
-    rec.send_columns(entity, indexes=stream.times(), columns=rr.DepthImage.columns(buffer=buffers, format=formats))
-    return f"metric depth ({head.encoding}, 1 m = {meter:g}) and its point cloud"

@@ -1,17 +1,20 @@
 """Time series of the low-dimensional topics: joints, gripper, actions, task predicates, operator input, drops.
 
 rerun's MCAP importer keeps these as raw protobuf structs, which it cannot plot; each
-series is sent in one ``send_columns`` call, never one ``log`` per message.
+series is read from those structs as a column and sent in one ``send_columns`` call.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import itertools
+from collections.abc import Mapping
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
 import rerun as rr
 
-from .streams import Stream
+from .streams import Stream, groups, numbers
 
 #: Names of an action's values by action space (DESIGN.md section 5); other spaces number them.
 ACTION_DIMENSIONS = {
@@ -22,15 +25,21 @@ ACTION_DIMENSIONS = {
 TELEOP_FIELDS = ("vx", "vy", "vz", "wx", "wy", "wz", "gripper")
 
 
-def send_series(rec: rr.RecordingStream, entity: str, stream: Stream, values: Sequence[float], rows=None) -> None:
+def send_series(rec: rr.RecordingStream, entity: str, stream: Stream, values: np.ndarray, rows=None) -> None:
     rec.send_columns(entity, indexes=stream.times(rows), columns=rr.Scalars.columns(scalars=np.asarray(values, float)))
 
 
-def _columns(rec: rr.RecordingStream, base: str, stream: Stream, table: Mapping[str, Sequence[float]]) -> list[str]:
+def _columns(rec: rr.RecordingStream, base: str, stream: Stream, table: Mapping[str, np.ndarray]) -> list[str]:
     for name, values in table.items():
         path = "/".join(rr.escape_entity_path_part(part) for part in name.split("/"))
         send_series(rec, f"{base}/{path}", stream, values)
     return list(table)
+
+
+def _scattered(n: int, rows: np.ndarray, values: np.ndarray) -> np.ndarray:
+    column = np.full(n, np.nan)
+    column[rows] = values
+    return column
 
 
 def joint_series(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
@@ -39,43 +48,66 @@ def joint_series(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
     return f"series of {len(names)} joint positions"
 
 
+def action_table(actions: pa.StructArray) -> dict[str, np.ndarray]:
+    """Each action dimension, named by its space, plus the gripper; rows of another space are NaN."""
+    n = len(actions)
+    values = actions.field("values")
+    table: dict[str, np.ndarray] = {}
+    for space, rows in groups(actions.field("space")).items():
+        names = ACTION_DIMENSIONS.get(space, ())
+        picked = values.take(pa.array(rows))
+        lengths = pc.list_value_length(picked).to_numpy(zero_copy_only=False)
+        flat = numbers(pc.list_flatten(picked))
+        width = int(lengths.max()) if len(lengths) else 0
+        if (lengths == width).all():
+            block = flat.reshape(len(rows), width)
+        else:  # a space whose actions vary in length: pad with NaN
+            block = np.full((len(rows), width), np.nan)
+            offsets = np.concatenate([[0], np.cumsum(lengths)])
+            for i, (a, b) in enumerate(itertools.pairwise(offsets)):
+                block[i, : b - a] = flat[a:b]
+        for k in range(width):
+            table[f"{space}/{names[k] if k < len(names) else k}"] = _scattered(n, rows, block[:, k])
+    table["gripper"] = numbers(actions.field("gripper"))
+    return table
+
+
 def action_series(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
-    """Each action dimension, named by its space, plus the gripper; a change of space starts new series."""
-    table: dict[str, list[float]] = {}
-    for i, msg in enumerate(stream.messages):
-        msg = getattr(msg, "action", msg)  # a PolicyOutput carries its Action
-        names = ACTION_DIMENSIONS.get(msg.space, ())
-        for k, value in enumerate(msg.values):
-            name = f"{msg.space}/{names[k] if k < len(names) else k}"
-            table.setdefault(name, [np.nan] * len(stream))[i] = value
-        table.setdefault("gripper", [np.nan] * len(stream))[i] = msg.gripper
-    names = _columns(rec, base, stream, table)
+    """An Action's dimensions, or those of the Action a PolicyOutput carries."""
+    message = stream.message
+    actions = message.field("action") if "action" in message.type.names else message
+    names = _columns(rec, base, stream, action_table(actions))
     return f"series of {len(names)} action dimensions"
 
 
 def task_series(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
     """Every goal predicate (1 true, 0 false) and success."""
-    table: dict[str, list[float]] = {"success": [float(m.success) for m in stream.messages]}
-    for i, msg in enumerate(stream.messages):
-        for p in msg.predicates:
-            table.setdefault(p.predicate, [np.nan] * len(stream))[i] = float(p.value)
+    message = stream.message
+    table = {"success": numbers(message.field("success"))}
+    predicates = message.field("predicates")
+    rows = pc.list_parent_indices(predicates).to_numpy()
+    flat = pc.list_flatten(predicates)
+    values = numbers(flat.field("value"))
+    for name, where in groups(flat.field("predicate")).items():
+        table[name] = _scattered(len(stream), rows[where], values[where])
     names = _columns(rec, base, stream, table)
     return f"series of {len(names) - 1} predicates and success"
 
 
 def teleop_series(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
-    _columns(rec, base, stream, {f: [getattr(m, f) for m in stream.messages] for f in TELEOP_FIELDS})
+    message = stream.message
+    _columns(rec, base, stream, {f: numbers(message.field(f)) for f in TELEOP_FIELDS})
     return "series of the device's axes and gripper"
 
 
 def drop_series(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
     """The recorder's per-topic drop and gap counts, at the moment the episode ended, with the outcome."""
-    outcome = stream.messages[-1]
+    outcome = stream.message[len(stream) - 1].as_py()
     last = slice(len(stream) - 1, len(stream))
-    counts = {f"dropped/{t}": n for t, n in outcome.dropped.items()} | {f"gaps/{t}": n for t, n in outcome.gaps.items()}
+    counts = {f"{kind}/{topic}": n for kind in ("dropped", "gaps") for topic, n in outcome.get(kind) or ()}
     for name, n in counts.items():
-        send_series(rec, f"{base}/{name}", stream, [float(n)], rows=last)
-    text = f"outcome: {outcome.outcome}" + (f" ({outcome.reason})" if outcome.reason else "")
+        send_series(rec, f"{base}/{name}", stream, np.array([float(n)]), rows=last)
+    text = f"outcome: {outcome['outcome']}" + (f" ({outcome['reason']})" if outcome.get("reason") else "")
     rec.send_columns(f"{base}/outcome", indexes=stream.times(last), columns=rr.TextLog.columns(text=[text]))
     lost = sum(counts.values())
     return f"outcome and {lost} drops + gaps over {len(counts)} topics" if counts else "outcome (no drops or gaps)"

@@ -1,17 +1,24 @@
-"""One topic's messages with their three times, read once and shared by everything the view logs.
+"""One topic as rerun's MCAP importer decoded it: Arrow columns and three times per message.
 
-Our columns go on the timelines rerun's MCAP importer creates (``message_log_time``,
+The native importer (``rerun.chunk.McapReader``) decodes every protobuf message it has the
+schema of, ours included, into Arrow structs; a topic's chunks are gathered here once, and
+each view reads the fields it needs as columns, never one Python object per message.
+
+Our columns go on the timelines the importer creates (``message_log_time``,
 ``message_publish_time`` and the message's own ``timestamp``), so what we log lines up with
 what it imported, and several streams of an episode line up with each other.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
 import rerun as rr
+from rerun.chunk import Chunk
 
 LOG_TIMELINE = "message_log_time"
 PUBLISH_TIMELINE = "message_publish_time"
@@ -24,59 +31,104 @@ def at(ns: np.ndarray) -> list[rr.TimeColumn]:
     return [rr.TimeColumn(name, timestamp=stamps) for name in (LOG_TIMELINE, PUBLISH_TIMELINE, STAMP_TIMELINE)]
 
 
+def stamp_ns(stamps: pa.Array) -> np.ndarray:
+    """``google.protobuf.Timestamp`` structs as int64 nanoseconds (0 where a message has none)."""
+    seconds = pc.fill_null(pc.struct_field(stamps, "seconds"), 0).to_numpy().astype(np.int64)
+    nanos = pc.fill_null(pc.struct_field(stamps, "nanos"), 0).to_numpy().astype(np.int64)
+    return seconds * 1_000_000_000 + nanos
+
+
+def numbers(values: pa.Array) -> np.ndarray:
+    """A numeric column as float64, NaN where a value is missing."""
+    return pc.fill_null(pc.cast(values, pa.float64()), np.nan).to_numpy()
+
+
+def groups(names: pa.Array) -> dict[str, np.ndarray]:
+    """Indices of each distinct name, in order of first appearance."""
+    encoded = pc.dictionary_encode(names)
+    codes = encoded.indices.to_numpy(zero_copy_only=False)
+    return {str(name): np.flatnonzero(codes == k) for k, name in enumerate(encoded.dictionary.to_pylist())}
+
+
 @dataclass
 class Stream:
-    """A topic's decoded messages, in log-time order."""
+    """A topic's rows in log-time order: the importer's component columns and the three times."""
 
     topic: str
     type_name: str
-    log: list[int] = field(default_factory=list)
-    publish: list[int] = field(default_factory=list)
-    stamp: list[int] = field(default_factory=list)
-    messages: list[Any] = field(default_factory=list)
+    log: np.ndarray
+    publish: np.ndarray
+    stamp: np.ndarray
+    columns: pa.Table
     _joints: dict[str, np.ndarray] | None = field(default=None, repr=False)
 
-    def add(self, log_time: int, publish_time: int, stamp: int | None, message: Any) -> None:
-        self.log.append(log_time)
-        self.publish.append(publish_time)
-        self.stamp.append(publish_time if stamp is None else stamp)
-        self.messages.append(message)
+    @classmethod
+    def from_chunks(cls, topic: str, type_name: str, chunks: Iterable[Chunk]) -> Stream | None:
+        """The temporal chunks of one topic joined and sorted by log time; None when there are none."""
+        batches = [c.to_record_batch() for c in chunks if not c.is_static and c.num_rows]
+        if not batches:
+            return None
+        table = pa.concat_tables(
+            [pa.Table.from_batches([b.replace_schema_metadata(None)]) for b in batches], promote_options="permissive"
+        )
+        table = table.take(pc.sort_indices(table, [(LOG_TIMELINE, "ascending")]))
+        log, publish = (table.column(n).cast(pa.int64()).to_numpy() for n in (LOG_TIMELINE, PUBLISH_TIMELINE))
+        stream = cls(topic, type_name, log, publish, publish, table)
+        if STAMP_TIMELINE in table.column_names:
+            stamp = table.column(STAMP_TIMELINE).cast(pa.int64()).fill_null(0).to_numpy()
+        elif stream.has_message and "timestamp" in stream.message.type.names:
+            stamp = stamp_ns(stream.message.field("timestamp"))
+        else:
+            stamp = np.zeros(len(publish), np.int64)
+        stream.stamp = np.where(stamp > 0, stamp, publish)  # a message without a stamp is placed at its publication
+        return stream
 
     def __len__(self) -> int:
-        return len(self.messages)
+        return len(self.log)
 
-    def in_log_order(self) -> Stream:
-        """The stream sorted by log time (read in file order, a foreign file's topic may be out of order)."""
-        log = np.asarray(self.log)
-        if len(log) < 2 or (np.diff(log) >= 0).all():
-            return self
-        order = np.argsort(log, kind="stable")
-        pick = [list(np.asarray(values, dtype=object)[order]) for values in (self.log, self.publish, self.stamp)]
-        return Stream(self.topic, self.type_name, *pick, [self.messages[i] for i in order])
+    @property
+    def has_message(self) -> bool:
+        return f"{self.type_name}:message" in self.columns.column_names
+
+    @property
+    def message(self) -> pa.StructArray:
+        """The decoded messages (one struct per row), as the importer's protobuf decoder gave them."""
+        return pc.list_flatten(self.columns.column(f"{self.type_name}:message")).combine_chunks()
+
+    def component(self, name: str) -> pa.Array:
+        """One importer component, one value per row (``InstancePoses3D:translations`` -> its first instance)."""
+        return pc.list_element(self.columns.column(name), 0).combine_chunks()
 
     def joint_positions(self) -> dict[str, np.ndarray]:
         """JointStates positions by joint name (NaN where a message leaves a joint out)."""
         if self._joints is None:
-            names = tuple(j.name for j in self.messages[0].joints) if self.messages else ()
-            rows = [[j.position for j in m.joints] for m in self.messages]
-            if all(len(r) == len(names) for r in rows) and all(
-                tuple(j.name for j in m.joints) == names for m in self.messages
-            ):
-                table = np.array(rows, dtype=float).reshape(len(rows), len(names))
-                self._joints = {name: table[:, k] for k, name in enumerate(names)}
-            else:  # joints come and go between messages
-                columns: dict[str, np.ndarray] = {}
-                for i, m in enumerate(self.messages):
-                    for j in m.joints:
-                        columns.setdefault(j.name, np.full(len(self.messages), np.nan))[i] = j.position
-                self._joints = columns
+            joints = self.message.field("joints")
+            lengths = pc.list_value_length(joints).to_numpy(zero_copy_only=False)
+            flat = pc.list_flatten(joints)
+            names, positions = flat.field("name"), numbers(flat.field("position"))
+            width = int(lengths[0]) if len(lengths) else 0
+            encoded = pc.dictionary_encode(names)
+            codes = encoded.indices.to_numpy(zero_copy_only=False)
+            if width and (lengths == width).all():
+                table_codes = codes.reshape(len(lengths), width)
+                if (table_codes == table_codes[0]).all():  # every message names the same joints in one order
+                    table = positions.reshape(len(lengths), width)
+                    first = encoded.dictionary.take(pa.array(table_codes[0])).to_pylist()
+                    self._joints = {str(n): table[:, k] for k, n in enumerate(first)}
+                    return self._joints
+            rows = pc.list_parent_indices(joints).to_numpy()
+            self._joints = {}
+            for name, where in groups(names).items():  # joints come and go between messages
+                column = np.full(len(self), np.nan)
+                column[rows[where]] = positions[where]
+                self._joints[name] = column
         return self._joints
 
-    def times(self, rows: slice | None = None) -> list[rr.TimeColumn]:
-        """The three timelines of the messages (or of ``rows`` of them), for ``send_columns``."""
-        pick = rows or slice(None)
+    def times(self, rows: np.ndarray | slice | None = None) -> list[rr.TimeColumn]:
+        """The three timelines of the rows (all of them by default), for ``send_columns``."""
+        pick = slice(None) if rows is None else rows
         return [
-            rr.TimeColumn(name, timestamp=np.asarray(values[pick], dtype=np.int64).astype("datetime64[ns]"))
+            rr.TimeColumn(name, timestamp=values[pick].astype("datetime64[ns]"))
             for name, values in (
                 (LOG_TIMELINE, self.log),
                 (PUBLISH_TIMELINE, self.publish),

@@ -1,11 +1,11 @@
 """One episode (or any MCAP file) into a rerun recording: rerun's importer first, then what only we know.
 
-``rr.log_file_from_path`` imports the file's Foxglove-typed topics as rerun archetypes
-(images, calibrations as pinholes, transforms, poses, point clouds); the rest of this
-package adds, on the same timelines, what it cannot know: the robot drawn from its URDF and
-posed by the joint states, the TCP path, objects, metric depth, the low-dimensional series,
-annotations from sidecar files. Every topic ends up in the report with how it is shown, or
-why it is not.
+rerun's own MCAP importer (``importer.py``) brings in the file's Foxglove-typed topics as
+rerun archetypes (images, calibrations as pinholes, transforms, poses, point clouds) and
+depth as metric depth; the rest of this package adds, on the same timelines, what it cannot
+know: the robot drawn from its URDF and posed by the joint states, the TCP path, objects, the
+low-dimensional series, annotations from sidecar files. Every topic ends up in the report
+with how it is shown, or why it is not.
 """
 
 from __future__ import annotations
@@ -16,11 +16,10 @@ from pathlib import Path
 
 import rerun as rr
 
-from roboreel.schemas.codec import message_time_ns
-
 from ..episode_reader import EpisodeReader
 from . import scene, series
 from .annotations import sidecars, skill_segments
+from .importer import Importer, topic_entity
 from .streams import Stream
 
 #: What rerun 0.41's MCAP importer makes of each type it understands (FIELD_NOTES.md).
@@ -37,8 +36,6 @@ IMPORTED = {
 #: Types deliberately not drawn, and why.
 NOT_DRAWN = {"roboreel.SimState": "simulator state: re-simulated by `reel debug --resim`, not drawn"}
 DESCRIPTION = "roboreel.EpisodeInfo"  # shown as the episode's text description
-#: Depth frames are sent in batches of this many, so a long episode never sits in memory whole.
-DEPTH_BATCH = 256
 
 
 @dataclass
@@ -89,21 +86,22 @@ class EpisodeLogger:
         return "/".join((self.base, *parts))
 
     def log(self) -> EpisodeReport:
-        with EpisodeReader(self.path) as reader:
+        with EpisodeReader(self.path) as reader:  # the summary only: metadata and the topic table
             metadata = reader.metadata
             name = metadata.episode_id if metadata else self.path.name.removesuffix(".mcap")
             report = EpisodeReport(self.path, name, self.base, metadata.robot if metadata else None)
             if metadata is None:
                 report.notes.append("no roboreel metadata: shown as a plain MCAP file")
-            self.robot = self._robot(report)
-            self.rec.log_file_from_path(self.path, entity_path_prefix=self.base or None)
-            self._log_topics(reader, report)
-            if metadata is not None:
-                self._describe(metadata)
+            planned = self._plan(reader, report)
+        importer = self._start(self.path, planned)
+        self.robot = self._robot(report)  # while the file is being imported
+        self._finish(importer, planned, report.topics)
+        if metadata is not None:
+            self._describe(metadata)
         for sidecar in sidecars(self.path):
-            self.rec.log_file_from_path(sidecar, entity_path_prefix=self.base or None)
             with EpisodeReader(sidecar) as reader:
-                self._log_topics(reader, report, source=sidecar.name)
+                planned = self._plan(reader, report, source=sidecar.name)
+            self._finish(self._start(sidecar, planned), planned, [t for t in report.topics if t.source == sidecar.name])
             report.sidecars.append(sidecar)
         return report
 
@@ -120,9 +118,9 @@ class EpisodeLogger:
             report.notes.append(f"no description of robot {report.robot!r}: its links are not drawn")
         return model
 
-    def _log_topics(self, reader: EpisodeReader, report: EpisodeReport, source: str = "") -> None:
+    def _plan(self, reader: EpisodeReader, report: EpisodeReport, source: str = "") -> dict[str, TopicReport]:
+        """Add the file's topics to the report; returns the ones we draw more of, by topic."""
         wanted: dict[str, TopicReport] = {}
-        depth: list[TopicReport] = []
         for info in reader.topics():
             topic = TopicReport(info.topic, info.type_name, info.count, source=source)
             report.topics.append(topic)
@@ -131,9 +129,7 @@ class EpisodeLogger:
                 continue
             if info.type_name in IMPORTED:
                 topic.shown.append(IMPORTED[info.type_name])
-            if info.type_name == "foxglove.RawImage":
-                depth.append(topic)
-            elif info.type_name in HANDLERS and info.count:
+            if info.type_name in HANDLERS and info.count:
                 wanted[info.topic] = topic
             elif info.type_name == DESCRIPTION:
                 topic.shown.append("description (text)")
@@ -141,32 +137,24 @@ class EpisodeLogger:
                 topic.skipped = NOT_DRAWN[info.type_name]
             elif not topic.shown:
                 topic.skipped = f"no view for {info.type_name}; rerun's importer keeps the raw message"
-        streams = {t: Stream(t, wanted[t].type_name) for t in wanted}
-        for m in reader.messages(list(wanted), merged=False) if wanted else ():
-            streams[m.topic].add(m.log_time, m.publish_time, message_time_ns(m.message), m.message)
-        for topic, stream in streams.items():
-            shown = HANDLERS[stream.type_name](self, stream.in_log_order())
+        return wanted
+
+    def _start(self, path: Path, wanted: dict[str, TopicReport]) -> Importer:
+        importer = Importer(self.rec, path, self.base, list(wanted))
+        importer.start()
+        return importer
+
+    def _finish(self, importer: Importer, wanted: dict[str, TopicReport], topics: list[TopicReport]) -> None:
+        """Our views of the wanted topics, once the file is imported."""
+        for topic, chunks in importer.wait().items():
+            stream = Stream.from_chunks(topic, wanted[topic].type_name, chunks)
+            shown = HANDLERS[stream.type_name](self, stream) if stream is not None else None
             if shown:
                 wanted[topic].shown.append(shown)
-        for topic in depth:
-            self._depth(reader, topic)
-
-    def _depth(self, reader: EpisodeReader, report: TopicReport) -> None:
-        """A RawImage topic holding depth becomes metric depth too (sent in batches)."""
-        topic = report.topic
-        batch = Stream(topic, report.type_name)
-        shown = None
-        for m in reader.messages(topic, merged=False):
-            if not batch and m.message.encoding not in scene.DEPTH_FORMATS:
-                return  # colour, not depth: the importer's image is all there is to show
-            batch.add(m.log_time, m.publish_time, message_time_ns(m.message), m.message)
-            if len(batch) == DEPTH_BATCH:
-                shown = scene.depth_images(self.rec, self.entity(topic, "metric"), batch, first=shown is None)
-                batch = Stream(topic, report.type_name)
-        if batch:
-            shown = scene.depth_images(self.rec, self.entity(topic, "metric"), batch, first=shown is None)
-        if shown:
-            report.shown.append(shown)
+        by_entity = {topic_entity(t.topic): t for t in topics}
+        for entity, meter in importer.depth.items():
+            if entity in by_entity:
+                by_entity[entity].shown.append(f"metric depth (1 m = {meter:g}) and its point cloud")
 
     def _describe(self, metadata) -> None:
         lines = [f"# {metadata.episode_id}", ""]
