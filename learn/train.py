@@ -32,7 +32,7 @@ from torch.utils.data import DataLoader, DistributedSampler
 from .checkpoint import load_checkpoint, load_optimizer, save_checkpoint
 from .config import TrainConfig
 from .data.augment import augment
-from .data.dataset import EpisodeDataset, build_datasets
+from .data.dataset import EpisodeDataset, batched, build_datasets
 from .models.policies import BCPolicy, make_policy
 
 #: Validation batches averaged at each logging step.
@@ -73,12 +73,13 @@ def batches(
     size = min(batch_size, len(dataset) // world)
     if world > 1:
         sampler = DistributedSampler(dataset, num_replicas=world, rank=rank, shuffle=True, seed=seed, drop_last=True)
-        loader = DataLoader(dataset, batch_size=size, sampler=sampler, drop_last=True, num_workers=workers)
+        loader = DataLoader(dataset, batch_size=size, sampler=sampler, drop_last=True, num_workers=workers,
+                            collate_fn=batched)  # fmt: skip
     else:
         sampler = None
         generator = torch.Generator().manual_seed(seed)
         loader = DataLoader(dataset, batch_size=size, shuffle=True, drop_last=True, num_workers=workers,
-                            generator=generator, persistent_workers=workers > 0)  # fmt: skip
+                            generator=generator, persistent_workers=workers > 0, collate_fn=batched)  # fmt: skip
     epoch = 0
     while True:
         if sampler is not None:

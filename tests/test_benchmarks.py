@@ -13,8 +13,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_log_io_benchmark_quick_run_reports_every_target(tmp_path):
-    done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "log_io.py"), "--quick", "--dir", str(tmp_path)],
-                          capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "log_io.py"), "--quick", "--dir", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     targets = [line for line in done.stdout.splitlines() if line.endswith(("PASS", "FAIL"))]
     assert sum("writer ratio" in t for t in targets) == 6 and sum("reader ratio" in t for t in targets) == 6
@@ -28,3 +32,13 @@ def test_view_benchmark_quick_run_reports_its_targets(tmp_path):
     targets = [line for line in done.stdout.splitlines() if line.endswith(("PASS", "FAIL"))]
     assert any(t.startswith("view time ours/rerun") for t in targets)
     assert "view rrd verifies: PASS" in targets
+
+
+def test_dataloader_benchmark_quick_run_reports_every_target(tmp_path):
+    command = [sys.executable, str(ROOT / "benchmarks" / "dataloader.py"), "--quick", "--dir", str(tmp_path)]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    targets = [line.rsplit(":", 1)[0] for line in done.stdout.splitlines() if line.endswith(("PASS", "FAIL"))]
+    assert len(targets) == 6, done.stdout[-2000:]
+    for what in ("low-dim samples/s", "image samples/s", "low-dim ours/naive", "image ours/naive", "peak RSS", "step"):
+        assert any(what in t for t in targets), what

@@ -6,10 +6,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from roboreel.learn.data.align import DatasetError, align_episode
 from roboreel.learn.data.cache import EpisodeCache
-from roboreel.learn.data.dataset import build_datasets
+from roboreel.learn.data.dataset import batched, build_datasets
 from roboreel.learn.data.spec import DatasetSpec
 from roboreel.recorder.episode_writer import EpisodeWriter
 from roboreel.recorder.synthetic import SyntheticSpec, write_synthetic_episode
@@ -132,6 +133,51 @@ def test_datasets_split_by_episode_and_window_with_padding(tmp_path):
     np.testing.assert_allclose(stats.denormalize("action", last["action"].numpy())[:, 0], [STEPS - 1] * 4, rtol=1e-5)
     all_actions = np.concatenate([e["action"] for e in train.episodes])
     np.testing.assert_allclose(stats["action"].mean, all_actions.mean(0), rtol=1e-6)
+
+
+def test_a_batch_holds_the_windows_of_its_samples_and_the_actions_answering_each_step(tmp_path):
+    episodes = tmp_path / "episodes"
+    episodes.mkdir()
+    for i in range(3):
+        write_known_episode(episodes, f"ep{i}", offset=10 * i)
+    spec = DatasetSpec(episodes=str(episodes), obs_keys=("joint_pos", "ee_pos"), history=4, horizon=2, val_fraction=0)
+    train, _, stats = build_datasets(spec, tmp_path / "cache")
+    picks = [0, 5, STEPS - 1, STEPS, 2 * STEPS + 7]
+    batch = train.__getitems__(picks)
+    assert batch["obs/joint_pos"].shape == (5, 4, 7) and batch["window_action"].shape == (5, 4, 7)
+    for row, i in enumerate(picks):
+        episode, step = divmod(i, STEPS)
+        past = np.clip(np.arange(step - 3, step + 1), 0, STEPS - 1)
+        ee = stats.denormalize("obs/ee_pos", batch["obs/ee_pos"][row].numpy())[:, 0]
+        np.testing.assert_allclose(ee, past, atol=1e-5)  # the TCP x of a step is its number
+        answered = stats.denormalize("action", batch["window_action"][row].numpy())[:, 0]
+        np.testing.assert_allclose(answered, past, atol=1e-5)  # each observation with the action that answered it
+        future = stats.denormalize("action", batch["action"][row].numpy())[:, 0]
+        np.testing.assert_allclose(future, np.minimum([step, step + 1], STEPS - 1), atol=1e-5)
+        joints = stats.denormalize("obs/joint_pos", batch["obs/joint_pos"][row].numpy())
+        assert joints[-1, 0] == pytest.approx(train.episodes[episode]["obs/joint_pos"][step, 0], abs=1e-4)
+
+
+def test_image_batches_are_read_from_the_cache_files(tmp_path):
+    episodes = tmp_path / "episodes"
+    for i in range(2):
+        write_synthetic_episode(episodes, f"cam{i}", SyntheticSpec(duration_s=1.0, image_size=64, camera_hz=20), seed=i)
+    spec = DatasetSpec(
+        episodes=str(episodes), obs_keys=("joint_pos",), cameras=("agentview",), image_size=32, history=2,
+        val_fraction=0,
+    )  # fmt: skip
+    train, _, _ = build_datasets(spec, tmp_path / "cache")
+    cached = [np.asarray(e["image/agentview"]) for e in train.episodes]
+    n = len(cached[0])
+    batch = train.__getitems__([0, 3, n + 1])
+    images = batch["image/agentview"].numpy()
+    assert images.shape == (3, 2, 3, 32, 32) and images.dtype == np.uint8
+    np.testing.assert_array_equal(images[0], cached[0][[0, 0]].transpose(0, 3, 1, 2))  # padded with the first frame
+    np.testing.assert_array_equal(images[1], cached[0][[2, 3]].transpose(0, 3, 1, 2))
+    np.testing.assert_array_equal(images[2], cached[1][[0, 1]].transpose(0, 3, 1, 2))
+    workers = torch.utils.data.DataLoader(train, batch_size=4, num_workers=2, collate_fn=batched)
+    first = next(iter(workers))  # each worker opens the files itself
+    np.testing.assert_array_equal(first["image/agentview"].numpy(), train.__getitems__([0, 1, 2, 3])["image/agentview"])
 
 
 def test_images_are_decoded_at_the_control_steps_and_resized(tmp_path):

@@ -1,8 +1,9 @@
 """Training samples from cached episodes: windows of observations and the actions that follow them.
 
-A sample at control step ``t`` holds the observations of steps ``t - history + 1 .. t`` and
-the actions of steps ``t .. t + horizon - 1``; windows reaching past an episode's ends
-repeat its first observation or last action (robomimic's padding). Episodes are split into
+A sample at control step ``t`` holds the observations of steps ``t - history + 1 .. t``, the
+actions that answered each of them (``window_action``, what a recurrent policy is trained on
+step by step) and the actions of steps ``t .. t + horizon - 1`` (``action``); windows reaching
+past an episode's ends repeat its first or last step (robomimic's padding). Episodes are split into
 train and validation whole, so no episode is in both. Low-dimensional observations and
 actions are standardised by statistics of the training episodes, kept with the checkpoint.
 """
@@ -10,6 +11,7 @@ actions are standardised by statistics of the training episodes, kept with the c
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -78,26 +80,102 @@ class Stats(dict[str, KeyStats]):
 
 
 class EpisodeDataset(Dataset):
+    """Samples by index, fetched a batch at a time (``__getitems__``, which DataLoader calls with a batch's indices).
+
+    Low-dimensional rows and actions of every episode are normalised once and held in one
+    array per key (a few MB even for thousands of demonstrations), so a batch is one fancy
+    index per key. Image frames stay in the cache files and are read with ``pread`` into the
+    batch, never mapped: resident memory does not grow with the data set, and DataLoader
+    workers share nothing but the file names.
+    """
+
     def __init__(self, episodes: list[dict[str, np.ndarray]], spec: DatasetSpec, stats: Stats) -> None:
         self.episodes, self.spec, self.stats = episodes, spec, stats
-        self.index = [(e, t) for e, episode in enumerate(episodes) for t in range(len(episode["action"]))]
+        lengths = np.array([len(e["action"]) for e in episodes], dtype=np.int64)
+        self.starts = np.cumsum(lengths) - lengths
+        self.episode_of = np.repeat(np.arange(len(episodes)), lengths)  # sample -> its episode
+        self.step_of = np.arange(int(lengths.sum())) - np.repeat(self.starts, lengths)  # sample -> its step
+        self.lengths = lengths
+        self.rows: dict[str, np.ndarray] = {}
+        if episodes:
+            keys = [k for k in episodes[0] if k == "action" or k.startswith("obs/")]
+            self.rows = {k: stats.normalize(k, np.concatenate([np.asarray(e[k]) for e in episodes])) for k in keys}
+        cameras = [k for k in (episodes[0] if episodes else ()) if k.startswith("image/")]
+        self.frames = {k: [FrameFile.of(e[k]) for e in episodes] for k in cameras}
 
     def __len__(self) -> int:
-        return len(self.index)
+        return len(self.episode_of)
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
-        e, t = self.index[i]
-        episode = self.episodes[e]
-        n = len(episode["action"])
-        past = np.clip(np.arange(t - self.spec.history + 1, t + 1), 0, n - 1)
-        future = np.clip(np.arange(t, t + self.spec.horizon), 0, n - 1)
-        sample = {"action": torch.from_numpy(self.stats.normalize("action", episode["action"][future]))}
-        for key, array in episode.items():
-            if key.startswith("obs/"):
-                sample[key] = torch.from_numpy(self.stats.normalize(key, array[past]))
-            elif key.startswith("image/"):  # (history, 3, H, W) uint8; augmentation and scaling happen on batches
-                sample[key] = torch.from_numpy(np.ascontiguousarray(array[past].transpose(0, 3, 1, 2)))
-        return sample
+        return {k: v[0] for k, v in self.__getitems__([i]).items()}
+
+    def __getitems__(self, indices: list[int]) -> dict[str, torch.Tensor]:
+        index = np.asarray(indices, dtype=np.int64)
+        episode, step = self.episode_of[index], self.step_of[index]
+        n, start = self.lengths[episode][:, None], self.starts[episode][:, None]
+        past = np.clip(step[:, None] + np.arange(1 - self.spec.history, 1), 0, n - 1)
+        future = np.clip(step[:, None] + np.arange(self.spec.horizon), 0, n - 1)
+        batch = {
+            "action": torch.from_numpy(self.rows["action"][start + future]),
+            "window_action": torch.from_numpy(self.rows["action"][start + past]),  # answering each observation
+        }
+        for key, rows in self.rows.items():
+            if key != "action":
+                batch[key] = torch.from_numpy(rows[start + past])
+        for key, files in self.frames.items():  # (batch, history, 3, H, W) uint8; augmented and scaled on batches
+            frames = np.stack([files[e].read(steps) for e, steps in zip(episode, past, strict=True)])
+            batch[key] = torch.from_numpy(np.ascontiguousarray(frames.transpose(0, 1, 4, 2, 3)))
+        return batch
+
+
+def batched(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """DataLoader's ``collate_fn`` for a dataset that fetches whole batches: the batch as it is."""
+    return batch
+
+
+@dataclass
+class FrameFile:
+    """One episode's frames in a cache ``.npy`` file, read row by row with ``pread`` (no mapping, no copy kept)."""
+
+    path: str
+    offset: int  # bytes before the first frame
+    shape: tuple[int, ...]  # of one frame
+    dtype: np.dtype
+    _fd: tuple[int, int] | None = None  # (pid, descriptor): a DataLoader worker opens its own
+
+    @classmethod
+    def of(cls, array: np.ndarray) -> FrameFile:
+        if not isinstance(array, np.memmap) or array.filename is None:
+            raise TypeError("frames are read from the cache's memory-mapped .npy files")
+        return cls(str(array.filename), int(array.offset), tuple(array.shape[1:]), array.dtype)
+
+    def read(self, steps: np.ndarray) -> np.ndarray:
+        """Frames at ``steps`` (consecutive runs are read in one call each)."""
+        size = int(np.prod(self.shape)) * self.dtype.itemsize
+        out = np.empty((len(steps), *self.shape), dtype=self.dtype)
+        fd = self._descriptor()
+        i = 0
+        while i < len(steps):
+            j = i + 1
+            while j < len(steps) and steps[j] == steps[j - 1] + 1:
+                j += 1
+            view = memoryview(out[i:j].reshape(-1).view(np.uint8))
+            if os.preadv(fd, [view], self.offset + int(steps[i]) * size) != len(view):
+                raise DatasetError(f"{self.path}: shorter than its header says; delete the cache entry")
+            i = j
+        return out
+
+    def _descriptor(self) -> int:
+        if self._fd is None or self._fd[0] != os.getpid():
+            self._fd = (os.getpid(), os.open(self.path, os.O_RDONLY))
+        return self._fd[1]
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_fd": None}
+
+    def __del__(self) -> None:
+        if self._fd is not None and self._fd[0] == os.getpid():
+            os.close(self._fd[1])
 
 
 def episode_paths(spec: DatasetSpec) -> list[Path]:

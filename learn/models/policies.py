@@ -74,6 +74,10 @@ class ObservationEncoder(nn.Module):
         return out
 
 
+#: The batch key of the actions answering each observation of the window (``learn.data.dataset``).
+WINDOW_ACTIONS = "window_action"
+
+
 class BCPolicy(nn.Module):
     """What the three share: the encoder, the head, the loss and acting; subclasses turn a window into features."""
 
@@ -109,10 +113,18 @@ class BCRNNPolicy(BCPolicy):
         self.rnn = nn.LSTM(step_features, c.rnn_hidden, c.rnn_layers, batch_first=True)
         return mlp([c.rnn_hidden, *c.hidden]) if c.hidden else nn.Identity(), (c.hidden or (c.rnn_hidden,))[-1]
 
+    def step_features(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """(N, T, F): the LSTM's output at every step of the window."""
+        out, _ = self.rnn(torch.cat(list(self.encoder(batch).values()), dim=-1))
+        return self.body(out)
+
     def features(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        steps = torch.cat(list(self.encoder(batch).values()), dim=-1)
-        out, _ = self.rnn(steps)
-        return self.body(out[:, -1])
+        return self.step_features(batch)[:, -1]
+
+    def loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Every step of the window is supervised with the action that answered it (robomimic's BC-RNN), not only
+        the last: ten times the signal per sequence, and the early steps learn to act on a short history."""
+        return self.head.loss(self.step_features(batch), batch[WINDOW_ACTIONS].float())
 
 
 def temporal_encoding(steps: int, dim: int, base: float) -> torch.Tensor:
