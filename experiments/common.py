@@ -1,0 +1,71 @@
+"""What the experiment scripts share: the ``reel`` commands a user runs, one task at a time, and the result table.
+
+Each experiment records scripted demonstrations through the recorder (unless the directory
+already holds enough), trains a config from ``learn/configs/`` on them and evaluates seeds x
+episodes closed-loop rollouts, every step through the ``reel`` CLI, so a table is what a user
+would get by typing the same commands.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+REEL = [sys.executable, "-m", "roboreel.cli.main"]
+
+
+def reel(*args: str, capture: bool = False) -> str:
+    done = subprocess.run([*REEL, *args], check=True, text=True, capture_output=capture)
+    return done.stdout if capture else ""
+
+
+def add_arguments(parser: argparse.ArgumentParser, *, tasks: list[str], demos: int, steps: int, lr: float,
+                  out: str) -> None:  # fmt: skip
+    parser.add_argument("--tasks", nargs="+", default=tasks)
+    parser.add_argument("--demos", type=int, default=demos)
+    parser.add_argument("--steps", type=int, default=steps)
+    parser.add_argument("--lr", type=float, default=lr)
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--episodes", type=int, default=50, help="rollouts per seed")
+    parser.add_argument("--max-steps", type=int, default=400, help="control steps before a rollout fails")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="more training settings")
+    parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work")
+    parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / out)
+
+
+def run_task(task: str, config: str, args: argparse.Namespace, record: list[str] = (), name: str = "run") -> dict:
+    """Record (what is missing), train ``config`` and evaluate it on ``task``; the row of the result table."""
+    demos = args.work / task / "demos"
+    have = len(list(demos.glob("*.mcap"))) if demos.exists() else 0
+    if have < args.demos:
+        reel("record", "--task", task, "--device", "scripted", "--episodes", str(args.demos - have), "--speed", "0",
+             "--seed", str(have), "--out", str(demos), *record)  # fmt: skip
+    run = args.work / task / f"{name}-{args.steps}"
+    settings = [f"data={demos}", f"out={run}", f"optim.steps={args.steps}", f"optim.lr={args.lr}", *args.set]
+    start = time.perf_counter()
+    reel("train", "--config", str(ROOT / "learn" / "configs" / config), *(a for s in settings for a in ("--set", s)))
+    trained = time.perf_counter() - start
+    seeds = ",".join(str(s) for s in range(args.seeds))
+    result = json.loads(reel("eval", str(run), "--task", task, "--episodes", str(args.episodes), "--seeds", seeds,
+                             "--max-steps", str(args.max_steps), "--json", capture=True))  # fmt: skip
+    return {"task": task, "demos": args.demos, "steps": args.steps, "train_s": trained, **result}
+
+
+def write_table(rows: list[dict], out: Path) -> None:
+    lines = [
+        "| task | demos | steps | train (s) | success per seed | mean ± std |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in rows:
+        per_seed = ", ".join(f"{s['success_rate']:.0%}" for s in r["per_seed"])
+        lines.append(f"| {r['task']} | {r['demos']} | {r['steps']} | {r['train_s']:.0f} | {per_seed} | "
+                     f"{r['success_rate']:.1%} ± {r['std']:.1%} |")  # fmt: skip
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    print(f"wrote {out}")

@@ -1,0 +1,26 @@
+"""The experiment scripts run end to end through the reel commands (tiny sizes: they check the plumbing)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_image_experiment_records_trains_evaluates_and_writes_its_table(tmp_path):
+    out = tmp_path / "bc_image.md"
+    command = [
+        sys.executable, str(ROOT / "experiments" / "bc_image.py"), "--demos", "2", "--steps", "2", "--seeds", "1",
+        "--episodes", "1", "--max-steps", "10", "--image-size", "32", "--work", str(tmp_path / "work"),
+        "--out", str(out), "--set", "optim.batch_size=4", "--set", "data.history=2", "--set", "data.val_fraction=0",
+    ]  # fmt: skip
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    demos = list((tmp_path / "work" / "pick_place_cube" / "demos").glob("*.mcap"))
+    assert len(demos) == 2
+    rollouts = list((tmp_path / "work" / "pick_place_cube").glob("bc_transformer-2/eval/pick_place_cube/seed-0/*.mcap"))
+    assert len(rollouts) == 1
+    table = out.read_text().splitlines()
+    assert table[0].startswith("| task |") and table[2].startswith("| pick_place_cube | 2 | 2 |")
