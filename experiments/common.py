@@ -17,6 +17,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 REEL = [sys.executable, "-m", "roboreel.cli.main"]
+TIMING = "experiment.json"  # a run's training time, written by the experiment that trained it
 
 
 def reel(*args: str, capture: bool = False) -> str:
@@ -46,14 +47,26 @@ def run_task(task: str, config: str, args: argparse.Namespace, record: list[str]
         reel("record", "--task", task, "--device", "scripted", "--episodes", str(args.demos - have), "--speed", "0",
              "--seed", str(have), "--out", str(demos), *record)  # fmt: skip
     run = args.work / task / f"{name}-{args.steps}"
-    settings = [f"data={demos}", f"out={run}", f"optim.steps={args.steps}", f"optim.lr={args.lr}", *args.set]
-    start = time.perf_counter()
-    reel("train", "--config", str(ROOT / "learn" / "configs" / config), *(a for s in settings for a in ("--set", s)))
-    trained = time.perf_counter() - start
+    trained = _trained(run, args.steps)
+    if trained is None:  # a finished run of the same length is reused, like the demonstrations
+        settings = [f"data={demos}", f"out={run}", f"optim.steps={args.steps}", f"optim.lr={args.lr}", *args.set]
+        start = time.perf_counter()
+        overrides = [a for setting in settings for a in ("--set", setting)]
+        reel("train", "--config", str(ROOT / "learn" / "configs" / config), *overrides)
+        trained = time.perf_counter() - start
+        (run / TIMING).write_text(json.dumps({"train_s": trained}) + "\n")
     seeds = ",".join(str(s) for s in range(args.seeds))
     result = json.loads(reel("eval", str(run), "--task", task, "--episodes", str(args.episodes), "--seeds", seeds,
                              "--max-steps", str(args.max_steps), "--json", capture=True))  # fmt: skip
     return {"task": task, "demos": args.demos, "steps": args.steps, "train_s": trained, **result}
+
+
+def _trained(run: Path, steps: int) -> float | None:
+    """The training time of a finished run of ``steps`` steps in ``run``, or None when there is none."""
+    latest = run / "latest"
+    if not latest.exists() or latest.read_text().strip() != f"step-{steps}" or not (run / TIMING).exists():
+        return None
+    return float(json.loads((run / TIMING).read_text())["train_s"])
 
 
 def write_table(rows: list[dict], out: Path) -> None:

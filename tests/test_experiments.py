@@ -24,3 +24,10 @@ def test_the_image_experiment_records_trains_evaluates_and_writes_its_table(tmp_
     assert len(rollouts) == 1
     table = out.read_text().splitlines()
     assert table[0].startswith("| task |") and table[2].startswith("| pick_place_cube | 2 | 2 |")
+
+    run = tmp_path / "work" / "pick_place_cube" / "bc_transformer-2"
+    trained = (run / "checkpoints" / "step-2" / "model.safetensors").stat().st_mtime_ns
+    again = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert (run / "checkpoints" / "step-2" / "model.safetensors").stat().st_mtime_ns == trained, "the run is reused"
+    assert len(list((tmp_path / "work" / "pick_place_cube" / "demos").glob("*.mcap"))) == 2, "so are the demos"
