@@ -51,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from report import pass_mark, run_in_scratch, version
+from report import pass_mark, run_in_scratch, scratch_parser, version
 from rich.console import Console
 from rich.progress import track
 from rich.table import Table
@@ -261,10 +261,7 @@ def run(sizes: Sizes, directory: Path, console: Console) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n", 1)[0])
-    parser.add_argument("--quick", action="store_true", help="small episodes, one run each (< 1 minute)")
-    parser.add_argument("--dir", type=Path, default=None, help="scratch directory (default: a temporary one)")
-    parser.add_argument("--keep", action="store_true", help="keep the scratch directory")
+    parser = scratch_parser(__doc__, "small episodes, one run each (< 1 minute)")
     parser.add_argument("--rss-child", nargs=2, metavar=("SPEC", "CACHE"), help=argparse.SUPPRESS)
     parser.add_argument("--imports-child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)

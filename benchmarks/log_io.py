@@ -55,7 +55,6 @@ default) and stops with an error if there is less.
 
 from __future__ import annotations
 
-import argparse
 import bisect
 import functools
 import gc
@@ -78,7 +77,7 @@ from mcap.writer import Writer as McapWriter
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.schema import register_schema
 from mcap_protobuf.writer import Writer as ProtobufWriter
-from report import pass_mark, run_in_scratch, version
+from report import pass_mark, run_in_scratch, scratch_parser, version
 from rich.console import Console
 from rich.table import Table
 
@@ -177,9 +176,7 @@ class Pair:
 def make_frames(rng: np.random.Generator, n: int) -> list[np.ndarray]:
     """Camera-like rgb8 frames: smooth gradient, a moving highlight, noisy lower half."""
     y, x = np.mgrid[0:HEIGHT, 0:WIDTH].astype(np.float32)
-    gradient = np.stack(
-        [x / WIDTH * 200 + 20, y / HEIGHT * 180 + 30, (x + y) / (WIDTH + HEIGHT) * 150 + 60], axis=-1
-    )
+    gradient = np.stack([x / WIDTH * 200 + 20, y / HEIGHT * 180 + 30, (x + y) / (WIDTH + HEIGHT) * 150 + 60], axis=-1)
     half = HEIGHT // 2
     frames = []
     for i in range(n):
@@ -540,8 +537,6 @@ def _mbps(nbytes: int, seconds: float) -> str:
     return f"{nbytes / MB / seconds:,.1f}"
 
 
-
-
 def throughput_table(results: list[tuple[Case, list[Pair]]], repeats: int) -> Table:
     table = Table(title=f"Throughput, best of {repeats} (ours and bare alternating, same data)", title_justify="left")
     table.add_column("case")
@@ -695,11 +690,8 @@ def run(sizes: Sizes, directory: Path, console: Console) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n", 1)[0])
-    parser.add_argument("--quick", action="store_true", help="small counts and a 0.1 GB seek file (< 30 s)")
+    parser = scratch_parser(__doc__, "small counts and a 0.1 GB seek file (< 30 s)")
     parser.add_argument("--seek-gb", type=float, default=None, help="seek episode size on disk in GB (default 1.0)")
-    parser.add_argument("--dir", type=Path, default=None, help="scratch directory (default: a temporary one)")
-    parser.add_argument("--keep", action="store_true", help="keep the scratch directory")
     args = parser.parse_args(argv)
     sizes = QUICK if args.quick else FULL
     if args.seek_gb is not None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import shutil
 import tempfile
 import time
@@ -22,6 +23,15 @@ def version(name: str, missing: str = "not installed") -> str:
         return importlib_metadata.version(name)
     except importlib_metadata.PackageNotFoundError:
         return missing
+
+
+def scratch_parser(doc: str, quick: str) -> argparse.ArgumentParser:
+    """The options every benchmark takes: ``--quick`` (what it does: ``quick``), ``--dir`` and ``--keep``."""
+    parser = argparse.ArgumentParser(description=doc.split("\n\n", 1)[0])
+    parser.add_argument("--quick", action="store_true", help=quick)
+    parser.add_argument("--dir", type=Path, default=None, help="scratch directory (default: a temporary one)")
+    parser.add_argument("--keep", action="store_true", help="keep the scratch directory")
+    return parser
 
 
 def run_in_scratch(run: Callable[[Path, Console], None], prefix: str, parent: Path | None, keep: bool) -> int:

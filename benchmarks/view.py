@@ -29,7 +29,6 @@ The exit code is 0 whatever the results (this is a report) unless a tool fails.
 
 from __future__ import annotations
 
-import argparse
 import functools
 import json
 import os
@@ -41,7 +40,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from report import pass_mark, run_in_scratch, version
+from report import pass_mark, run_in_scratch, scratch_parser, version
 from rich.console import Console
 from rich.table import Table
 
@@ -182,10 +181,7 @@ def run(sizes: Sizes, directory: Path, console: Console) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n", 1)[0])
-    parser.add_argument("--quick", action="store_true", help="a 10 s episode, one run each (< 30 s)")
-    parser.add_argument("--dir", type=Path, default=None, help="scratch directory (default: a temporary one)")
-    parser.add_argument("--keep", action="store_true", help="keep the scratch directory")
+    parser = scratch_parser(__doc__, "a 10 s episode, one run each (< 30 s)")
     args = parser.parse_args(argv)
     return run_in_scratch(functools.partial(run, QUICK if args.quick else FULL), "roboreel-view-", args.dir, args.keep)
 
