@@ -167,6 +167,7 @@ class PandaEnv:
             "gripper": self.data.qpos[self._finger_q].copy(),
             "ee_pos": tcp[:3, 3].copy(),
             "ee_quat": quat,
+            "base_pos": self.base_pos.copy(),  # where the frame of ee_pos is in the world (objects are in the world)
         }
         for name, pose in self.object_poses().items():
             obs[f"object/{name}"] = pose

@@ -29,6 +29,7 @@ from roboreel.replay.rollout import record_rollout
 from roboreel.schemas.episode_meta import EpisodeMetadata, new_episode_id
 
 from .checkpoint import Checkpoint, load_checkpoint
+from .data.features import live_low_dim
 
 #: The action space of the recorded demonstrations the policies are trained on (the experts' and teleop's).
 ACTION_SPACE = "ee_delta"
@@ -52,10 +53,7 @@ class CheckpointPolicy:
     def _frame(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         frame = {}
         for key in self.checkpoint.low_dims:
-            if key == "objects":
-                value = np.concatenate([observation[k] for k in sorted(observation) if k.startswith("object/")])
-            else:
-                value = observation[key]
+            value = live_low_dim(observation, key)
             frame[f"obs/{key}"] = self.checkpoint.stats.normalize(f"obs/{key}", np.asarray(value, dtype=np.float64))
         size = self.spec.image_size
         for camera in self.checkpoint.cameras:

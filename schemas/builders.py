@@ -120,6 +120,13 @@ def quaternion_wxyz(rotation: np.ndarray) -> np.ndarray:
     return quat
 
 
+def rotation_matrix(wxyz: Sequence[float]) -> np.ndarray:
+    """The 3x3 rotation of a quaternion (w, x, y, z): the inverse of ``quaternion_wxyz``."""
+    matrix = np.zeros(9)
+    mujoco.mju_quat2Mat(matrix, np.asarray(wxyz, dtype=float))
+    return matrix.reshape(3, 3)
+
+
 def frame_transforms(parent: str, poses: Mapping[str, np.ndarray], stamp: int) -> Message:
     """FrameTransforms with the 4x4 pose in ``parent`` of each child frame in ``poses``."""
     msg = FrameTransforms()

@@ -91,6 +91,12 @@ def test_an_episode_missing_a_stream_is_named_in_the_error(tmp_path):
         align_episode(path, DatasetSpec(episodes=str(tmp_path)))
 
 
+def test_objects_from_the_hand_need_the_base_pose_and_say_so(tmp_path):
+    path = write_known_episode(tmp_path, "no-tf")
+    with pytest.raises(DatasetError, match=r"no panda_link0 in panda/tf, needed for objects_rel"):
+        align_episode(path, DatasetSpec(episodes=str(tmp_path), obs_keys=("objects_rel",)))
+
+
 def test_the_cache_decodes_once_and_again_when_the_episode_changes(tmp_path):
     episodes, cache_dir = tmp_path / "episodes", tmp_path / "cache"
     episodes.mkdir()
@@ -213,3 +219,36 @@ def test_augmentations_keep_shape_share_parameters_across_history_and_change_the
     shifted = augment(images, AugmentConfig(jitter=0, erase_p=0), generator=g)
     assert not torch.equal(shifted, images)
     assert float(shifted.float().mean()) == pytest.approx(float(images.float().mean()), rel=0.05)
+
+
+def test_live_observations_equal_the_aligned_ones_at_the_recorded_states(tmp_path):
+    """What a policy sees on the robot (``live_low_dim`` of ``PandaEnv.observe``) is what it was trained on."""
+    from roboreel.cli.main import main as reel
+    from roboreel.learn.data.features import live_low_dim
+    from roboreel.replay.debugger.recorded import load_run
+
+    demos = tmp_path / "demos"
+    record = ["record", "--task", "pick_place_cube", "--device", "scripted", "--episodes", "1", "--out", str(demos)]
+    assert reel([*record, "--speed", "0", "--max-steps", "40"]) == 0
+    episode = next(demos.glob("*.mcap"))
+    keys = ("joint_pos", "gripper", "ee_pos", "ee_quat", "objects", "objects_rel")
+    arrays = align_episode(episode, DatasetSpec(episodes=str(demos), obs_keys=keys))
+    run = load_run(episode)
+    env = run.make_env()
+    row_of = {int(s): i for i, s in enumerate(arrays["stamps"])}
+    checked = 0
+    for index in range(0, len(run.steps), 7):
+        step = run.step_at(index)
+        if step.stamp not in row_of:
+            continue
+        env.set_state(step.state)
+        observation = env.observe()
+        for key in keys:
+            np.testing.assert_allclose(
+                live_low_dim(observation, key), arrays[f"obs/{key}"][row_of[step.stamp]], atol=1e-5, err_msg=key
+            )
+        checked += 1
+    env.close()
+    assert checked >= 3
+    cube = arrays["obs/objects_rel"][0].reshape(-1, 3)
+    assert np.linalg.norm(cube, axis=1).min() > 0.05, "objects are seen from the hand, not where they are"

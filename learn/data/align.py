@@ -8,14 +8,17 @@ the robot saw when it acted.
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from roboreel.replay.episode_reader import EpisodeReader
+from roboreel.schemas.builders import rotation_matrix
 from roboreel.schemas.codec import to_ns
 
+from .features import objects_relative
 from .spec import LOW_DIM_KEYS, DatasetSpec
 
 
@@ -43,6 +46,7 @@ EXTRACT = {
     "ee_quat": lambda m: _pose(m.pose)[3:],
     "objects": lambda m: [v for o in sorted(m.objects, key=lambda o: o.name) for v in _pose(o.pose)],
 }
+EXTRACT["objects_rel"] = EXTRACT["objects"]  # positions only, from the TCP: ``features.objects_relative``
 
 
 def _control_steps(stamps: np.ndarray, hz: float) -> np.ndarray:
@@ -84,18 +88,49 @@ def align_episode(path: str | Path, spec: DatasetSpec) -> dict[str, np.ndarray]:
             "stamps": obs_stamps,
             "action": np.array([[*actions[i].values, actions[i].gripper] for i in keep], dtype=np.float32),
         }
+        rows = functools.partial(_rows, reader, topics, path, robot, obs_stamps)
         for key in spec.obs_keys:
-            topic = f"{robot}/{LOW_DIM_KEYS[key]}"
-            if topic not in topics:
-                raise DatasetError(f"{path}: no {topic}, needed for the observation {key!r}")
-            messages = [m.message for m in reader.messages(topic)]
-            source = np.array([to_ns(m.timestamp) for m in messages], dtype=np.int64)
-            order = np.argsort(source, kind="stable")
-            index = order[_latest_at(source[order], obs_stamps, path, topic)]
-            out[f"obs/{key}"] = np.array([EXTRACT[key](messages[i]) for i in index], dtype=np.float32)
+            if key == "objects_rel":
+                tcp = rows("ee_pos")  # in the frame of the TCP pose's messages
+                base = _base_pose(reader, topics, path, robot, _frame_of(reader, f"{robot}/{LOW_DIM_KEYS['ee_pos']}"))
+                out[f"obs/{key}"] = objects_relative(rows("objects"), tcp, base)
+            else:
+                out[f"obs/{key}"] = rows(key)
         for camera in spec.cameras:
             out[f"image/{camera}"] = _camera(reader, topics, path, robot, camera, obs_stamps, spec.image_size)
     return out
+
+
+def _rows(reader, topics, path: Path, robot: str, obs_stamps: np.ndarray, key: str) -> np.ndarray:
+    """The observation ``key`` at each control step: its stream's latest message at or before the obs stamp."""
+    topic = f"{robot}/{LOW_DIM_KEYS[key]}"
+    if topic not in topics:
+        raise DatasetError(f"{path}: no {topic}, needed for the observation {key!r}")
+    messages = [m.message for m in reader.messages(topic)]
+    source = np.array([to_ns(m.timestamp) for m in messages], dtype=np.int64)
+    order = np.argsort(source, kind="stable")
+    index = order[_latest_at(source[order], obs_stamps, path, topic)]
+    return np.array([EXTRACT[key](messages[i]) for i in index], dtype=np.float32)
+
+
+def _frame_of(reader, topic: str) -> str:
+    return next(iter(reader.messages(topic))).message.frame_id
+
+
+def _base_pose(reader, topics, path: Path, robot: str, base_frame: str) -> np.ndarray:
+    """The 4x4 pose in the world of ``base_frame`` (the TCP's), from the first ``<robot>/tf`` that has it (the base
+    does not move)."""
+    topic = f"{robot}/tf"
+    if topic in topics:
+        for m in reader.messages(topic):
+            for t in m.message.transforms:
+                if t.child_frame_id == base_frame:
+                    pose = np.eye(4)
+                    r = t.rotation
+                    pose[:3, :3] = rotation_matrix([r.w, r.x, r.y, r.z])
+                    pose[:3, 3] = [t.translation.x, t.translation.y, t.translation.z]
+                    return pose
+    raise DatasetError(f"{path}: no {base_frame} in {topic}, needed for objects_rel (record it again with reel record)")
 
 
 def _camera(reader, topics, path, robot, camera, obs_stamps, size) -> np.ndarray:

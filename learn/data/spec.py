@@ -17,6 +17,7 @@ LOW_DIM_KEYS = {
     "ee_pos": "ee_pose",  # TCP position, base frame
     "ee_quat": "ee_pose",  # TCP orientation (w, x, y, z)
     "objects": "object_states",  # every object's position and orientation (x, y, z, qw, qx, qy, qz), by name
+    "objects_rel": "object_states",  # every object's position from the TCP, by name (``features.py``)
 }
 
 

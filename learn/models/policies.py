@@ -31,6 +31,7 @@ class ModelConfig:
     hidden: tuple[int, ...] = (1024, 1024)  # BC's MLP, and the MLP before the head of the others
     rnn_hidden: int = 400
     rnn_layers: int = 2
+    sequence_loss: bool = True  # BC-RNN: supervise every step of the window (robomimic), not only the last
     d_model: int = 384
     layers: int = 4
     heads: int = 6
@@ -122,8 +123,11 @@ class BCRNNPolicy(BCPolicy):
         return self.step_features(batch)[:, -1]
 
     def loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """Every step of the window is supervised with the action that answered it (robomimic's BC-RNN), not only
-        the last: ten times the signal per sequence, and the early steps learn to act on a short history."""
+        """With ``sequence_loss``, every step of the window is supervised with the action that answered it
+        (robomimic's BC-RNN), not only the last: more signal per sequence, and the early steps learn to act on a
+        short history."""
+        if not self.config.sequence_loss:
+            return super().loss(batch)
         return self.head.loss(self.step_features(batch), batch[WINDOW_ACTIONS].float())
 
 
