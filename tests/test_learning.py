@@ -44,6 +44,25 @@ def test_the_gmm_log_likelihood_is_the_mixtures_closed_form():
     assert ours == pytest.approx(math.log(density), rel=1e-6)
 
 
+def test_a_gmm_acts_with_its_most_likely_mode_or_samples_one():
+    means = np.array([[0.3, -0.2], [-0.5, 0.6]])
+    heads = {acting: GMMHead(features=1, action_dim=2, modes=2, acting=acting) for acting in ("mode", "sample")}
+    for head in heads.values():
+        with torch.no_grad():
+            for layer in (head.means, head.logits):
+                layer.weight.zero_()
+            head.means.bias.copy_(torch.tensor(np.arctanh(means).ravel()))
+            head.logits.bias.copy_(torch.tensor([0.1, 0.0]))  # mode 0 barely the more likely
+    x = torch.zeros(200, 1)
+    with torch.no_grad():
+        acted, sampled = heads["mode"].act(x).numpy(), heads["sample"].act(x).numpy()
+    np.testing.assert_allclose(acted, np.repeat(means[:1], 200, axis=0), atol=1e-6)
+    picked = np.isclose(sampled[:, 0], means[1, 0], atol=1e-3)
+    assert 0.3 < picked.mean() < 0.7, "sampling draws either mode by its weight"
+    with pytest.raises(ValueError, match="unknown GMM acting"):
+        GMMHead(1, 2, acting="argmax")
+
+
 def test_the_temporal_encoding_uses_the_given_base():
     pe = temporal_encoding(3, 4, base=10.0)
     np.testing.assert_allclose(

@@ -1,10 +1,10 @@
-# Low-dimensional BC-RNN with a GMM head (robomimic's recipe): joints, gripper, TCP and object poses,
-# a history of 10 steps, 5 mixture modes.
+# Low-dimensional BC-RNN with a GMM head (robomimic's recipe): joints, gripper, TCP and object poses, objects from the TCP,
+# a history of 10 steps, 5 mixture modes, acting with the most likely mode.
 #   reel train --config learn/configs/bc_rnn_lowdim.yaml --set data=DIR --set out=RUN
 data:
   episodes: demos
   where: "outcome = 'success'"
-  obs_keys: [joint_pos, gripper, ee_pos, ee_quat, objects]
+  obs_keys: [joint_pos, gripper, ee_pos, ee_quat, objects, objects_rel]
   history: 10
   horizon: 1
   control_hz: 20.0
@@ -16,10 +16,12 @@ model:
   rnn_hidden: 400
   rnn_layers: 2
   hidden: []
+  gmm_acting: mode
+  sequence_loss: false
 optim:
-  lr: 0.0001
+  lr: 0.001
   weight_decay: 0.0
-  steps: 20000
+  steps: 10000
   batch_size: 100
   grad_clip: 10.0
 out: runs/bc_rnn_lowdim
