@@ -24,7 +24,7 @@ from rerun.chunk import Chunk, McapReader
 
 #: Meters per unit of a depth pixel, by the rerun channel datatype the importer gives it.
 DEPTH_METERS = {rr.ChannelDatatype.U16.value: 1000.0, rr.ChannelDatatype.F32.value: 1.0}
-_IMAGE, _DEPTH = "rerun.archetypes.Image", "rerun.archetypes.DepthImage"
+_DEPTH = "rerun.archetypes.DepthImage"
 
 
 def topic_entity(topic: str) -> str:

@@ -66,10 +66,6 @@ class EpisodeReport:
     def skipped(self) -> list[TopicReport]:
         return [t for t in self.topics if t.skipped]
 
-    def shown(self, kind: str) -> list[TopicReport]:
-        """Topics shown by one of our views whose description starts with ``kind``."""
-        return [t for t in self.topics if any(s.startswith(kind) for s in t.shown)]
-
 
 Handler = Callable[["EpisodeLogger", Stream], str | None]
 
