@@ -31,7 +31,7 @@ task status at 20 Hz; two 128x128 JPEG cameras at 20 Hz), one sample per 20 Hz c
    validation every ``log_every`` steps, the loss curve, a checkpoint at the end) against a
    bare loop on the same policy (built from the same seed) and the same batches held in memory:
    forward, backward, gradient clipping, AdamW step. Time per step after a warm-up, best of
-   ``repeats``. Target: bare/ours >= 0.95.
+   ``repeats``, the two alternating. Target: bare/ours >= 0.95.
 
 The exit code is 0 whatever the results (this is a report) unless something fails.
 """
@@ -77,7 +77,7 @@ class Sizes:
     train_steps: int
 
 
-FULL = Sizes(episodes=64, seconds=30.0, repeats=3, train_steps=300)
+FULL = Sizes(episodes=64, seconds=30.0, repeats=4, train_steps=300)
 QUICK = Sizes(episodes=6, seconds=8.0, repeats=1, train_steps=40)
 
 
@@ -169,32 +169,46 @@ def _mark(marks: dict[int, float], step: int, _loss: float) -> None:
     marks.setdefault(step, time.perf_counter())
 
 
+def ours_step(config: TrainConfig, sizes: Sizes, rep: int, warmup: int) -> float:
+    """Seconds per step of ``learn.train.train`` between steps ``warmup`` and the last."""
+    marks: dict[int, float] = {}
+    train(replace(config, out=str(Path(config.out) / f"rep-{rep}")), progress=functools.partial(_mark, marks))
+    return (marks[sizes.train_steps] - marks[warmup]) / (sizes.train_steps - warmup)
+
+
+def bare_step(config: TrainConfig, sizes: Sizes, train_set: EpisodeDataset, batches: list, warmup: int) -> float:
+    """Seconds per step of a bare torch loop on the same policy, over batches held in memory."""
+    seed_everything(config.seed)
+    policy = build_policy(config, train_set)
+    optimizer = torch.optim.AdamW(policy.parameters(), lr=config.optim.lr, weight_decay=config.optim.weight_decay)
+    policy.train()
+    for step in range(sizes.train_steps):
+        if step == warmup:
+            start = time.perf_counter()
+        loss = policy.loss(batches[step % len(batches)])
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), config.optim.grad_clip)
+        optimizer.step()
+    return (time.perf_counter() - start) / (sizes.train_steps - warmup)
+
+
 def step_times(config: TrainConfig, sizes: Sizes) -> tuple[float, float]:
-    """Seconds per step of our trainer and of a bare loop on the same policy and batches (after a warm-up)."""
+    """Best seconds per step of our trainer and of the bare loop (after a warm-up), the two alternating."""
     warmup = max(5, sizes.train_steps // 10)
-    ours, bare = float("inf"), float("inf")
     train_set, _, _ = build_datasets(config.data, config.cache_dir)
     loader = iter(DataLoader(train_set, batch_size=BATCH, shuffle=True, drop_last=True, collate_fn=batched))
     batches = [next(loader) for _ in range(min(len(train_set) // BATCH, 64))]
+    best = {"ours": float("inf"), "bare": float("inf")}
     for rep in range(sizes.repeats):
-        marks: dict[int, float] = {}
-        run_config = replace(config, out=str(Path(config.out) / f"rep-{rep}"))
-        train(run_config, progress=functools.partial(_mark, marks))
-        ours = min(ours, (marks[sizes.train_steps] - marks[warmup]) / (sizes.train_steps - warmup))
-        seed_everything(config.seed)
-        policy = build_policy(config, train_set)
-        optimizer = torch.optim.AdamW(policy.parameters(), lr=config.optim.lr, weight_decay=config.optim.weight_decay)
-        policy.train()
-        for step in range(sizes.train_steps):
-            if step == warmup:
-                start = time.perf_counter()
-            loss = policy.loss(batches[step % len(batches)])
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(policy.parameters(), config.optim.grad_clip)
-            optimizer.step()
-        bare = min(bare, (time.perf_counter() - start) / (sizes.train_steps - warmup))
-    return ours, bare
+        for who in ("ours", "bare") if rep % 2 == 0 else ("bare", "ours"):
+            seconds = (
+                ours_step(config, sizes, rep, warmup)
+                if who == "ours"
+                else bare_step(config, sizes, train_set, batches, warmup)
+            )
+            best[who] = min(best[who], seconds)
+    return best["ours"], best["bare"]
 
 
 def run(sizes: Sizes, directory: Path, console: Console) -> None:
