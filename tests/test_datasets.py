@@ -31,13 +31,23 @@ def _joints(names: list[str], value: float, stamp: int) -> JointStates:
 
 
 def write_known_episode(
-    directory: Path, name: str, *, offset: float = 0.0, objects: bool = True, gripper=lambda k: (-1) ** k
+    directory: Path,
+    name: str,
+    *,
+    offset: float = 0.0,
+    objects: bool = True,
+    tf: bool = True,
+    gripper=lambda k: (-1) ** k,
 ) -> Path:
     """Joint states at 100 Hz whose position is their index; TCP, objects and actions at 20 Hz numbered by step;
     each action answers the observation 3 ms before it. One joint state stamped 1 ns after an obs_stamp
     carries -999: alignment must never take it."""
     arm = [f"panda_joint{i}" for i in range(1, 8)]
     writer = EpisodeWriter(directory, EpisodeMetadata(episode_id=name, task_id="known", outcome="unknown"))
+    if tf:  # where the TCP's frame is in the world, as a robot node publishes it
+        base = np.eye(4)
+        base[:3, 3] = [-0.5, 0.0, 0.8]
+        writer.write("panda/tf", builders.frame_transforms("world", {"panda_link0": base}, T0), log_time=T0)
     for i in range(STEPS * 5 + 5):
         stamp = T0 + i * 10 * MS
         writer.write("panda/joint_states", _joints(arm, i + offset, stamp), log_time=stamp)
@@ -92,9 +102,14 @@ def test_an_episode_missing_a_stream_is_named_in_the_error(tmp_path):
 
 
 def test_objects_from_the_hand_need_the_base_pose_and_say_so(tmp_path):
-    path = write_known_episode(tmp_path, "no-tf")
+    spec = DatasetSpec(episodes=str(tmp_path), obs_keys=("objects_rel",))
+    rel = align_episode(write_known_episode(tmp_path, "tf"), spec)["obs/objects_rel"].reshape(-1, 2, 3)
+    k = np.arange(STEPS)  # the TCP is at x = k in the base frame, the base at (-0.5, 0, 0.8) in the world
+    np.testing.assert_allclose(rel[:, 0], np.tile([0.5, 0.0, -0.8], (STEPS, 1)), atol=1e-6)  # a_block at x = k
+    np.testing.assert_allclose(rel[:, 1, 0], -2 * k + 0.5, atol=1e-5)  # b_block at x = -k
+    path = write_known_episode(tmp_path / "other", "no-tf", tf=False)
     with pytest.raises(DatasetError, match=r"no panda_link0 in panda/tf, needed for objects_rel"):
-        align_episode(path, DatasetSpec(episodes=str(tmp_path), obs_keys=("objects_rel",)))
+        align_episode(path, spec)
 
 
 def test_the_cache_decodes_once_and_again_when_the_episode_changes(tmp_path):
