@@ -322,26 +322,17 @@ class EpisodeReader:
         return decoder(raw.data)
 
     def messages(
-        self,
-        topics: Iterable[str] | str | None = None,
-        start: int | None = None,
-        end: int | None = None,
-        *,
-        merged: bool = True,
+        self, topics: Iterable[str] | str | None = None, start: int | None = None, end: int | None = None
     ) -> Iterator[EpisodeMessage]:
-        """Decoded messages within ``[start, end)`` ns; all decodable topics by default.
-
-        ``merged``: in log-time order across topics. Otherwise in file order, which is each
-        topic's own order but not across topics, and much cheaper (no merge of the chunks).
-        """
+        """Decoded messages in log-time order within ``[start, end)`` ns; all decodable topics by default."""
         selected = set(self._select(topics))
         decoders = self._decoders
-        for channel, message in self._iter_records(selected, start, end, merged):
+        for channel, message in self._iter_records(selected, start, end):
             decoded = decoders[channel.id](message.data)  # type: ignore[misc]
             yield EpisodeMessage(channel.topic, message.log_time, message.publish_time, decoded)
 
     def _iter_records(
-        self, topics: set[str] | None, start: int | None, end: int | None, merged: bool = True
+        self, topics: set[str] | None, start: int | None, end: int | None
     ) -> Iterator[tuple[Channel, Message]]:
         channels = self.summary.channels
         if self._linear is not None:
@@ -354,10 +345,7 @@ class EpisodeReader:
                 yield channel, message
             return
         for _schema, channel, message in self._seeking.iter_messages(
-            topics=list(topics) if topics is not None else None,
-            starting_at=start,
-            ending_before=end,
-            log_time_order=merged,
+            topics=list(topics) if topics is not None else None, starting_at=start, ending_before=end
         ):
             yield channel, message
 
