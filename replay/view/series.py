@@ -14,7 +14,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import rerun as rr
 
-from .streams import Stream, groups, numbers
+from .streams import Stream, groups, numbers, scattered
 
 #: Names of an action's values by action space (DESIGN.md section 5); other spaces number them.
 ACTION_DIMENSIONS = {
@@ -34,12 +34,6 @@ def _columns(rec: rr.RecordingStream, base: str, stream: Stream, table: Mapping[
         path = "/".join(rr.escape_entity_path_part(part) for part in name.split("/"))
         send_series(rec, f"{base}/{path}", stream, values)
     return list(table)
-
-
-def _scattered(n: int, rows: np.ndarray, values: np.ndarray) -> np.ndarray:
-    column = np.full(n, np.nan)
-    column[rows] = values
-    return column
 
 
 def joint_series(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
@@ -67,7 +61,7 @@ def action_table(actions: pa.StructArray) -> dict[str, np.ndarray]:
             for i, (a, b) in enumerate(itertools.pairwise(offsets)):
                 block[i, : b - a] = flat[a:b]
         for k in range(width):
-            table[f"{space}/{names[k] if k < len(names) else k}"] = _scattered(n, rows, block[:, k])
+            table[f"{space}/{names[k] if k < len(names) else k}"] = scattered(n, rows, block[:, k])
     table["gripper"] = numbers(actions.field("gripper"))
     return table
 
@@ -89,7 +83,7 @@ def task_series(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
     flat = pc.list_flatten(predicates)
     values = numbers(flat.field("value"))
     for name, where in groups(flat.field("predicate")).items():
-        table[name] = _scattered(len(stream), rows[where], values[where])
+        table[name] = scattered(len(stream), rows[where], values[where])
     names = _columns(rec, base, stream, table)
     return f"series of {len(names) - 1} predicates and success"
 

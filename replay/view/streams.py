@@ -11,6 +11,7 @@ what it imported, and several streams of an episode line up with each other.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -41,6 +42,13 @@ def stamp_ns(stamps: pa.Array) -> np.ndarray:
 def numbers(values: pa.Array) -> np.ndarray:
     """A numeric column as float64, NaN where a value is missing."""
     return pc.fill_null(pc.cast(values, pa.float64()), np.nan).to_numpy()
+
+
+def scattered(n: int, rows: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """A column of ``n`` rows holding ``values`` at ``rows`` and NaN elsewhere (a series with gaps)."""
+    column = np.full(n, np.nan)
+    column[rows] = values
+    return column
 
 
 def groups(names: pa.Array) -> dict[str, np.ndarray]:
@@ -90,7 +98,7 @@ class Stream:
     def has_message(self) -> bool:
         return f"{self.type_name}:message" in self.columns.column_names
 
-    @property
+    @functools.cached_property
     def message(self) -> pa.StructArray:
         """The decoded messages (one struct per row), as the importer's protobuf decoder gave them."""
         return pc.list_flatten(self.columns.column(f"{self.type_name}:message")).combine_chunks()
@@ -117,11 +125,9 @@ class Stream:
                     self._joints = {str(n): table[:, k] for k, n in enumerate(first)}
                     return self._joints
             rows = pc.list_parent_indices(joints).to_numpy()
-            self._joints = {}
-            for name, where in groups(names).items():  # joints come and go between messages
-                column = np.full(len(self), np.nan)
-                column[rows[where]] = positions[where]
-                self._joints[name] = column
+            self._joints = {  # joints come and go between messages
+                name: scattered(len(self), rows[where], positions[where]) for name, where in groups(names).items()
+            }
         return self._joints
 
     def times(self, rows: np.ndarray | slice | None = None) -> list[rr.TimeColumn]:
