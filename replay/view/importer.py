@@ -32,9 +32,8 @@ def topic_entity(topic: str) -> str:
     return "/" + "/".join(rr.escape_entity_path_part(part) for part in topic.split("/") if part)
 
 
-def depth_meter(chunk: Chunk) -> float | None:
-    """Meters per unit when ``chunk`` holds depth frames (single channel, no colour model), else None."""
-    batch = chunk.to_record_batch()
+def depth_meter(batch: pa.RecordBatch) -> float | None:
+    """Meters per unit when a chunk's ``batch`` holds depth frames (single channel, no colour model), else None."""
     if "Image:format" not in batch.schema.names or "Image:buffer" not in batch.schema.names:
         return None
     formats = batch.column("Image:format").flatten()
@@ -44,9 +43,8 @@ def depth_meter(chunk: Chunk) -> float | None:
     return DEPTH_METERS.get(datatypes.pop()) if len(datatypes) == 1 else None
 
 
-def as_depth(chunk: Chunk) -> Chunk:
-    """The same chunk with its Image buffer and format relabelled as a DepthImage's (fresh ids)."""
-    batch = chunk.to_record_batch()
+def as_depth(batch: pa.RecordBatch) -> Chunk:
+    """A chunk's ``batch`` as a new chunk, its Image buffer and format relabelled as a DepthImage's (fresh ids)."""
     fields, columns = [], []
     for f, column in zip(batch.schema, batch.columns, strict=True):
         if f.name == "rerun.controls.RowId":
@@ -104,8 +102,9 @@ class Importer:
         if topic is not None:
             self._chunks[topic].append(chunk)
         elif not chunk.is_static:
-            meter = depth_meter(chunk)
+            batch = chunk.to_record_batch()
+            meter = depth_meter(batch)
             if meter is not None:
                 self.depth.setdefault(chunk.entity_path, meter)
-                chunk = as_depth(chunk)
+                chunk = as_depth(batch)
         return chunk.with_entity_path(self.prefix + chunk.entity_path) if self.prefix else chunk
