@@ -88,7 +88,8 @@ def align_episode(path: str | Path, spec: DatasetSpec) -> dict[str, np.ndarray]:
             "stamps": obs_stamps,
             "action": np.array([[*actions[i].values, actions[i].gripper] for i in keep], dtype=np.float32),
         }
-        rows = functools.partial(_rows, reader, topics, path, robot, obs_stamps)
+        # each stream read once, though objects_rel also needs the rows of objects and ee_pos
+        rows = functools.cache(functools.partial(_rows, reader, topics, path, robot, obs_stamps))
         for key in spec.obs_keys:
             if key == "objects_rel":
                 tcp = rows("ee_pos")  # in the frame of the TCP pose's messages
