@@ -51,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from report import pass_mark, run_in_scratch, scratch_parser, version
+from report import pass_mark, proc_status, run_in_scratch, scratch_parser, version
 from rich.console import Console
 from rich.progress import track
 from rich.table import Table
@@ -141,12 +141,10 @@ def write_episodes(directory: Path, sizes: Sizes) -> None:
         write_synthetic_episode(directory, f"loader-{i:03d}", spec, seed=i, start_ns=1_700_000_000_000_000_000 + i)
 
 
-def peak_rss() -> int:
-    """This process's peak resident bytes (VmHWM; unlike a parent's ``ru_maxrss`` of a child, it starts at exec)."""
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmHWM:"):
-            return int(line.split()[1]) * 1024
-    raise RuntimeError("no VmHWM in /proc/self/status")
+def print_peak_rss() -> None:
+    """This process's peak resident bytes, for the parent: VmHWM starts at exec, unlike a parent's ``ru_maxrss`` of
+    a child, which counts the parent's own pages forked before it."""
+    print(proc_status("self")["VmHWM"])
 
 
 def child_rss(*args: str) -> int:
@@ -161,7 +159,7 @@ def rss_child(spec_json: str, cache: str) -> int:
     """One epoch of the image loader (the ``--rss-child`` side of measurement 3); prints the peak RSS."""
     train_set, _, _ = build_datasets(DatasetSpec.from_dict(json.loads(spec_json)), cache)
     _epoch(DataLoader(train_set, batch_size=BATCH, shuffle=True, drop_last=True, collate_fn=batched))
-    print(peak_rss())
+    print_peak_rss()
     return 0
 
 
@@ -282,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.rss_child:
         return rss_child(*args.rss_child)
     if args.imports_child:
-        print(peak_rss())
+        print_peak_rss()
         return 0
     return run_in_scratch(
         functools.partial(run, QUICK if args.quick else FULL), "roboreel-loader-", args.dir, args.keep

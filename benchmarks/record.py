@@ -82,7 +82,7 @@ import zenoh
 from mcap.well_known import MessageEncoding
 from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import register_schema
-from report import pass_mark, run_in_scratch, version
+from report import pass_mark, proc_status, run_in_scratch, version
 from rich.console import Console
 from rich.table import Table
 
@@ -435,16 +435,6 @@ def wait_subscribed(session: zenoh.Session, key: str, timeout: float = 15.0) -> 
             time.sleep(0.01)
     finally:
         pub.undeclare()
-
-
-def proc_status(pid: int) -> dict[str, int]:
-    """VmRSS and VmHWM (bytes) of a process, from /proc/PID/status."""
-    out = {}
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        key, _, value = line.partition(":")
-        if key in ("VmRSS", "VmHWM"):
-            out[key] = int(value.split()[0]) * 1024
-    return out
 
 
 def proc_cpu_s(pid: int) -> float:

@@ -34,6 +34,16 @@ def scratch_parser(doc: str, quick: str) -> argparse.ArgumentParser:
     return parser
 
 
+def proc_status(pid: int | str) -> dict[str, int]:
+    """VmRSS and VmHWM (bytes) of a process (``"self"`` for this one), from /proc/PID/status."""
+    out = {}
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        key, _, value = line.partition(":")
+        if key in ("VmRSS", "VmHWM"):
+            out[key] = int(value.split()[0]) * 1024
+    return out
+
+
 def run_in_scratch(run: Callable[[Path, Console], None], prefix: str, parent: Path | None, keep: bool) -> int:
     """Call ``run(directory, console)`` in a new scratch directory, then remove it unless ``keep``; prints the total
     time and returns the exit code (0: a benchmark reports, whatever its results)."""
