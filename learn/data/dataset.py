@@ -85,8 +85,8 @@ class EpisodeDataset(Dataset):
     Low-dimensional rows and actions of every episode are normalised once and held in one
     array per key (a few MB even for thousands of demonstrations), so a batch is one fancy
     index per key. Image frames stay in the cache files and are read with ``pread`` into the
-    batch, never mapped: resident memory does not grow with the data set, and DataLoader
-    workers share nothing but the file names.
+    batch, never through the cache's memory maps: resident memory does not grow with the data
+    set, and DataLoader workers share nothing but the file names.
     """
 
     def __init__(self, episodes: list[dict[str, np.ndarray]], spec: DatasetSpec, stats: Stats) -> None:
