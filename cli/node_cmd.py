@@ -36,7 +36,11 @@ def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--raw-images", action="store_true", help="publish raw rgb8 frames instead of JPEG")
     parser.add_argument("--state-hz", type=float, default=100.0, help="joint state rate (default 100)")
     parser.add_argument(
-        "--speed", type=float, default=1.0, help="simulated seconds per wall second (default 1: real time)"
+        "--speed",
+        type=float,
+        default=1.0,
+        help="simulated seconds per wall second (default 1: real time; 0: as fast as the machine allows, which is "
+        "faster than an operator answers, so its actions land a step late)",
     )
 
 

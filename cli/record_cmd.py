@@ -16,7 +16,7 @@ from roboreel.recorder.devices import KeyboardDevice, ReplayDevice, SpaceMouseDe
 from roboreel.recorder.operators import DeviceOperator
 from roboreel.recorder.recorder_node import RecorderNode
 from roboreel.recorder.session import EpisodeResult, RecordingSession, SessionConfig
-from roboreel.replay.actions import recorded_actions
+from roboreel.replay.actions import late_actions, recorded_actions
 from roboreel.schemas.operator import Operator
 from roboreel.schemas.transport import node_session, open_session
 
@@ -65,6 +65,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     record.set_defaults(run=run_record)
 
 
+#: Fraction of late actions (see ``late_actions``) above which the summary warns.
+LATE_WARNING = 0.02
 DEVICES = ("scripted", "keyboard", "spacemouse", "replay:EPISODE.mcap")
 
 
@@ -134,33 +136,27 @@ def run_record(args: argparse.Namespace) -> int:
                     f"{result.episode_id}: {result.outcome} after {result.steps} steps ({result.seconds:.1f} s)"
                     + (f" - {result.reason}" if result.reason else "")
                 )
-        _summary(results, recording.saved)
+        _summary(results, recording.saved, args.robot)
     return 0
 
 
-def _summary(results: list[EpisodeResult], saved: list[Path]) -> None:
+def _summary(results: list[EpisodeResult], saved: list[Path], robot: str) -> None:
     kept = [r for r in results if r.outcome != "discarded"]
     successes = sum(r.outcome == "success" for r in results)
     dropped = sum(sum(r.counts.dropped.values()) for r in results)
     gaps = sum(sum(r.counts.gaps.values()) for r in results)
     mean_steps = sum(r.steps for r in results) / max(1, len(results))
-    console.print(
-        table(
-            "recording",
-            ["episodes", "kept", "success rate", "mean steps", "messages", "dropped", "gaps"],
-            [
-                (
-                    len(results),
-                    len(kept),
-                    f"{successes / max(1, len(results)):.0%}",
-                    f"{mean_steps:.0f}",
-                    sum(r.counts.total for r in results),
-                    dropped,
-                    gaps,
-                )
-            ],
-            right=["episodes", "kept", "success rate", "mean steps", "messages", "dropped", "gaps"],
+    lateness = [late_actions(r.path, f"{robot}/action") for r in kept if r.path]
+    late, actions = sum(n for n, _ in lateness), sum(total for _, total in lateness)
+    columns = ["episodes", "kept", "success rate", "mean steps", "messages", "dropped", "gaps", "late actions"]
+    row = (len(results), len(kept), f"{successes / max(1, len(results)):.0%}", f"{mean_steps:.0f}",
+           sum(r.counts.total for r in results), dropped, gaps, f"{late} of {actions}")  # fmt: skip
+    console.print(table("recording", columns, [row], right=columns))
+    if late > LATE_WARNING * max(1, actions):
+        console.print(
+            f"[yellow]{late} of {actions} actions reached the robot after it had stepped on with the previous one: "
+            "the operator acted on states a step old, and a policy trained on these episodes will not see that lag "
+            "when it runs. Record at a speed the operator keeps up with (--speed 4 rather than 0).[/yellow]"
         )
-    )
     for path in saved:
         console.print(f"ring buffer saved to {path}")

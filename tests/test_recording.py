@@ -61,11 +61,13 @@ def _assert_actions_answer_recorded_observations(path: Path) -> None:
     assert all(s in observed for s in stamps), "an action answers an observation that is not in the episode"
 
 
-def test_record_in_one_process_writes_checked_successful_episodes(tmp_path):
+def test_record_in_one_process_writes_checked_successful_episodes(tmp_path, capsys):
     out = tmp_path / "demos"
     args = ["--task", TASK, "--device", "scripted", "--episodes", "2", "--out", str(out), "--speed", "4"]
     code = main(["record", *args, "--cameras", "agentview", "--image-size", "64"])
     assert code == 0
+    summary = capsys.readouterr().out
+    assert "late actions" in summary and "a step old" not in summary, "at four times real time the expert keeps up"
     episodes = sorted(out.glob("*.mcap"))
     assert len(episodes) == 2
     for path in episodes:
@@ -84,6 +86,22 @@ def test_record_in_one_process_writes_checked_successful_episodes(tmp_path):
     index = scan(out)
     assert index.height == 2 and set(index["outcome"]) == {"success"}
     _assert_resimulates(episodes[0], tmp_path)
+
+
+def test_late_actions_are_those_applied_a_control_period_after_what_they_answer(tmp_path):
+    from roboreel.recorder.episode_writer import EpisodeWriter
+    from roboreel.replay.actions import late_actions
+    from roboreel.schemas.builders import make_action
+    from roboreel.schemas.episode_meta import EpisodeMetadata
+
+    writer = EpisodeWriter(tmp_path, EpisodeMetadata(episode_id="lag", task_id=TASK))
+    period, t0 = 50_000_000, 1_700_000_000_000_000_000
+    for k in range(20):
+        applied = t0 + k * period
+        lag = period if k % 4 == 0 else 2_000_000  # every fourth one answers the observation before the last
+        action = make_action("ee_delta", [0.0] * 6, -1.0, stamp=applied, obs_stamp=applied - lag, source="test")
+        writer.write("panda/action", action, log_time=applied)
+    assert late_actions(writer.close("success")) == (5, 20)
 
 
 def _assert_resimulates(path: Path, tmp_path: Path) -> None:
