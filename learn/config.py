@@ -37,7 +37,7 @@ class TrainConfig:
     out: str = "runs/run"
     model: ModelConfig = field(default_factory=ModelConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
-    augment: AugmentConfig = field(default_factory=AugmentConfig)  # applied to image observations only
+    augment: AugmentConfig = field(default_factory=AugmentConfig)  # training batches only
     seed: int = 0
     checkpoint_every: int = 500
     log_every: int = 10

@@ -31,7 +31,7 @@ from torch.utils.data import DataLoader, DistributedSampler
 
 from .checkpoint import load_checkpoint, load_optimizer, save_checkpoint
 from .config import TrainConfig
-from .data.augment import augment
+from .data.augment import augment, observation_noise
 from .data.dataset import EpisodeDataset, batched, build_datasets
 from .models.policies import BCPolicy, make_policy
 
@@ -156,6 +156,8 @@ def train(
         batch = next(stream)
         for key in [k for k in batch if k.startswith("image/")]:
             batch[key] = augment(batch[key], config.augment)
+        for key in [k for k in batch if k.startswith("obs/")]:
+            batch[key] = observation_noise(batch[key], config.augment.obs_noise)
         loss_t = model(batch)
         optimizer.zero_grad(set_to_none=True)
         loss_t.backward()

@@ -115,6 +115,21 @@ def test_a_tiny_policy_overfits_a_tiny_dataset_and_its_checkpoint_gives_the_same
     assert saved.step == 600 and saved.config == config and saved.stats.keys() == stats.keys()
 
 
+def test_observation_noise_perturbs_the_low_dim_inputs_the_trainer_sees(dataset_dir, tmp_path):
+    from roboreel.learn.data.augment import observation_noise
+
+    rows = torch.zeros(2000, 10, 3)
+    assert observation_noise(rows, 0.0) is rows
+    noisy = observation_noise(rows, 0.1, torch.Generator().manual_seed(0))
+    assert float(noisy.std()) == pytest.approx(0.1, rel=0.02) and abs(float(noisy.mean())) < 0.005
+    short = {"lr": 3e-3, "steps": 300, "batch_size": 8}
+    clean = train(TrainConfig.from_dict({**_as_dict(_config(dataset_dir, tmp_path / "clean")), "optim": short}))
+    noised = train(TrainConfig.from_dict({**_as_dict(_config(dataset_dir, tmp_path / "noised")), "optim": short,
+                                          "augment": {"obs_noise": 2.0}}))  # fmt: skip
+    # the step number is read off the joint positions; buried in noise it cannot be fitted
+    assert noised.train_loss > 10 * clean.train_loss
+
+
 @pytest.mark.parametrize("policy", ["bc_rnn", "bc_transformer"])
 def test_recurrent_and_transformer_policies_learn_with_a_gmm_head(dataset_dir, tmp_path, policy):
     config = _config(dataset_dir, tmp_path / policy, policy=policy, head="gmm", rnn_hidden=32, d_model=24, heads=6,

@@ -1,9 +1,13 @@
-"""Image augmentations in plain torch, applied to whole batches of uint8 images (N, ..., 3, H, W).
+"""Augmentations in plain torch, applied to whole training batches.
 
-Random shift (pad by replication, crop back; robomimic's), colour jitter (brightness,
+Images (uint8, (N, ..., 3, H, W)): random shift (pad by replication, crop back; robomimic's), colour jitter (brightness,
 contrast, saturation per image) and random erasing (a rectangle of noise; the seed's
 settings: p = 0.5, scale (0.02, 0.05), ratio (0.5, 1.5)). Each image of a batch draws its
 own parameters; all frames of one sample's history share them, so motion is not faked.
+
+Low-dim observations (normalised): Gaussian noise of ``obs_noise`` standard deviations, off by
+default. A policy trained on the experts' exact states meets states slightly off them as
+soon as it acts; the noise teaches it to act the same around each recorded state.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ class AugmentConfig:
     erase_p: float = 0.5
     erase_scale: tuple[float, float] = (0.02, 0.05)
     erase_ratio: tuple[float, float] = (0.5, 1.5)
+    obs_noise: float = 0.0  # std of the noise added to normalised low-dim observations (0: off)
 
 
 def _per_sample(images: torch.Tensor) -> tuple[torch.Tensor, tuple[int, ...]]:
@@ -85,3 +90,10 @@ def augment(images: torch.Tensor, config: AugmentConfig, generator: torch.Genera
     if config.erase_p:
         x = random_erase(x, config, generator)
     return x.clamp(0, 255).round().to(torch.uint8).reshape(shape)
+
+
+def observation_noise(rows: torch.Tensor, std: float, generator: torch.Generator | None = None) -> torch.Tensor:
+    """Normalised low-dim rows with Gaussian noise of ``std`` added (each value of each step its own draw)."""
+    if not std:
+        return rows
+    return rows + std * torch.randn(rows.shape, generator=generator, dtype=rows.dtype)
