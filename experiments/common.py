@@ -3,7 +3,8 @@
 Each experiment records scripted demonstrations through the recorder (unless the directory
 already holds enough), trains a config from ``learn/configs/`` on them and evaluates seeds x
 episodes closed-loop rollouts, every step through the ``reel`` CLI, so a table is what a user
-would get by typing the same commands.
+would get by typing the same commands. A finished run is reused only when it was trained with
+the very settings this experiment would train with (wherever its directory is now).
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+from roboreel.learn.config import TrainConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 REEL = [sys.executable, "-m", "roboreel.cli.main"]
@@ -44,15 +47,18 @@ def run_task(task: str, config: str, args: argparse.Namespace, record: list[str]
     demos = args.work / task / "demos"
     have = len(list(demos.glob("*.mcap"))) if demos.exists() else 0
     if have < args.demos:
-        reel("record", "--task", task, "--device", "scripted", "--episodes", str(args.demos - have), "--speed", "0",
+        # Four times real time, not as fast as possible (--speed 0): there the robot steps on before the expert's
+        # answer arrives, every action lands a step late, and the expert's corrections overshoot back and forth.
+        reel("record", "--task", task, "--device", "scripted", "--episodes", str(args.demos - have), "--speed", "4",
              "--seed", str(have), "--out", str(demos), *record)  # fmt: skip
     run = args.work / task / f"{name}-{args.steps}"
-    trained = _trained(run, args.steps)
-    if trained is None:  # a finished run of the same length is reused, like the demonstrations
-        settings = [f"data={demos}", f"out={run}", f"optim.steps={args.steps}", f"optim.lr={args.lr}", *args.set]
+    settings = [f"data={demos}", f"out={run}", f"optim.steps={args.steps}", f"optim.lr={args.lr}", *args.set]
+    path = ROOT / "learn" / "configs" / config
+    trained = _trained(run, TrainConfig.load(path, settings))
+    if trained is None:  # a finished run of the same settings is reused, like the demonstrations
         start = time.perf_counter()
         overrides = [a for setting in settings for a in ("--set", setting)]
-        reel("train", "--config", str(ROOT / "learn" / "configs" / config), *overrides)
+        reel("train", "--config", str(path), *overrides)
         trained = time.perf_counter() - start
         (run / TIMING).write_text(json.dumps({"train_s": trained}) + "\n")
     seeds = ",".join(str(s) for s in range(args.seeds))
@@ -61,12 +67,20 @@ def run_task(task: str, config: str, args: argparse.Namespace, record: list[str]
     return {"task": task, "demos": args.demos, "steps": args.steps, "train_s": trained, **result}
 
 
-def _trained(run: Path, steps: int) -> float | None:
-    """The training time of a finished run of ``steps`` steps in ``run``, or None when there is none."""
-    latest = run / "latest"
-    if not latest.exists() or latest.read_text().strip() != f"step-{steps}" or not (run / TIMING).exists():
+def _trained(run: Path, config: TrainConfig) -> float | None:
+    """The training time of the finished run in ``run`` if it was trained as ``config``, else None."""
+    latest, written = run / "latest", run / "config.json"
+    finished = latest.exists() and latest.read_text().strip() == f"step-{config.optim.steps}"
+    if not finished or not written.exists() or not (run / TIMING).exists():
+        return None
+    if _recipe(json.loads(written.read_text())) != _recipe(json.loads(config.to_json())):
         return None
     return float(json.loads((run / TIMING).read_text())["train_s"])
+
+
+def _recipe(config: dict) -> dict:
+    """A run's settings without where it was written: a run moved to another directory is the same run."""
+    return {key: value for key, value in config.items() if key != "out"}
 
 
 def write_table(rows: list[dict], out: Path) -> None:

@@ -31,3 +31,7 @@ def test_the_image_experiment_records_trains_evaluates_and_writes_its_table(tmp_
     assert again.returncode == 0, again.stderr[-3000:]
     assert (run / "checkpoints" / "step-2" / "model.safetensors").stat().st_mtime_ns == trained, "the run is reused"
     assert len(list((tmp_path / "work" / "pick_place_cube" / "demos").glob("*.mcap"))) == 2, "so are the demos"
+    changed = subprocess.run([*command, "--set", "optim.grad_clip=5.0"], capture_output=True, text=True, timeout=600)
+    assert changed.returncode == 0, changed.stderr[-3000:]
+    retrained = (run / "checkpoints" / "step-2" / "model.safetensors").stat().st_mtime_ns
+    assert retrained != trained, "a run trained with other settings is not reused"
