@@ -1,10 +1,11 @@
-# Low-dimensional BC-RNN with a GMM head (robomimic's recipe): joints, gripper, TCP and object poses, objects from the TCP,
-# a history of 10 steps, 5 mixture modes, acting with the most likely mode.
+# Low-dimensional BC-RNN with a GMM head (robomimic's recipe): gripper, TCP and object poses, objects from the TCP,
+# a history of 10 steps, 5 mixture modes, acting with the most likely mode. No joint positions (robomimic's low-dim
+# observations have none either): with them, 84% of 50 rollouts on pick_place_cube; without, 90% (same rollouts).
 #   reel train --config learn/configs/bc_rnn_lowdim.yaml --set data=DIR --set out=RUN
 data:
   episodes: demos
   where: "outcome = 'success'"
-  obs_keys: [joint_pos, gripper, ee_pos, ee_quat, objects, objects_rel]
+  obs_keys: [gripper, ee_pos, ee_quat, objects, objects_rel]
   history: 10
   horizon: 1
   control_hz: 20.0
