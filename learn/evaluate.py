@@ -9,7 +9,6 @@ and standard deviation, written next to the run as CSV and Markdown.
 
 from __future__ import annotations
 
-import collections
 import json
 import time
 from collections.abc import Callable
@@ -20,7 +19,7 @@ import cv2
 import numpy as np
 import torch
 
-from roboreel.control.controller import SPACES, Command
+from roboreel.control.controller import Command
 from roboreel.control.env import EnvConfig, PandaEnv
 from roboreel.control.policy import Policy, load_policy
 from roboreel.control.tasks.registry import get_task
@@ -28,46 +27,30 @@ from roboreel.control.tasks.variants import apply_variant
 from roboreel.replay.rollout import record_rollout
 from roboreel.schemas.episode_meta import EpisodeMetadata, new_episode_id
 
-from .checkpoint import Checkpoint, load_checkpoint
+from .acting import Actor, latest_checkpoint, load_actor
 from .data.features import live_low_dim
 
-#: The action space of the recorded demonstrations the policies are trained on (the experts' and teleop's).
-ACTION_SPACE = "ee_delta"
 RESETS_PER_SEED = 10_000
 
 
 class CheckpointPolicy:
-    """A trained policy as the robot sees it: observations in (a window of them), controller commands out."""
+    """A trained actor driven by ``PandaEnv.observe()``'s dictionary, turned into the actor's frame."""
 
-    def __init__(self, checkpoint: Checkpoint) -> None:
-        self.checkpoint = checkpoint
-        self.spec = checkpoint.config.data
-        self.history: collections.deque = collections.deque(maxlen=self.spec.history)
-        action_dim = len(checkpoint.stats["action"].mean)
-        if action_dim != SPACES[ACTION_SPACE] + 1:
-            raise ValueError(f"the checkpoint's actions have {action_dim} values; {ACTION_SPACE} + gripper has 7")
+    def __init__(self, actor: Actor) -> None:
+        self.actor = actor
+        self.spec = actor.spec
 
     def reset(self) -> None:
-        self.history.clear()
+        self.actor.reset()
 
-    def _frame(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        frame = {}
-        for key in self.checkpoint.low_dims:
-            value = live_low_dim(observation, key)
-            frame[f"obs/{key}"] = self.checkpoint.stats.normalize(f"obs/{key}", np.asarray(value, dtype=np.float64))
-        size = self.spec.image_size
-        for camera in self.checkpoint.cameras:
-            image = cv2.resize(observation[f"{camera}/rgb"], (size, size), interpolation=cv2.INTER_AREA)
-            frame[f"image/{camera}"] = image.transpose(2, 0, 1)
-        return frame
-
-    @torch.no_grad()
     def act(self, observation: dict[str, np.ndarray]) -> Command:
-        self.history.append(self._frame(observation))
-        window = [self.history[0]] * (self.spec.history - len(self.history)) + list(self.history)
-        batch = {k: torch.from_numpy(np.stack([f[k] for f in window]))[None] for k in window[0]}
-        action = self.checkpoint.stats.denormalize("action", self.checkpoint.policy.act(batch)[0].numpy())
-        return Command(ACTION_SPACE, np.asarray(action[:-1], dtype=float), float(np.clip(action[-1], -1, 1)))
+        frame = {f"obs/{key}": live_low_dim(observation, key) for key in self.spec.obs_keys}
+        size = self.spec.image_size
+        for camera in self.spec.cameras:
+            image = cv2.resize(observation[f"{camera}/rgb"], (size, size), interpolation=cv2.INTER_AREA)
+            frame[f"image/{camera}"] = image
+        action = self.actor.act(frame).action
+        return Command(self.actor.action_space, action[:-1], float(np.clip(action[-1], -1, 1)))
 
 
 @dataclass(frozen=True)
@@ -130,16 +113,8 @@ class Evaluation:
 def policy_from(spec: str) -> Policy:
     """A policy by name: a training run or checkpoint directory, else what ``control.policy.load_policy`` knows."""
     if Path(spec).is_dir():
-        return CheckpointPolicy(load_checkpoint(latest_checkpoint(spec)))
+        return CheckpointPolicy(load_actor(spec))
     return load_policy(spec)
-
-
-def latest_checkpoint(run: str | Path) -> Path:
-    run = Path(run)
-    latest = run / "latest"
-    if latest.exists():
-        return run / "checkpoints" / latest.read_text().strip()
-    return run  # a checkpoint directory itself
 
 
 def evaluate(
@@ -154,9 +129,8 @@ def evaluate(
 ) -> Evaluation:
     run = Path(run)
     checkpoint_dir = latest_checkpoint(run)
-    checkpoint = load_checkpoint(checkpoint_dir)
-    policy = CheckpointPolicy(checkpoint)
-    cameras = tuple(checkpoint.cameras)
+    policy = CheckpointPolicy(load_actor(checkpoint_dir))
+    cameras = tuple(policy.spec.cameras)
     results = []
     for seed in seeds:
         torch.manual_seed(seed)
