@@ -31,7 +31,7 @@ test: $(STAMP)
 DEMO_STEPS ?= 2000
 demo: $(STAMP)
 	rm -rf $(DEMO_DIR)
-	$(VENV)/bin/reel record --task pick_place_cube --device scripted --episodes 30 --speed 4 --out $(DEMO_DIR)/demos
+	$(VENV)/bin/reel record --task pick_place_cube --device scripted --episodes 30 --out $(DEMO_DIR)/demos
 	$(VENV)/bin/reel ls $(DEMO_DIR)/demos
 	$(VENV)/bin/reel log check $(DEMO_DIR)/demos/*.mcap | tail -1
 	$(VENV)/bin/reel train --config learn/configs/bc_rnn_lowdim.yaml --set data=$(DEMO_DIR)/demos \

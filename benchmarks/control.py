@@ -77,9 +77,10 @@ from rich.console import Console
 from rich.table import Table
 
 from roboreel.control import assets, panda
-from roboreel.control.controller import Command, JointImpedanceController, rotation_matrix
+from roboreel.control.controller import JointImpedanceController, rotvec_to_matrix
 from roboreel.control.panda import IKSettings
 from roboreel.control.world.robot import RobotNames, add_panda
+from roboreel.schemas.command import Command
 
 SEED = 20240601
 STEP_TRANSLATION = 0.01  # metres per target
@@ -165,7 +166,7 @@ def make_targets(n: int, home: np.ndarray, rng: np.random.Generator) -> Targets:
         if tilt > MAX_TILT:
             r = r * (MAX_TILT / tilt)
         position[i] = p
-        rotation[i] = rotation_matrix(r) @ home[:3, :3]
+        rotation[i] = rotvec_to_matrix(r) @ home[:3, :3]
     quat = np.empty((n, 4))
     for i in range(n):
         mujoco.mju_mat2Quat(quat[i], rotation[i].flatten())

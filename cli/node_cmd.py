@@ -25,8 +25,8 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of the simulated robot, shared by `reel robot` and `reel record`."""
+def add_robot_arguments(parser: argparse.ArgumentParser, *, speed: float) -> None:
+    """The options of the simulated robot, shared by `reel robot` and `reel record` (``speed``: the default)."""
     parser.add_argument("--task", required=True, help="built-in task name or task file (.bddl, .yaml, .toml)")
     parser.add_argument("--robot", default="panda", help="topic prefix of the robot (default panda)")
     parser.add_argument(
@@ -38,9 +38,18 @@ def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--speed",
         type=float,
+        default=speed,
+        help=f"simulated seconds per wall second (default {speed:g}; 1: real time; 0: as fast as the slowest "
+        "participant: while a commander (operator, policy, evaluation) is attached the robot steps in lock-step, "
+        "once the answer to its latest observation has arrived; a person's device answers in real time)",
+    )
+    parser.add_argument(
+        "--command-timeout",
+        type=float,
         default=1.0,
-        help="simulated seconds per wall second (default 1: real time; 0: as fast as the machine allows, which is "
-        "faster than an operator answers, so its actions land a step late)",
+        metavar="SECONDS",
+        help="lock-step: how long the robot waits for the answer to an observation before it steps holding its "
+        "targets and counts a missed step (default 1)",
     )
 
 
@@ -55,6 +64,7 @@ def robot_config(args: argparse.Namespace, seed: int = 0) -> RobotNodeConfig:
         state_hz=args.state_hz,
         speed=args.speed,
         seed=seed,
+        command_timeout=args.command_timeout,
     )
 
 
@@ -76,7 +86,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "gripper, cameras/*, object_states, task_status, sim_state, action) until Ctrl-C. It holds its pose "
         "until commands arrive on <robot>/command; services <robot>/service/reset|state|info.",
     )
-    add_robot_arguments(robot)
+    add_robot_arguments(robot, speed=1.0)
     robot.add_argument("--seed", type=int, default=0, help="seed of the first reset")
     robot.add_argument("--duration", type=float, help="stop after this many seconds (default: run until Ctrl-C)")
     add_zenoh_arguments(robot)
@@ -115,20 +125,9 @@ def run_robot(args: argparse.Namespace) -> int:
         node.close()
         session.close()
         s = node.stats
-        console.print(
-            table(
-                f"robot {args.robot}",
-                ["control steps", "commands applied", "rejected", "malformed", "late steps", "resets"],
-                [
-                    (
-                        s.control_steps,
-                        s.commands_applied,
-                        s.commands_rejected,
-                        s.commands_malformed,
-                        s.late_steps,
-                        s.resets,
-                    )
-                ],
-            )
-        )
+        columns = ["control steps", "commands applied", "holds", "rejected", "malformed", "missed steps",
+                   "late steps", "resets"]  # fmt: skip
+        row = (s.control_steps, s.commands_applied, s.holds, s.commands_rejected, s.commands_malformed,
+               s.missed_steps, s.late_steps, s.resets)  # fmt: skip
+        console.print(table(f"robot {args.robot}", columns, [row]))
     return 0

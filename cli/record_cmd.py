@@ -16,7 +16,7 @@ from roboreel.recorder.devices import KeyboardDevice, ReplayDevice, SpaceMouseDe
 from roboreel.recorder.operators import DeviceOperator
 from roboreel.recorder.recorder_node import RecorderNode
 from roboreel.recorder.session import EpisodeResult, RecordingSession, SessionConfig
-from roboreel.replay.actions import late_actions, recorded_actions
+from roboreel.replay.actions import late_actions, missed_steps, recorded_actions
 from roboreel.schemas.operator import Operator
 from roboreel.schemas.transport import node_session, open_session
 
@@ -33,7 +33,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "is a `reel robot` node reached through the router. The operator marks each episode success, failure "
         "or discard (deleted); the scripted expert marks its own.",
     )
-    add_robot_arguments(record)
+    add_robot_arguments(record, speed=0.0)
     record.add_argument(
         "--device",
         required=True,
@@ -148,15 +148,23 @@ def _summary(results: list[EpisodeResult], saved: list[Path], robot: str) -> Non
     mean_steps = sum(r.steps for r in results) / max(1, len(results))
     lateness = [late_actions(r.path, f"{robot}/action") for r in kept if r.path]
     late, actions = sum(n for n, _ in lateness), sum(total for _, total in lateness)
-    columns = ["episodes", "kept", "success rate", "mean steps", "messages", "dropped", "gaps", "late actions"]
+    missed = sum(missed_steps(r.path, robot) for r in kept if r.path)
+    columns = ["episodes", "kept", "success rate", "mean steps", "messages", "dropped", "gaps", "late actions",
+               "missed steps"]  # fmt: skip
     row = (len(results), len(kept), f"{successes / max(1, len(results)):.0%}", f"{mean_steps:.0f}",
-           sum(r.counts.total for r in results), dropped, gaps, f"{late} of {actions}")  # fmt: skip
+           sum(r.counts.total for r in results), dropped, gaps, f"{late} of {actions}", missed)  # fmt: skip
     console.print(table("recording", columns, [row], right=columns))
     if late > LATE_WARNING * max(1, actions):
         console.print(
             f"[yellow]{late} of {actions} actions reached the robot after it had stepped on with the previous one: "
             "the operator acted on states a step old, and a policy trained on these episodes will not see that lag "
-            "when it runs. Record at a speed the operator keeps up with (--speed 4 rather than 0).[/yellow]"
+            "when it runs. The robot stepped without waiting for its operator: record through `reel record` (whose "
+            "session the robot waits for) or with a robot node of this version, in lock-step.[/yellow]"
+        )
+    if missed:
+        console.print(
+            f"[yellow]{missed} control steps went by without an answer from the operator within the robot's "
+            "--command-timeout: the robot held its targets there (see <robot>/log in the episodes).[/yellow]"
         )
     for path in saved:
         console.print(f"ring buffer saved to {path}")

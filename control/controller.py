@@ -9,35 +9,16 @@ filter first.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-import mujoco
 import numpy as np
 
+from ..schemas.builders import quat_to_matrix
+from ..schemas.command import Command
 from . import panda
 from .panda import PandaKinematics
 from .safety import CommandRejected, SafetyFilter
 
-SPACES = {"ee_delta": 6, "ee_pose": 7, "joint_position": 7}
 
-
-@dataclass(frozen=True)
-class Command:
-    """An action as the controller takes it: ``values`` in ``space`` plus a gripper in [-1, 1] (1 closes)."""
-
-    space: str
-    values: np.ndarray
-    gripper: float
-
-    def __post_init__(self) -> None:
-        expected = SPACES.get(self.space)
-        if expected is None:
-            raise ValueError(f"unknown action space {self.space!r}; known: {', '.join(SPACES)}")
-        if np.shape(self.values) != (expected,):
-            raise ValueError(f"{self.space} takes {expected} values, got shape {np.shape(self.values)}")
-
-
-def rotation_matrix(rotvec: np.ndarray) -> np.ndarray:
+def rotvec_to_matrix(rotvec: np.ndarray) -> np.ndarray:
     """Rodrigues' formula: rotation vector (axis * angle) to a 3x3 matrix."""
     angle = float(np.linalg.norm(rotvec))
     if angle < 1e-12:
@@ -45,15 +26,6 @@ def rotation_matrix(rotvec: np.ndarray) -> np.ndarray:
     k = rotvec / angle
     kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
     return np.eye(3) + np.sin(angle) * kx + (1 - np.cos(angle)) * kx @ kx
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """(w, x, y, z) to a 3x3 rotation matrix; the quaternion need not be normalised."""
-    unit = np.array(q, dtype=float)
-    mujoco.mju_normalize4(unit)  # a tenth of numpy's norm and division on four numbers
-    mat = np.empty(9)
-    mujoco.mju_quat2Mat(mat, unit)
-    return mat.reshape(3, 3)
 
 
 class JointImpedanceController:
@@ -102,7 +74,7 @@ class JointImpedanceController:
             current = self.kinematics.tcp_pose()
             translation, rotation = self.safety.clamp_delta(values[:3], values[3:6])
             target[:3, 3] = current[:3, 3] + translation
-            target[:3, :3] = rotation_matrix(rotation) @ current[:3, :3]
+            target[:3, :3] = rotvec_to_matrix(rotation) @ current[:3, :3]
         else:  # ee_pose: x, y, z, qw, qx, qy, qz in the base frame
             target[:3, 3] = values[:3]
             target[:3, :3] = quat_to_matrix(values[3:7])

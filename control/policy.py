@@ -11,7 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .controller import SPACES, Command
+from ..schemas.command import SPACES, Command
 
 
 class Policy(Protocol):

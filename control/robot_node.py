@@ -1,20 +1,25 @@
-"""The simulated Panda as a Zenoh node: the same topics a real robot driver publishes (DESIGN.md section 6).
+"""The simulated Panda as a Zenoh node: the same topics a real robot driver publishes (ARCHITECTURE.md, nodes).
 
-From the moment it starts, the node runs the simulation in real time (or ``speed`` times
-faster), holding its pose until commanded. Each control period (20 Hz) it applies the
-latest command received on ``<robot>/command`` (an ``Action`` whose ``obs_stamp`` names
-the observation it answers) and republishes it on ``<robot>/action``; at the state rate
-(100 Hz) it publishes joint states and the gripper; after each control period the TCP
-pose, object poses, task status, the full simulator state and the cameras. Services
-(Zenoh queryables) reset the task with a seed, return the exact state, and describe the
-node (task, model XML) so a recorder can attach what is needed to re-simulate.
+The node runs a ``RobotLoop`` (the stepping core every simulated robot goes through) and
+hands its messages to Zenoh. Each control period (20 Hz) it applies the command received
+on ``<robot>/command`` (an ``Action`` whose ``obs_stamp`` names the observation it answers)
+and republishes it on ``<robot>/action``. Services (Zenoh queryables) reset the task with a
+seed, restore an exact state (to branch from a recorded one), return the exact state, and
+describe the node (task, model XML) so a recorder can attach what is needed to re-simulate.
 
-Timestamps are simulated time on a clock that starts at the node's wall-clock start and
-never goes back, not even across resets, so stamps from one node are unique and ordered.
+**Lock-step.** A commander (a recording session's operator, a policy node, an evaluation)
+announces itself with a Zenoh liveliness token on ``<robot>/commander/<id>``. While one is
+alive, the node steps only once the command answering its latest observation has arrived
+(a ``hold`` answer steps on with the last targets). If none arrives within
+``command_timeout`` it steps holding the last targets, counts a missed step, and says so on
+``<robot>/log``, which a recording keeps. Without a commander it free-runs, applying the
+newest command whenever it comes, as a real robot's driver would. ``speed`` paces the
+simulation against the wall clock (1: real time); 0 runs as fast as the slowest participant.
 """
 
 from __future__ import annotations
 
+import collections
 import json
 import queue
 import threading
@@ -23,15 +28,21 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import zenoh
-from google.protobuf.message import Message
 
+from ..schemas import builders
 from ..schemas.codec import to_ns
+from ..schemas.command import MISSED_STEP, Command, CommandError, commander_key, is_hold
+from ..schemas.messages import MESSAGE_TYPES
 from ..schemas.transport import Publishers, Received, SchemaService, Service, Subscriber
 from . import state_messages as msgs
 from .env import EnvConfig, PandaEnv
+from .loop import RobotLoop
 from .tasks.loader import dump_yaml
 from .tasks.registry import get_task
+from .tasks.variants import apply_variant
 
+SimState = MESSAGE_TYPES["roboreel.SimState"]
+Log = MESSAGE_TYPES["foxglove.Log"]
 #: Seconds a service request waits for the loop (which answers between control steps, after its first reset).
 ANSWER_TIMEOUT = 120.0
 
@@ -44,8 +55,10 @@ class RobotNodeConfig:
     image_size: int = 128
     jpeg: bool = True
     state_hz: float = 100.0
-    speed: float = 1.0  # simulated seconds per wall-clock second; 0 runs as fast as the machine allows
+    speed: float = 1.0  # simulated seconds per wall-clock second; 0: as fast as the slowest participant
     seed: int = 0
+    command_timeout: float = 1.0  # lock-step: seconds to wait for the answer to an observation
+    variant: str | None = None  # a generalisation variant (control.tasks.variants), drawn anew at each reset
 
 
 @dataclass
@@ -54,6 +67,8 @@ class RobotNodeStats:
     commands_applied: int = 0
     commands_rejected: int = 0  # by the safety filter (NaN, ...): counted, never applied
     commands_malformed: int = 0  # wrong space or length: the message names the problem
+    holds: int = 0  # lock-step answers that changed nothing
+    missed_steps: int = 0  # lock-step: no answer within the timeout, stepped holding the last targets
     late_steps: int = 0  # control periods the machine could not keep up with real time
     last_error: str = ""
     resets: int = 0
@@ -62,7 +77,7 @@ class RobotNodeStats:
 @dataclass
 class _Request:
     kind: str
-    payload: dict
+    payload: bytes
     done: threading.Event = field(default_factory=threading.Event)
     reply: bytes = b""
     error: str = ""
@@ -73,40 +88,75 @@ class RobotNode:
 
     def __init__(self, session: zenoh.Session, config: RobotNodeConfig) -> None:
         self.config = config
-        self.env = PandaEnv(get_task(config.task), EnvConfig(cameras=(), image_size=config.image_size))
-        self.stats = RobotNodeStats()
         self.prefix = config.robot
-        substeps = self.env.substeps
-        self._per_state = max(1, round(self.env.config.physics_hz / config.state_hz))
-        if substeps % self._per_state:
-            raise ValueError(f"state_hz {config.state_hz} must divide the physics rate into whole control periods")
-        self._dt_ns = round(1e9 / self.env.config.physics_hz)
+        self._task = get_task(config.task)
+        self._env_config = EnvConfig(cameras=(), image_size=config.image_size)
         self._publishers = Publishers(session)
+        self._sim_topic = f"{config.robot}/sim_state"
+        self._observed_ns = 0  # when the latest observation was published (perf counter)
+        self.loop = RobotLoop(
+            PandaEnv(self._task, self._env_config),
+            self._emit,
+            robot=config.robot,
+            cameras=config.cameras,
+            jpeg=config.jpeg,
+            state_hz=config.state_hz,
+        )
+        self.stats = RobotNodeStats()
         self._latest: Received | None = None
-        self._applied_seq: tuple[bytes | None, int | None] = (None, None)
-        self._lock = threading.Lock()
+        self.answer_latency_ns: collections.deque[int] = collections.deque(maxlen=100_000)
+        self._applied: tuple[bytes | None, int | None] = (None, None)
+        self._commanders: set[str] = set()
+        self._wake = threading.Condition()  # a command, a commander or a service request arrived
         self._requests: queue.Queue[_Request] = queue.Queue()
         self._subscriber = Subscriber(session, f"{self.prefix}/command", self._on_command, queue_size=64)
+        self._liveliness = session.liveliness().declare_subscriber(
+            commander_key(self.prefix), self._on_commander, history=True
+        )
         self._services = [
             Service(session, f"{self.prefix}/service/{name}", self._service(name))
-            for name in ("reset", "state", "info")
+            for name in ("reset", "restore", "state", "info")
         ]
         self._schemas = SchemaService(session)  # so clients without our code can decode what the node publishes
-        self.clock_ns = time.time_ns()
-        self.obs_stamp = self.clock_ns
         self.failure: BaseException | None = None  # what stopped the loop, if it stopped on an error
+
+    @property
+    def env(self) -> PandaEnv:
+        return self.loop.env
+
+    @property
+    def lockstep(self) -> bool:
+        return bool(self._commanders)
+
+    def _emit(self, topic: str, message) -> None:
+        if topic == self._sim_topic:  # the observation is complete: its answer's latency counts from here
+            self._observed_ns = time.perf_counter_ns()
+        self._publishers.put(topic, message)
 
     # --- inputs ----------------------------------------------------------------------------
     def _on_command(self, received: Received) -> None:
-        with self._lock:
+        with self._wake:
+            if self._commanders and self._answers_latest(received):
+                self.answer_latency_ns.append(time.perf_counter_ns() - self._observed_ns)
             self._latest = received
+            self._wake.notify_all()
+
+    def _on_commander(self, sample: zenoh.Sample) -> None:
+        with self._wake:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._commanders.add(str(sample.key_expr))
+            else:
+                self._commanders.discard(str(sample.key_expr))
+            self._wake.notify_all()
 
     def _service(self, kind: str) -> Callable[[bytes], bytes]:
         def handle(payload: bytes) -> bytes:
             if self.failure is not None:
                 raise RuntimeError(f"the robot node stopped: {self.stats.last_error}")
-            request = _Request(kind, json.loads(payload) if payload else {})
-            self._requests.put(request)
+            request = _Request(kind, payload)
+            with self._wake:
+                self._requests.put(request)
+                self._wake.notify_all()
             if not request.done.wait(timeout=ANSWER_TIMEOUT):
                 raise TimeoutError(f"the robot node did not answer {kind} within {ANSWER_TIMEOUT:.0f} s")
             if request.error:
@@ -118,11 +168,16 @@ class RobotNode:
     def _answer(self, request: _Request) -> None:
         try:
             if request.kind == "reset":
-                self._reset(int(request.payload.get("seed", 0)))
-                reply = {"stamp_ns": self.obs_stamp, "init": self.env.init_values(), "task": self.env.task.name}
+                self._reset(int(json.loads(request.payload or b"{}").get("seed", 0)))
+                reply = {"stamp_ns": self.loop.obs_stamp, "init": self.env.init_values(), "task": self.env.task.name}
                 request.reply = json.dumps(reply).encode()
+            elif request.kind == "restore":
+                state = SimState.FromString(request.payload)
+                self._forget_command()
+                self.loop.restore(msgs.env_state_from(state))
+                request.reply = json.dumps({"stamp_ns": self.loop.obs_stamp, "task": self.env.task.name}).encode()
             elif request.kind == "state":
-                request.reply = msgs.sim_state(self.env, self.obs_stamp).SerializeToString()
+                request.reply = msgs.sim_state(self.env, self.loop.obs_stamp, self.loop.step_index).SerializeToString()
             else:
                 request.reply = json.dumps(self.describe()).encode()
         except Exception as exc:  # the caller hears why instead of waiting for a timeout
@@ -141,25 +196,30 @@ class RobotNode:
             "cameras": list(self.config.cameras),
             "model_xml": self.env.scene.xml,
             "task_yaml": dump_yaml(task),
-            "stamp_ns": self.obs_stamp,
+            "stamp_ns": self.loop.obs_stamp,
+            "commanders": len(self._commanders),
+            "command_timeout": self.config.command_timeout,
+            "variant": self.config.variant or "",
         }
 
     # --- the loop --------------------------------------------------------------------------
     def _reset(self, seed: int) -> None:
-        self.env.reset(seed)
-        # The new episode's first samples get a stamp of their own: at the old clock they would share it with
-        # the last samples of what was reset, and a recorder starting at the reset's stamp would take both.
-        self.clock_ns += self._per_state * self._dt_ns
-        with self._lock:
-            self._latest = None  # a command for the previous episode must not move the new one
+        if self.config.variant:  # the variant's scene is drawn from the reset's seed
+            task, env_config = apply_variant(self._task, self._env_config, self.config.variant, seed=seed)
+            self.env.close()
+            self.loop.env = PandaEnv(task, env_config)
+        self._forget_command()
+        self.loop.reset(seed)
         self.stats.resets += 1
-        self._publish_state()
-        self._publish_observation()
+
+    def _forget_command(self) -> None:
+        with self._wake:
+            self._latest = None  # a command for the previous episode must not move the new one
 
     def run(self, stop: threading.Event) -> None:
-        """Reset with the configured seed, then step in real time (scaled by ``speed``) until ``stop`` is set,
-        answering services between steps. Everything that renders runs here: a GL context belongs to the thread
-        that made it."""
+        """Reset with the configured seed, then step (paced by ``speed``, in lock-step while a commander is
+        attached) until ``stop`` is set, answering services between steps. Everything that renders runs here:
+        a GL context belongs to the thread that made it."""
         try:
             self._reset(self.config.seed)
             self._loop(stop)
@@ -175,75 +235,82 @@ class RobotNode:
             self.env.close()  # the renderer, from the thread that made its context
 
     def _loop(self, stop: threading.Event) -> None:
-        period_ns = self.env.substeps * self._dt_ns
-        wall0, sim0 = time.monotonic_ns(), self.clock_ns
+        wall0, sim0 = time.monotonic_ns(), self.loop.clock_ns
         while not stop.is_set():
-            while not self._requests.empty():
-                self._answer(self._requests.get())
-                wall0, sim0 = time.monotonic_ns(), self.clock_ns  # a reset takes time: do not rush to catch up
-            self.step()
+            if not self._requests.empty():
+                while not self._requests.empty():
+                    self._answer(self._requests.get())
+                wall0, sim0 = time.monotonic_ns(), self.loop.clock_ns  # a reset takes time: do not rush to catch up
+            ready, received = self._next_command(stop)
+            if not ready:
+                continue  # a service request (or stop) came first: serve it, then wait for the new observation
+            self._step(received)
             if self.config.speed > 0:
-                due = wall0 + (self.clock_ns - sim0) / self.config.speed
+                due = wall0 + (self.loop.clock_ns - sim0) / self.config.speed
                 wait = due - time.monotonic_ns()
                 if wait > 0:
                     stop.wait(wait / 1e9)
-                elif -wait > period_ns:
+                elif -wait > self.loop.period_ns:
                     self.stats.late_steps += 1
 
-    def step(self) -> None:
-        """One control period: apply the newest command (if any), simulate it, publish what happened."""
-        self._apply_latest_command()
-        for _ in range(self.env.substeps // self._per_state):
-            self.env.advance(self._per_state)
-            self.clock_ns += self._per_state * self._dt_ns
-            self._publish_state()
+    def _next_command(self, stop: threading.Event) -> tuple[bool, Received | None]:
+        """(ready to step, the command to apply). Free-running: the newest command not applied yet, if any. In
+        lock-step: the command answering the latest observation, waited for up to the timeout (None then: a
+        missed step); not ready when a service request or ``stop`` interrupts the wait."""
+        deadline = time.monotonic() + self.config.command_timeout
+        with self._wake:
+            while True:
+                latest = self._latest
+                fresh = latest is not None and (latest.publisher, latest.seq) != self._applied
+                if not self._commanders:
+                    return True, latest if fresh else None
+                if fresh and self._answers_latest(latest):
+                    return True, latest
+                if not self._requests.empty() or stop.is_set():
+                    return False, None
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    self._missed()
+                    return True, None
+                self._wake.wait(left)
+
+    def _answers_latest(self, received: Received) -> bool:
+        return to_ns(received.message.obs_stamp) == self.loop.obs_stamp  # type: ignore[union-attr]
+
+    def _missed(self) -> None:
+        self.stats.missed_steps += 1
+        text = (f"missed step: no command answered the observation at {self.loop.obs_stamp} within "
+                f"{self.config.command_timeout:g} s; stepped holding the last targets")  # fmt: skip
+        log = Log(level=Log.WARNING, message=text, name=MISSED_STEP)
+        self._publishers.put(f"{self.prefix}/log", builders.stamped(log, self.loop.obs_stamp))
+
+    def _step(self, received: Received | None) -> None:
+        command, obs_stamp, source = None, None, "teleop"
+        if received is not None:
+            self._applied = (received.publisher, received.seq)
+            message = received.message
+            if is_hold(message):  # type: ignore[arg-type]
+                self.stats.holds += 1
+            else:
+                try:
+                    command = Command.from_action(message)
+                except CommandError as exc:
+                    self.stats.commands_malformed += 1
+                    self.stats.last_error = f"{received.topic}: {exc}"
+                else:
+                    obs_stamp = to_ns(message.obs_stamp)  # type: ignore[union-attr]
+                    source = message.source or "teleop"  # type: ignore[union-attr]
+        accepted = self.loop.step(command, obs_stamp=obs_stamp, source=source)
+        if command is not None:
+            if accepted:
+                self.stats.commands_applied += 1
+            else:
+                self.stats.commands_rejected += 1
         self.stats.control_steps += 1
-        self._publish_observation()
-
-    def _apply_latest_command(self) -> None:
-        with self._lock:
-            received = self._latest
-        if received is None or (received.publisher, received.seq) == self._applied_seq:
-            return  # nothing new: the servos keep holding the last targets
-        self._applied_seq = (received.publisher, received.seq)
-        message = received.message
-        try:
-            command = msgs.command_from(message)
-        except ValueError as exc:
-            self.stats.commands_malformed += 1
-            self.stats.last_error = f"{received.topic}: {exc}"
-            return
-        if self.env.apply(command):
-            self.stats.commands_applied += 1
-        else:
-            self.stats.commands_rejected += 1
-        obs_stamp = to_ns(message.obs_stamp)  # type: ignore[union-attr]
-        source = message.source or "teleop"  # type: ignore[union-attr]
-        self._put("action", msgs.action(command, self.clock_ns, obs_stamp, source))
-
-    def _publish_state(self) -> None:
-        self._put("joint_states", msgs.joint_states(self.env, self.clock_ns))
-        self._put("gripper", msgs.gripper_state(self.env, self.clock_ns))
-
-    def _publish_observation(self) -> None:
-        stamp = self.obs_stamp = self.clock_ns
-        self._put("ee_pose", msgs.ee_pose(self.env, stamp))
-        self._put("object_states", msgs.object_states(self.env, stamp))
-        self._put("task_status", msgs.task_status(self.env, stamp))
-        self._put("sim_state", msgs.sim_state(self.env, stamp))
-        frames = {camera: self.env.render(camera) for camera in self.config.cameras}
-        self._put("tf", msgs.frame_transforms(self.env, frames, stamp))
-        for camera, frame in frames.items():
-            for topic, message in msgs.camera_messages(
-                self.prefix, camera, frame, stamp, jpeg=self.config.jpeg
-            ).items():
-                self._publishers.put(topic, message)
-
-    def _put(self, stream: str, message: Message) -> None:
-        self._publishers.put(f"{self.prefix}/{stream}", message)
 
     def close(self) -> None:
         self._subscriber.close()
+        self._liveliness.undeclare()
         for service in self._services:
             service.close()
         self._schemas.close()

@@ -17,7 +17,6 @@ from ..schemas import builders as build
 from ..schemas import codec
 from ..schemas.messages import MESSAGE_TYPES
 from . import panda
-from .controller import Command
 from .env import EnvState, PandaEnv
 from .world.cameras import CameraFrame
 
@@ -71,13 +70,15 @@ def task_status(env: PandaEnv, stamp: int) -> Message:
     return build.task_status(env.task.name, env.goal_values(), stamp)
 
 
-def sim_state(env: PandaEnv, stamp: int) -> Message:
+def sim_state(env: PandaEnv, stamp: int, step: int = 0) -> Message:
+    """The exact simulator state; ``step`` counts the control steps since the episode began."""
     state = env.get_state()
     msg = SimState(
         qpos=codec.tensor(env.data.qpos),
         qvel=codec.tensor(env.data.qvel),
         act=codec.tensor(env.data.act),
         time=float(env.data.time),
+        step=step,
     )
     msg.extra[_MUJOCO_STATE].CopyFrom(codec.tensor(state.mujoco))
     msg.extra["joint_target"].CopyFrom(codec.tensor(state.joint_target))
@@ -95,17 +96,6 @@ def env_state_from(msg: Message) -> EnvState:
         codec.array(extra["joint_target"]).astype(float),
         float(codec.array(extra["finger_target"])[0]),
     )
-
-
-def action(command: Command, stamp: int, obs_stamp: int, source: str) -> Message:
-    return build.make_action(
-        command.space, command.values, command.gripper, stamp=stamp, obs_stamp=obs_stamp, source=source
-    )
-
-
-def command_from(msg: Message) -> Command:
-    """The controller command an ``Action`` message asks for (its shape is checked by ``Command``)."""
-    return Command(msg.space, np.asarray(msg.values, dtype=float), float(msg.gripper))  # type: ignore[attr-defined]
 
 
 def camera_messages(

@@ -47,9 +47,8 @@ def run_task(task: str, config: str, args: argparse.Namespace, record: list[str]
     demos = args.work / task / "demos"
     have = len(list(demos.glob("*.mcap"))) if demos.exists() else 0
     if have < args.demos:
-        # Four times real time, not as fast as possible (--speed 0): there the robot steps on before the expert's
-        # answer arrives, every action lands a step late, and the expert's corrections overshoot back and forth.
-        reel("record", "--task", task, "--device", "scripted", "--episodes", str(args.demos - have), "--speed", "4",
+        # at the default speed: the robot steps in lock-step with the expert, as fast as both go
+        reel("record", "--task", task, "--device", "scripted", "--episodes", str(args.demos - have),
              "--seed", str(have), "--out", str(demos), *record)  # fmt: skip
     run = args.work / task / f"{name}-{args.steps}"
     settings = [f"data={demos}", f"out={run}", f"optim.steps={args.steps}", f"optim.lr={args.lr}", *args.set]

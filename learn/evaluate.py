@@ -19,12 +19,12 @@ import cv2
 import numpy as np
 import torch
 
-from roboreel.control.controller import Command
 from roboreel.control.env import EnvConfig, PandaEnv
 from roboreel.control.policy import Policy, load_policy
 from roboreel.control.tasks.registry import get_task
 from roboreel.control.tasks.variants import apply_variant
 from roboreel.replay.rollout import record_rollout
+from roboreel.schemas.command import Command
 from roboreel.schemas.episode_meta import EpisodeMetadata, new_episode_id
 
 from .acting import Actor, latest_checkpoint, load_actor

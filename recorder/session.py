@@ -9,6 +9,13 @@ and publishes the command on ``<robot>/command`` with the observation's stamp as
 expert, or an earlier episode; whatever it is, it answers the ``Operator`` protocol.
 The operator ends an episode: success, failure, discard (deleted), or the step budget
 runs out (a failure, kept and labelled).
+
+The session is the robot's commander (ARCHITECTURE.md, lock-step): it declares a liveliness
+token the robot sees, and answers every observation, with the operator's command or with a
+``hold``, so the robot steps as soon as the answer is there and never before. An operator
+that only judges (``answers = False``: an evaluation, where a policy node commands the robot)
+makes the session a witness instead: it neither declares a token nor sends anything, and
+counts the robot's own steps.
 """
 
 from __future__ import annotations
@@ -22,11 +29,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import zenoh
 
 from ..schemas import codec
-from ..schemas.builders import make_action
+from ..schemas.command import Command, commander_key, hold
 from ..schemas.episode_meta import EpisodeMetadata
 from ..schemas.operator import Observation, Operator
 from ..schemas.transport import Publishers, Received, Subscriber, TransportError, call
@@ -36,6 +42,8 @@ from .recorder_node import EpisodeCounts, RecorderNode
 SERVICE_TIMEOUT = 120.0
 #: Seconds an observation waits for its task status, which travels on a topic of its own.
 STATUS_GRACE = 0.1
+#: Seconds the session waits for the robot to see it as its commander (a liveliness token takes a moment to travel).
+ATTACH_TIMEOUT = 5.0
 
 
 @dataclass(frozen=True)
@@ -90,6 +98,11 @@ class RecordingSession:
             Subscriber(session, f"{prefix}/{stream}", self._on_observation, queue_size=64)
             for stream in ("sim_state", "task_status")
         ]
+        self.answers = getattr(operator, "answers", True)
+        self._token = (
+            session.liveliness().declare_token(commander_key(prefix, uuid.uuid4().hex)) if self.answers else None
+        )
+        self._attached = not self.answers
 
     def _on_observation(self, received: Received) -> None:
         with self._fresh:
@@ -146,8 +159,19 @@ class RecordingSession:
     def run(self) -> list[EpisodeResult]:
         return [self.record_episode(self.config.seed + i) for i in range(self.config.episodes)]
 
-    def record_episode(self, seed: int) -> EpisodeResult:
+    def _attach(self) -> dict:
+        """The robot's description, once it counts this session among its commanders (a robot that does not
+        count them is driven as it is)."""
+        deadline = time.monotonic() + ATTACH_TIMEOUT
         info = self._call("info")
+        while not self._attached and info.get("commanders", 1) < 1 and time.monotonic() < deadline:
+            time.sleep(0.01)
+            info = self._call("info")
+        self._attached = True
+        return info
+
+    def record_episode(self, seed: int) -> EpisodeResult:
+        info = self._attach()
         meta = EpisodeMetadata(
             episode_id=episode_id_for(info["task"], seed),
             task_id=info["task"],
@@ -185,17 +209,20 @@ class RecordingSession:
 
     def _drive(self, result: EpisodeResult, reset_stamp: int) -> str:
         """Observation, decision, command, until the operator ends the episode; returns the ending event."""
-        answered = None
-        for step in range(self.config.max_steps):
+        answered, step = None, 0
+        while step < self.config.max_steps:
             observation = self._next_observation(reset_stamp, answered, step)
             answered, stamp = observation.key, observation.stamp
             decision = self.operator.act(observation)
             if decision.teleop is not None:
                 codec.set_ns(decision.teleop.timestamp, time.time_ns())  # type: ignore[attr-defined]
                 self._publishers.put("teleop/command", decision.teleop)
-            if decision.command is not None:
+            if self.answers:
                 self._send(decision.command, stamp)
-            result.steps = step + 1
+                step += 1
+            else:  # a witness may see fewer observations than the robot steps: count the robot's
+                step = int(observation.sim_state.step)  # type: ignore[attr-defined]
+            result.steps = step
             if self._on_step is not None:
                 self._on_step(result, self.recorder)
             if decision.event == "save":
@@ -216,13 +243,18 @@ class RecordingSession:
         )
         self.saved.append(self.recorder.save_ring(meta))
 
-    def _send(self, command: tuple[str, np.ndarray, float], obs_stamp: int) -> None:
-        space, values, gripper = command
-        source = self.operator.source
-        msg = make_action(space, values, gripper, stamp=time.time_ns(), obs_stamp=obs_stamp, source=source)
+    def _send(self, command: Command | None, obs_stamp: int) -> None:
+        """The answer to the observation at ``obs_stamp``: the operator's command, or a hold."""
+        source, stamp = self.operator.source, time.time_ns()
+        if command is None:
+            msg = hold(stamp=stamp, obs_stamp=obs_stamp, source=source)
+        else:
+            msg = command.to_action(stamp=stamp, obs_stamp=obs_stamp, source=source)
         self._publishers.put(f"{self.config.robot}/command", msg)
 
     def close(self) -> None:
+        if self._token is not None:
+            self._token.undeclare()
         for sub in self._subscribers:
             sub.close()
         self._publishers.close()

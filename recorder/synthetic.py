@@ -21,6 +21,7 @@ import numpy as np
 
 from roboreel.schemas import builders as build
 from roboreel.schemas import codec
+from roboreel.schemas.command import Command
 from roboreel.schemas.episode_meta import EpisodeMetadata
 from roboreel.schemas.messages import JointStates, PoseInFrame, SimState
 
@@ -93,8 +94,8 @@ def _control_messages(t: float, stamp: int, obs_stamp: int, spec: SyntheticSpec,
     )
     cube = (0.5, 0.0, 0.02 + (0.1 if success else 0.0), 1.0, 0.0, 0.0, 0.0)
     return {
-        f"{spec.robot}/action": build.make_action(
-            "ee_delta", values, gripper, stamp=stamp, obs_stamp=obs_stamp, source="scripted"
+        f"{spec.robot}/action": Command("ee_delta", np.asarray(values, dtype=float), gripper).to_action(
+            stamp=stamp, obs_stamp=obs_stamp, source="scripted"
         ),
         f"{spec.robot}/sim_state": build.stamped(sim, stamp),
         f"{spec.robot}/object_states": build.object_states({"cube_1": cube}, stamp),

@@ -1,5 +1,5 @@
-"""The actions an episode recorded: for replaying them (``reel record --device replay:EPISODE``), and how late
-the robot applied them."""
+"""The actions an episode recorded: for replaying them (``reel record --device replay:EPISODE``), how late the
+robot applied them, and the lock-steps it missed."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import numpy as np
 from google.protobuf.message import Message
 
 from ..schemas.codec import to_ns
+from ..schemas.command import MISSED_STEP
 from ..schemas.episode_meta import EpisodeMetadata
 from .episode_reader import EpisodeReader
 
@@ -39,6 +40,16 @@ def late_actions(path: str | Path, topic: str = "panda/action") -> tuple[int, in
     answered = np.array([to_ns(a.obs_stamp) for a in actions], dtype=np.int64)
     period = float(np.median(np.diff(applied)))
     return int(np.count_nonzero(applied - answered >= period / 2)), len(actions)
+
+
+def missed_steps(path: str | Path, robot: str = "panda") -> int:
+    """How many control steps the robot took in lock-step without an answer to its observation (it held its
+    targets after the timeout and wrote a ``<robot>/log`` line named ``lockstep/missed``)."""
+    topic = f"{robot}/log"
+    with EpisodeReader(path) as reader:
+        if topic not in {t.topic for t in reader.topics()}:
+            return 0
+        return sum(record.message.name == MISSED_STEP for record in reader.messages([topic]))
 
 
 def _actions(path: str | Path, topic: str) -> tuple[list[Message], EpisodeMetadata | None]:

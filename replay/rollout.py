@@ -72,7 +72,7 @@ def record_rollout(
         while taken < max_steps and not env.success():
             command = policy.act(env.observe())
             env.apply(command)
-            action = msgs.action(command, clock, clock, "policy")
+            action = command.to_action(stamp=clock, obs_stamp=clock, source="policy")
             output = PolicyOutput(skill_index=-1)
             output.action.CopyFrom(action)
             output.obs_stamp.CopyFrom(action.obs_stamp)

@@ -120,10 +120,14 @@ def quaternion_wxyz(rotation: np.ndarray) -> np.ndarray:
     return quat
 
 
-def rotation_matrix(wxyz: Sequence[float]) -> np.ndarray:
-    """The 3x3 rotation of a quaternion (w, x, y, z): the inverse of ``quaternion_wxyz``."""
-    matrix = np.zeros(9)
-    mujoco.mju_quat2Mat(matrix, np.asarray(wxyz, dtype=float))
+def quat_to_matrix(wxyz: Sequence[float]) -> np.ndarray:
+    """The 3x3 rotation of a quaternion (w, x, y, z), which need not be normalised: the inverse of
+    ``quaternion_wxyz``. MuJoCo's two calls take a tenth of numpy's norm and division on four numbers, and the
+    controller calls this once per ``ee_pose`` command."""
+    unit = np.array(wxyz, dtype=float)
+    mujoco.mju_normalize4(unit)
+    matrix = np.empty(9)
+    mujoco.mju_quat2Mat(matrix, unit)
     return matrix.reshape(3, 3)
 
 
@@ -154,13 +158,4 @@ def task_status(task_id: str, goal: Mapping[str, bool], stamp: int) -> Message:
     msg = TaskStatus(task_id=task_id, success=all(goal.values()))
     for predicate, value in goal.items():
         msg.predicates.add(predicate=predicate, value=bool(value))
-    return stamped(msg, stamp)
-
-
-def make_action(
-    space: str, values: Sequence[float], gripper: float, *, stamp: int, obs_stamp: int, source: str
-) -> Message:
-    """An action in ``space`` answering the observation stamped ``obs_stamp`` (both int ns)."""
-    msg = Action(space=space, values=[float(v) for v in values], gripper=float(gripper), source=source)
-    codec.set_ns(msg.obs_stamp, obs_stamp)
     return stamped(msg, stamp)

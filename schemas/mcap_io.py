@@ -86,4 +86,3 @@ def add_messages(writer: McapWriter, messages: Sequence[PendingMessage]) -> None
     stats.message_start_time = first if stats.message_count == 0 else min(stats.message_start_time, first)
     stats.message_end_time = max(stats.message_end_time, last)
     stats.message_count += len(messages)
-

@@ -11,8 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
-import numpy as np
 from google.protobuf.message import Message
+
+from .command import Command
 
 #: Events an operator can raise: the first three end the episode, "save" writes the ring buffer.
 EVENTS = ("success", "failure", "discard", "save")
@@ -33,7 +34,7 @@ class Observation:
 class Decision:
     """What the operator does at one observation."""
 
-    command: tuple[str, np.ndarray, float] | None = None  # (action space, values, gripper); None: hold
+    command: Command | None = None  # None: hold the last targets
     teleop: Message | None = None  # the raw device input, recorded on teleop/command
     event: str | None = None  # one of EVENTS
     reason: str = ""  # why, for a failure

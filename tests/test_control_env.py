@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from roboreel.control.controller import Command
 from roboreel.control.env import EnvConfig, PandaEnv
 from roboreel.control.tasks.builtin import BUILTIN, SUITES
 from roboreel.control.tasks.registry import get_task
 from roboreel.control.tasks.sampling import LayoutError
 from roboreel.control.tasks.spec import TaskSpecError
+from roboreel.schemas.command import Command
 
 DATA = Path(__file__).parent / "data" / "tasks"
 SEEDS = 20

@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 from roboreel.control import panda
-from roboreel.control.controller import Command, JointImpedanceController
+from roboreel.control.controller import JointImpedanceController
 from roboreel.control.panda import PandaKinematics
 from roboreel.control.safety import SafetyFilter, SafetyLimits
 from roboreel.control.world.robot import RobotNames, add_panda, joint_addresses
+from roboreel.schemas.command import Command
 
 BASE = (-0.56, 0.0, 0.8)
 

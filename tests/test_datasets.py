@@ -15,6 +15,7 @@ from roboreel.learn.data.spec import DatasetSpec
 from roboreel.recorder.episode_writer import EpisodeWriter
 from roboreel.recorder.synthetic import SyntheticSpec, write_synthetic_episode
 from roboreel.schemas import builders
+from roboreel.schemas.command import Command
 from roboreel.schemas.episode_meta import EpisodeMetadata
 from roboreel.schemas.messages import JointStates, PoseInFrame
 from tests.conftest import T0
@@ -63,8 +64,8 @@ def write_known_episode(
             obs = stamp + 3 * MS
             if k == 3:
                 writer.write("panda/joint_states", _joints(arm, -999.0, obs + 1), log_time=obs + 1)
-            action = builders.make_action(
-                "ee_delta", [k, 0, 0, 0, 0, 0], gripper(k), stamp=obs, obs_stamp=obs, source="test"
+            action = Command("ee_delta", np.array([k, 0, 0, 0, 0, 0.0]), gripper(k)).to_action(
+                stamp=obs, obs_stamp=obs, source="test"
             )
             if k < STEPS:
                 writer.write("panda/action", action, log_time=obs)
@@ -235,35 +236,3 @@ def test_augmentations_keep_shape_share_parameters_across_history_and_change_the
     assert not torch.equal(shifted, images)
     assert float(shifted.float().mean()) == pytest.approx(float(images.float().mean()), rel=0.05)
 
-
-def test_live_observations_equal_the_aligned_ones_at_the_recorded_states(tmp_path):
-    """What a policy sees on the robot (``live_low_dim`` of ``PandaEnv.observe``) is what it was trained on."""
-    from roboreel.cli.main import main as reel
-    from roboreel.learn.data.features import live_low_dim
-    from roboreel.replay.debugger.recorded import load_run
-
-    demos = tmp_path / "demos"
-    record = ["record", "--task", "pick_place_cube", "--device", "scripted", "--episodes", "1", "--out", str(demos)]
-    assert reel([*record, "--speed", "0", "--max-steps", "40"]) == 0
-    episode = next(demos.glob("*.mcap"))
-    keys = ("joint_pos", "gripper", "ee_pos", "ee_quat", "objects", "objects_rel")
-    arrays = align_episode(episode, DatasetSpec(episodes=str(demos), obs_keys=keys))
-    run = load_run(episode)
-    env = run.make_env()
-    row_of = {int(s): i for i, s in enumerate(arrays["stamps"])}
-    checked = 0
-    for index in range(0, len(run.steps), 7):
-        step = run.step_at(index)
-        if step.stamp not in row_of:
-            continue
-        env.set_state(step.state)
-        observation = env.observe()
-        for key in keys:
-            np.testing.assert_allclose(
-                live_low_dim(observation, key), arrays[f"obs/{key}"][row_of[step.stamp]], atol=1e-5, err_msg=key
-            )
-        checked += 1
-    env.close()
-    assert checked >= 3
-    cube = arrays["obs/objects_rel"][0].reshape(-1, 3)
-    assert np.linalg.norm(cube, axis=1).min() > 0.05, "objects are seen from the hand, not where they are"

@@ -91,7 +91,7 @@ def test_record_in_one_process_writes_checked_successful_episodes(tmp_path, caps
 def test_late_actions_are_those_applied_a_control_period_after_what_they_answer(tmp_path):
     from roboreel.recorder.episode_writer import EpisodeWriter
     from roboreel.replay.actions import late_actions
-    from roboreel.schemas.builders import make_action
+    from roboreel.schemas.command import Command
     from roboreel.schemas.episode_meta import EpisodeMetadata
 
     writer = EpisodeWriter(tmp_path, EpisodeMetadata(episode_id="lag", task_id=TASK))
@@ -99,7 +99,7 @@ def test_late_actions_are_those_applied_a_control_period_after_what_they_answer(
     for k in range(20):
         applied = t0 + k * period
         lag = period if k % 4 == 0 else 2_000_000  # every fourth one answers the observation before the last
-        action = make_action("ee_delta", [0.0] * 6, -1.0, stamp=applied, obs_stamp=applied - lag, source="test")
+        action = Command("ee_delta", np.zeros(6), -1.0).to_action(stamp=applied, obs_stamp=applied - lag, source="test")
         writer.write("panda/action", action, log_time=applied)
     assert late_actions(writer.close("success")) == (5, 20)
 

@@ -6,7 +6,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from ..controller import Command
+from ...schemas.command import Command
 from ..world.fixtures import BAR_RADIUS, BAR_STANDOFF
 from ..world.parts import Articulation
 from .context import SkillContext, SkillFailed, horizontal_grasp

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from ..controller import Command
+from ...schemas.command import Command
 from ..env import PandaEnv
 
 #: Fraction of a commanded ee_delta the impedance-servoed TCP covers per step (the servos lag the targets).

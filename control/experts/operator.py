@@ -14,9 +14,9 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from ...schemas.command import Command
 from ...schemas.messages import MESSAGE_TYPES
 from ...schemas.operator import Decision, Observation
-from ..controller import Command
 from ..env import PandaEnv
 from ..state_messages import env_state_from
 from ..tasks.registry import get_task
@@ -64,7 +64,7 @@ class ExpertOperator:
             else:
                 if observation.step >= self.budget:
                     return Decision(event="failure", reason=f"the expert ran out of steps ({self.budget})")
-                return Decision((command.space, command.values, command.gripper), self._teleop((), command.gripper))
+                return Decision(command, self._teleop((), command.gripper))
         status = observation.task_status
         if status is None:
             return Decision()  # no verdict on this observation: the confirming steps count only those with one

@@ -13,8 +13,8 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from ...schemas.command import Command
 from .. import panda
-from ..controller import Command
 from ..tasks.predicates import Area, Site, drawer_of, resting_point
 from ..world.parts import Articulation, Part
 from .context import SkillContext, SkillFailed, raised, yaw_of

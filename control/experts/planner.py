@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..controller import Command
+from ...schemas.command import Command
 from ..env import PandaEnv
 from ..tasks.builtin import KITCHEN_PLAN
 from ..tasks.predicates import PredicateEvaluator, drawer_of, resolve_articulation, resolve_place

@@ -15,12 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from roboreel.control.controller import Command
 from roboreel.control.env import EnvState, PandaEnv
-from roboreel.control.state_messages import command_from, env_state_from
+from roboreel.control.state_messages import env_state_from
 from roboreel.control.tasks.loader import load_task_file
 from roboreel.control.tasks.spec import TaskSpec
 from roboreel.schemas.codec import to_ns
+from roboreel.schemas.command import Command
 from roboreel.schemas.episode_meta import EpisodeMetadata
 
 from ..episode_reader import EpisodeReader
@@ -90,7 +90,7 @@ def load_run(path: str | Path) -> RecordedRun:
             if step is None:
                 continue  # not at a control step (e.g. an action applied after the last state)
             if m.topic == actions_topic:
-                step.actions.append(command_from(m.message))
+                step.actions.append(Command.from_action(m.message))
             elif m.topic.endswith("/ee_pose"):
                 p = m.message.pose.position
                 step.ee = np.array([p.x, p.y, p.z])

@@ -12,7 +12,7 @@ from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
 DESCRIPTOR: _descriptor.FileDescriptor
 
 class SimState(_message.Message):
-    __slots__ = ("timestamp", "qpos", "qvel", "act", "time", "extra")
+    __slots__ = ("timestamp", "qpos", "qvel", "act", "time", "extra", "step")
     class ExtraEntry(_message.Message):
         __slots__ = ("key", "value")
         KEY_FIELD_NUMBER: _ClassVar[int]
@@ -26,13 +26,15 @@ class SimState(_message.Message):
     ACT_FIELD_NUMBER: _ClassVar[int]
     TIME_FIELD_NUMBER: _ClassVar[int]
     EXTRA_FIELD_NUMBER: _ClassVar[int]
+    STEP_FIELD_NUMBER: _ClassVar[int]
     timestamp: _timestamp_pb2.Timestamp
     qpos: _tensor_pb2.Tensor
     qvel: _tensor_pb2.Tensor
     act: _tensor_pb2.Tensor
     time: float
     extra: _containers.MessageMap[str, _tensor_pb2.Tensor]
-    def __init__(self, timestamp: _Optional[_Union[datetime.datetime, _timestamp_pb2.Timestamp, _Mapping]] = ..., qpos: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., qvel: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., act: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., time: _Optional[float] = ..., extra: _Optional[_Mapping[str, _tensor_pb2.Tensor]] = ...) -> None: ...
+    step: int
+    def __init__(self, timestamp: _Optional[_Union[datetime.datetime, _timestamp_pb2.Timestamp, _Mapping]] = ..., qpos: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., qvel: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., act: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., time: _Optional[float] = ..., extra: _Optional[_Mapping[str, _tensor_pb2.Tensor]] = ..., step: _Optional[int] = ...) -> None: ...
 
 class ObjectState(_message.Message):
     __slots__ = ("name", "pose")
