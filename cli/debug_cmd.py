@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 from rich.progress import Progress
 
-from roboreel.replay.debugger.against_policy import compare_policy
-from roboreel.replay.debugger.branch import branch
-from roboreel.replay.debugger.recorded import load_run
-from roboreel.replay.debugger.resim import resimulate
+from roboreel.control.debugger.against_policy import compare_policy
+from roboreel.control.debugger.branch import branch
+from roboreel.control.debugger.recorded import load_run
+from roboreel.control.debugger.resim import resimulate
 from roboreel.replay.debugger.stepper import Stepper
 from roboreel.replay.episode_reader import EpisodeReader
 
@@ -60,7 +60,7 @@ def run_debug(args: argparse.Namespace) -> int:
     run = load_run(args.episode)
     if args.resim:
         return _resim(run, args)
-    from roboreel.learn.evaluate import policy_from  # torch: only when a policy is asked for
+    from roboreel.learn.robot_policy import policy_from  # torch: only when a policy is asked for
 
     policy = policy_from(args.policy)
     if args.branch is not None:
@@ -118,10 +118,8 @@ def _compare(run, policy, args) -> int:
 
 def _branch(run, policy, args) -> int:
     out = args.out or run.path.parent
-    with Progress(console=console, transient=True) as progress:
-        bar = progress.add_task(f"branching from step {args.branch}", total=args.max_steps)
-        result = branch(run, args.branch, policy, out, policy_name=args.policy, max_steps=args.max_steps,
-                        progress=lambda n: progress.advance(bar, n))  # fmt: skip
+    with console.status(f"branching from step {args.branch} (at most {args.max_steps} steps)"):
+        result = branch(run, args.branch, policy, out, policy_name=args.policy, max_steps=args.max_steps)
     outcome = "success" if result.success else "failure"
     console.print(
         f"branch {result.path} ({outcome} after {result.steps} steps), parent {run.path.name} step {args.branch}"

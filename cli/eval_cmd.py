@@ -7,9 +7,11 @@ from pathlib import Path
 
 from rich.progress import Progress
 
+from roboreel.control.tasks.builtin import SUITES
 from roboreel.control.tasks.variants import VARIANTS
-from roboreel.learn.evaluate import evaluate
+from roboreel.learn.evaluate import Evaluation, SuiteEvaluation, evaluate, evaluate_suite
 
+from .node_cmd import add_zenoh_arguments
 from .render import console, table
 
 
@@ -24,35 +26,55 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     cmd = subparsers.add_parser(
         "eval",
         help="evaluate a trained policy in closed loop; every rollout is recorded as an episode",
-        description="Roll a trained policy out in the simulator through the same controller (20 Hz), from seeded "
-        "resets: EPISODES rollouts per seed, each recorded under RUN/eval/TASK/seed-S/ (source policy, with the "
-        "policy's outputs). Prints the success rate per seed and mean ± std, and writes them as CSV and Markdown "
-        "in RUN/eval/.",
+        description="Roll a trained policy out through the robot loop every run uses: a robot node (in this process, "
+        "or with --robot-remote a `reel robot` reached through the router) in lock-step with the policy running "
+        "as a node, from seeded resets: EPISODES rollouts per seed, each recorded under RUN/eval/TASK/seed-S/ "
+        "(source policy, with the policy's outputs). Prints the success rate per seed and mean ± std, and writes "
+        "them as CSV and Markdown in RUN/eval/. A suite (--task suite_goal) evaluates each of its tasks and "
+        "writes the per-task table too.",
     )
     cmd.add_argument(
         "run_dir", type=Path, metavar="RUN", help="a training run directory (its latest checkpoint) or a checkpoint"
     )
-    cmd.add_argument("--task", required=True, help="built-in task name or task file")
+    cmd.add_argument("--task", required=True, help=f"built-in task name, task file, or suite ({', '.join(SUITES)})")
     cmd.add_argument("--variant", choices=VARIANTS, help="evaluate under a task variant")
     cmd.add_argument("--episodes", type=int, default=50, help="rollouts per seed (default 50)")
     cmd.add_argument("--seeds", type=_seeds, default=(0, 1, 2), help="evaluation seeds (default 0,1,2)")
     cmd.add_argument("--max-steps", type=int, default=400, help="control steps before a rollout fails")
     cmd.add_argument("--json", action="store_true", help="print the result as JSON")
+    cmd.add_argument(
+        "--robot-remote",
+        action="store_true",
+        help="evaluate against a `reel robot --task TASK` node running elsewhere (through the router)",
+    )
+    add_zenoh_arguments(cmd)
     cmd.set_defaults(run=run_eval)
 
 
 def run_eval(args: argparse.Namespace) -> int:
+    tasks = len(SUITES.get(args.task, [args.task]))
+    options = {"seeds": args.seeds, "episodes": args.episodes, "variant": args.variant, "max_steps": args.max_steps,
+               "remote": args.robot_remote, "router": args.router, "zenoh_config": args.zenoh_config}  # fmt: skip
     with Progress(console=console, transient=True) as progress:
-        bar = progress.add_task(f"evaluating on {args.task}", total=args.episodes * len(args.seeds))
-        result = evaluate(args.run_dir, args.task, seeds=args.seeds, episodes=args.episodes, variant=args.variant,
-                          max_steps=args.max_steps, progress=lambda n: progress.advance(bar, n))  # fmt: skip
+        bar = progress.add_task(f"evaluating on {args.task}", total=args.episodes * len(args.seeds) * tasks)
+        options["progress"] = lambda n: progress.advance(bar, n)
+        if args.task in SUITES:
+            result: Evaluation | SuiteEvaluation = evaluate_suite(args.run_dir, args.task, **options)
+        else:
+            result = evaluate(args.run_dir, args.task, **options)
     csv_path, md_path = result.write_tables()
     if args.json:
         print(result.to_json())
         return 0
-    rows = [(s.seed, f"{s.success_rate:.0%}", f"{s.successes}/{s.episodes}") for s in result.per_seed]
-    rows.append(("mean ± std", f"{result.success_rate:.1%} ± {result.std:.1%}", ""))
-    name = args.task + (f" ({args.variant})" if args.variant else "")
-    console.print(table(f"{args.run_dir}: {name}", ["seed", "success rate", "successes"], rows, right=["success rate"]))
+    if isinstance(result, SuiteEvaluation):
+        rows = [(t.task, f"{t.success_rate:.1%} ± {t.std:.1%}") for t in result.tasks]
+        rows.append(("mean over tasks", f"{result.success_rate:.1%}"))
+        console.print(table(f"{args.run_dir}: {args.task}", ["task", "success rate"], rows, right=["success rate"]))
+    else:
+        rows = [(s.seed, f"{s.success_rate:.0%}", f"{s.successes}/{s.episodes}") for s in result.per_seed]
+        rows.append(("mean ± std", f"{result.success_rate:.1%} ± {result.std:.1%}", ""))
+        name = args.task + (f" ({args.variant})" if args.variant else "")
+        columns = ["seed", "success rate", "successes"]
+        console.print(table(f"{args.run_dir}: {name}", columns, rows, right=["success rate"]))
     console.print(f"rollouts in {args.run_dir / 'eval' / args.task}; tables {csv_path}, {md_path}")
     return 0

@@ -18,6 +18,7 @@ COMMANDS = {
     "task": "task_cmd",
     "router": "node_cmd",
     "robot": "node_cmd",
+    "policy": "node_cmd",
     "record": "record_cmd",
     "replay": "replay_cmd",
     "record-video": "video_cmd",

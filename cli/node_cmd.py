@@ -1,4 +1,4 @@
-"""``reel router`` and ``reel robot``: the nodes a lab starts as their own processes."""
+"""``reel router``, ``reel robot`` and ``reel policy``: the nodes a lab starts as their own processes."""
 
 from __future__ import annotations
 
@@ -92,6 +92,22 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     add_zenoh_arguments(robot)
     robot.set_defaults(run=run_robot)
 
+    policy = subparsers.add_parser(
+        "policy",
+        help="run a trained policy as a node: the robot's topics in, commands out",
+        description="Run a policy as a Zenoh node until Ctrl-C: it reads the robot's topics, answers every "
+        "observation with a command on <robot>/command (and what the policy produced on <robot>/policy_output), "
+        "and declares itself the robot's commander, so a `reel robot` steps in lock-step with it. An observation "
+        "with sim_state.step 0 begins an episode (the policy is reset with the task's instruction).",
+    )
+    policy.add_argument(
+        "policy", metavar="RUN", help="a training run or checkpoint directory, zero, or constant:dx,...,gripper"
+    )
+    policy.add_argument("--robot", default="panda", help="topic prefix of the robot (default panda)")
+    policy.add_argument("--duration", type=float, help="stop after this many seconds (default: run until Ctrl-C)")
+    add_zenoh_arguments(policy)
+    policy.set_defaults(run=run_policy)
+
 
 def _wait(duration: float | None) -> None:
     """Block for ``duration`` seconds, or until Ctrl-C (which the caller's finally clause turns into a clean stop)."""
@@ -130,4 +146,25 @@ def run_robot(args: argparse.Namespace) -> int:
         row = (s.control_steps, s.commands_applied, s.holds, s.commands_rejected, s.commands_malformed,
                s.missed_steps, s.late_steps, s.resets)  # fmt: skip
         console.print(table(f"robot {args.robot}", columns, [row]))
+    return 0
+
+
+def run_policy(args: argparse.Namespace) -> int:
+    from roboreel.control.policy_node import PolicyNode
+    from roboreel.learn.robot_policy import policy_from  # torch: only for this command
+
+    policy = policy_from(args.policy)
+    session = node_session(args.zenoh_config, args.router)
+    node = PolicyNode(session, policy, robot=args.robot)
+    console.print(f"policy {args.policy} commanding {args.robot} (connected to {args.router}); Ctrl-C stops it")
+    try:
+        _wait(args.duration)
+    finally:
+        node.close()
+        session.close()
+        s = node.stats
+        act_ms = s.act_ns / max(1, s.answered) / 1e6
+        row = (s.answered, s.episodes, s.failures, f"{act_ms:.2f}", s.last_error or "-")
+        console.print(table(f"policy {args.policy}", ["answered", "episodes", "failures", "ms per act", "last error"],
+                            [row]))  # fmt: skip
     return 0

@@ -55,6 +55,7 @@ class RobotLoop:
         self.clock_ns = time.time_ns() if clock_ns is None else clock_ns
         self.obs_stamp = self.clock_ns  # the stamp of the latest observation: a command answering it carries it
         self.step_index = 0  # control steps since the episode began
+        self.succeeded = False  # whether the latest observation's task status says the goal holds
 
     @property
     def period_ns(self) -> int:
@@ -111,5 +112,7 @@ class RobotLoop:
                 self.emit(topic, message)
         self._put("ee_pose", msgs.ee_pose(self.env, stamp))
         self._put("object_states", msgs.object_states(self.env, stamp))
-        self._put("task_status", msgs.task_status(self.env, stamp))
+        status = msgs.task_status(self.env, stamp)
+        self.succeeded = bool(status.success)  # type: ignore[attr-defined]
+        self._put("task_status", status)
         self._put("sim_state", msgs.sim_state(self.env, stamp, self.step_index))  # last: it closes the observation

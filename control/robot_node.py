@@ -6,6 +6,9 @@ on ``<robot>/command`` (an ``Action`` whose ``obs_stamp`` names the observation 
 and republishes it on ``<robot>/action``. Services (Zenoh queryables) reset the task with a
 seed, restore an exact state (to branch from a recorded one), return the exact state, and
 describe the node (task, model XML) so a recorder can attach what is needed to re-simulate.
+A reset or restore may bound its episode (``max_steps``, ``stop_on_success``): the node then
+stops stepping at the bound and waits for the next reset, so an evaluation's rollouts end
+exactly where their budget or their success says, however fast the policy answers.
 
 **Lock-step.** A commander (a recording session's operator, a policy node, an evaluation)
 announces itself with a Zenoh liveliness token on ``<robot>/commander/<id>``. While one is
@@ -19,6 +22,7 @@ simulation against the wall clock (1: real time); 0 runs as fast as the slowest 
 
 from __future__ import annotations
 
+import base64
 import collections
 import json
 import queue
@@ -39,12 +43,19 @@ from .env import EnvConfig, PandaEnv
 from .loop import RobotLoop
 from .tasks.loader import dump_yaml
 from .tasks.registry import get_task
+from .tasks.spec import TaskSpec
 from .tasks.variants import apply_variant
 
 SimState = MESSAGE_TYPES["roboreel.SimState"]
 Log = MESSAGE_TYPES["foxglove.Log"]
 #: Seconds a service request waits for the loop (which answers between control steps, after its first reset).
 ANSWER_TIMEOUT = 120.0
+
+
+def clock_before(stamp: int, state_hz: float = 100.0) -> int:
+    """Where a new node's clock starts for its restore to be stamped ``stamp``: its first reset and the restore each
+    advance the clock by one state period (a branch continues its parent's timeline)."""
+    return stamp - 2 * round(1e9 / state_hz)
 
 
 @dataclass(frozen=True)
@@ -59,6 +70,8 @@ class RobotNodeConfig:
     seed: int = 0
     command_timeout: float = 1.0  # lock-step: seconds to wait for the answer to an observation
     variant: str | None = None  # a generalisation variant (control.tasks.variants), drawn anew at each reset
+    clock_ns: int | None = None  # where the simulated clock starts (default: the wall clock at start)
+    wait_for_reset: bool = False  # after the first reset, step only once a reset (or restore) asks: rollouts' robot
 
 
 @dataclass
@@ -86,10 +99,11 @@ class _Request:
 class RobotNode:
     """Runs one ``PandaEnv`` behind Zenoh topics; ``run`` blocks until ``stop`` is set."""
 
-    def __init__(self, session: zenoh.Session, config: RobotNodeConfig) -> None:
+    def __init__(self, session: zenoh.Session, config: RobotNodeConfig, task: TaskSpec | None = None) -> None:
+        """``task`` (e.g. one read from an episode's attachment) stands in for ``config.task``'s name."""
         self.config = config
         self.prefix = config.robot
-        self._task = get_task(config.task)
+        self._task = task if task is not None else get_task(config.task)
         self._env_config = EnvConfig(cameras=(), image_size=config.image_size)
         self._publishers = Publishers(session)
         self._sim_topic = f"{config.robot}/sim_state"
@@ -101,7 +115,10 @@ class RobotNode:
             cameras=config.cameras,
             jpeg=config.jpeg,
             state_hz=config.state_hz,
+            clock_ns=config.clock_ns,
         )
+        self._bound: tuple[int | None, bool] = (None, False)  # (max_steps, stop_on_success) of this episode
+        self.halted = False  # the episode reached its bound: no stepping until the next reset
         self.stats = RobotNodeStats()
         self._latest: Received | None = None
         self.answer_latency_ns: collections.deque[int] = collections.deque(maxlen=100_000)
@@ -167,15 +184,15 @@ class RobotNode:
 
     def _answer(self, request: _Request) -> None:
         try:
-            if request.kind == "reset":
-                self._reset(int(json.loads(request.payload or b"{}").get("seed", 0)))
+            if request.kind in ("reset", "restore"):
+                payload = json.loads(request.payload or b"{}")
+                self._bound = (payload.get("max_steps"), bool(payload.get("stop_on_success", False)))
+                if request.kind == "reset":
+                    self._reset(int(payload.get("seed", 0)))
+                else:
+                    self._restore(SimState.FromString(base64.b64decode(payload["state"])))
                 reply = {"stamp_ns": self.loop.obs_stamp, "init": self.env.init_values(), "task": self.env.task.name}
                 request.reply = json.dumps(reply).encode()
-            elif request.kind == "restore":
-                state = SimState.FromString(request.payload)
-                self._forget_command()
-                self.loop.restore(msgs.env_state_from(state))
-                request.reply = json.dumps({"stamp_ns": self.loop.obs_stamp, "task": self.env.task.name}).encode()
             elif request.kind == "state":
                 request.reply = msgs.sim_state(self.env, self.loop.obs_stamp, self.loop.step_index).SerializeToString()
             else:
@@ -209,8 +226,14 @@ class RobotNode:
             self.env.close()
             self.loop.env = PandaEnv(task, env_config)
         self._forget_command()
+        self.halted = False
         self.loop.reset(seed)
         self.stats.resets += 1
+
+    def _restore(self, state) -> None:
+        self._forget_command()
+        self.halted = False
+        self.loop.restore(msgs.env_state_from(state))
 
     def _forget_command(self) -> None:
         with self._wake:
@@ -222,6 +245,7 @@ class RobotNode:
         a GL context belongs to the thread that made it."""
         try:
             self._reset(self.config.seed)
+            self.halted = self.config.wait_for_reset
             self._loop(stop)
         except BaseException as exc:
             self.failure = exc
@@ -241,6 +265,11 @@ class RobotNode:
                 while not self._requests.empty():
                     self._answer(self._requests.get())
                 wall0, sim0 = time.monotonic_ns(), self.loop.clock_ns  # a reset takes time: do not rush to catch up
+            if self.halted:
+                with self._wake:
+                    if self._requests.empty() and not stop.is_set():
+                        self._wake.wait(0.1)
+                continue
             ready, received = self._next_command(stop)
             if not ready:
                 continue  # a service request (or stop) came first: serve it, then wait for the new observation
@@ -301,6 +330,9 @@ class RobotNode:
                     obs_stamp = to_ns(message.obs_stamp)  # type: ignore[union-attr]
                     source = message.source or "teleop"  # type: ignore[union-attr]
         accepted = self.loop.step(command, obs_stamp=obs_stamp, source=source)
+        max_steps, stop_on_success = self._bound
+        reached = max_steps is not None and self.loop.step_index >= max_steps
+        self.halted = reached or (stop_on_success and self.loop.succeeded)
         if command is not None:
             if accepted:
                 self.stats.commands_applied += 1

@@ -72,14 +72,17 @@ def task_status(env: PandaEnv, stamp: int) -> Message:
 
 def sim_state(env: PandaEnv, stamp: int, step: int = 0) -> Message:
     """The exact simulator state; ``step`` counts the control steps since the episode began."""
-    state = env.get_state()
-    msg = SimState(
-        qpos=codec.tensor(env.data.qpos),
-        qvel=codec.tensor(env.data.qvel),
-        act=codec.tensor(env.data.act),
-        time=float(env.data.time),
-        step=step,
-    )
+    msg = state_message(env.get_state(), stamp)
+    msg.qpos.CopyFrom(codec.tensor(env.data.qpos))
+    msg.qvel.CopyFrom(codec.tensor(env.data.qvel))
+    msg.act.CopyFrom(codec.tensor(env.data.act))
+    msg.time, msg.step = float(env.data.time), step
+    return msg
+
+
+def state_message(state: EnvState, stamp: int) -> Message:
+    """A ``SimState`` carrying just what ``env_state_from`` restores (a robot node's ``restore`` takes one)."""
+    msg = SimState()
     msg.extra[_MUJOCO_STATE].CopyFrom(codec.tensor(state.mujoco))
     msg.extra["joint_target"].CopyFrom(codec.tensor(state.joint_target))
     msg.extra["finger_target"].CopyFrom(codec.tensor([state.finger_target]))

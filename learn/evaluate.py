@@ -1,56 +1,36 @@
-"""Closed-loop evaluation: a trained policy driving the simulated robot through the same controller.
+"""Closed-loop evaluation: a trained policy driving the simulated robot through the same loop and controller.
 
-Each rollout is recorded as an episode (source ``policy``, with the policy's outputs) under
-``<run>/eval/<task>/seed-<S>/``, so a failure can be viewed and re-simulated like any
-demonstration. An evaluation seed fixes both the resets (``seed * 10000 + i`` for rollout
-``i``) and the policy's sampling; the result is the success rate per seed and their mean
-and standard deviation, written next to the run as CSV and Markdown.
+Each rollout runs on the nodes everything else runs on (``control.rollouts``): the robot
+node, in this process or a ``reel robot`` reached through the router, in lock-step with a
+policy node, and a recorder writing the rollout as an episode (source ``policy``, with the
+policy's outputs) under ``<run>/eval/<task>/seed-<S>/``, so a failure can be viewed and
+re-simulated like any demonstration. An evaluation seed fixes both the resets (``seed *
+10000 + i`` for rollout ``i``) and the policy's sampling; the result is the success rate
+per seed and their mean and standard deviation, written next to the run as CSV and
+Markdown. A suite evaluates each of its tasks and writes the per-task table as well.
 """
 
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 import torch
 
-from roboreel.control.env import EnvConfig, PandaEnv
-from roboreel.control.policy import Policy, load_policy
-from roboreel.control.tasks.registry import get_task
-from roboreel.control.tasks.variants import apply_variant
-from roboreel.replay.rollout import record_rollout
-from roboreel.schemas.command import Command
-from roboreel.schemas.episode_meta import EpisodeMetadata, new_episode_id
+from roboreel.control.rollouts import RobotSetup, Rollouts
+from roboreel.control.tasks.registry import suite_tasks
+from roboreel.control.tasks.spec import TaskSpecError
+from roboreel.schemas.episode_meta import new_episode_id
+from roboreel.schemas.transport import DEFAULT_ROUTER
 
-from .acting import Actor, latest_checkpoint, load_actor
-from .data.features import live_low_dim
+from .acting import latest_checkpoint, load_actor
+from .robot_policy import ActorPolicy
 
+#: Reset seeds per evaluation seed: rollout ``i`` of seed ``s`` resets with ``s * RESETS_PER_SEED + i``.
 RESETS_PER_SEED = 10_000
-
-
-class CheckpointPolicy:
-    """A trained actor driven by ``PandaEnv.observe()``'s dictionary, turned into the actor's frame."""
-
-    def __init__(self, actor: Actor) -> None:
-        self.actor = actor
-        self.spec = actor.spec
-
-    def reset(self) -> None:
-        self.actor.reset()
-
-    def act(self, observation: dict[str, np.ndarray]) -> Command:
-        frame = {f"obs/{key}": live_low_dim(observation, key) for key in self.spec.obs_keys}
-        size = self.spec.image_size
-        for camera in self.spec.cameras:
-            image = cv2.resize(observation[f"{camera}/rgb"], (size, size), interpolation=cv2.INTER_AREA)
-            frame[f"image/{camera}"] = image
-        action = self.actor.act(frame).action
-        return Command(self.actor.action_space, action[:-1], float(np.clip(action[-1], -1, 1)))
 
 
 @dataclass(frozen=True)
@@ -110,11 +90,35 @@ class Evaluation:
         return stem.with_suffix(".csv"), stem.with_suffix(".md")
 
 
-def policy_from(spec: str) -> Policy:
-    """A policy by name: a training run or checkpoint directory, else what ``control.policy.load_policy`` knows."""
-    if Path(spec).is_dir():
-        return CheckpointPolicy(load_actor(spec))
-    return load_policy(spec)
+@dataclass(frozen=True)
+class SuiteEvaluation:
+    run: Path
+    suite: str
+    tasks: tuple[Evaluation, ...]
+
+    @property
+    def success_rate(self) -> float:
+        return float(np.mean([t.success_rate for t in self.tasks]))
+
+    def to_json(self) -> str:
+        return json.dumps({"suite": self.suite, "run": str(self.run), "success_rate": self.success_rate,
+                           "tasks": [json.loads(t.to_json()) for t in self.tasks]}, indent=2)  # fmt: skip
+
+    def write_tables(self) -> tuple[Path, Path]:
+        for task in self.tasks:
+            task.write_tables()
+        stem = self.run / "eval" / self.suite
+        stem.parent.mkdir(parents=True, exist_ok=True)
+        lines = ["task,success_rate,std,successes,episodes"]
+        md = [f"| {self.suite} | success rate | successes |", "| --- | --- | --- |"]
+        for t in self.tasks:
+            successes, episodes = sum(s.successes for s in t.per_seed), sum(s.episodes for s in t.per_seed)
+            lines.append(f"{t.task},{t.success_rate:.4f},{t.std:.4f},{successes},{episodes}")
+            md.append(f"| {t.task} | {t.success_rate:.1%} ± {t.std:.1%} | {successes}/{episodes} |")
+        md.append(f"| mean over tasks | {self.success_rate:.1%} | |")
+        stem.with_suffix(".csv").write_text("\n".join(lines) + "\n")
+        stem.with_suffix(".md").write_text("\n".join(md) + "\n")
+        return stem.with_suffix(".csv"), stem.with_suffix(".md")
 
 
 def evaluate(
@@ -125,37 +129,43 @@ def evaluate(
     episodes: int = 50,
     variant: str | None = None,
     max_steps: int = 400,
+    remote: bool = False,
+    router: str = DEFAULT_ROUTER,
+    zenoh_config: str | None = None,
     progress: Callable[[int], None] = lambda n: None,
 ) -> Evaluation:
+    """``episodes`` rollouts per seed of the run's latest checkpoint on ``task_name``; with ``remote`` against a
+    ``reel robot`` running that task (through ``router``), else on a robot node in this process."""
     run = Path(run)
-    checkpoint_dir = latest_checkpoint(run)
-    policy = CheckpointPolicy(load_actor(checkpoint_dir))
-    cameras = tuple(policy.spec.cameras)
+    checkpoint = latest_checkpoint(run)
+    policy = ActorPolicy(load_actor(checkpoint))
+    setup = RobotSetup(task_name, tuple(policy.spec.cameras), variant, policy.spec.robot, remote, router, zenoh_config)
     results = []
-    for seed in seeds:
-        torch.manual_seed(seed)
-        out = run / "eval" / task_name / f"seed-{seed}"
-        paths, successes = [], 0
-        for i in range(episodes):
-            reset_seed = seed * RESETS_PER_SEED + i
-            task, config = apply_variant(get_task(task_name), EnvConfig(cameras=cameras), variant, seed=reset_seed)
-            env = PandaEnv(task, config)
-            try:
-                env.reset(reset_seed)
-                metadata = EpisodeMetadata(
-                    episode_id=new_episode_id(f"{task.name}-eval-s{seed}-{i:03d}"),
-                    task_id=task.name,
-                    language_instruction=task.language,
-                    source="policy",
-                    operator=str(run),
-                    seed=reset_seed,
-                    extra={"checkpoint": str(checkpoint_dir), "eval_seed": str(seed), "variant": variant or ""},
-                )
-                rollout = record_rollout(env, policy, out, metadata, start_stamp=time.time_ns(), max_steps=max_steps)
-            finally:
-                env.close()
-            paths.append(rollout.path)
-            successes += rollout.success
-            progress(1)
-        results.append(SeedResult(seed, successes, episodes, tuple(paths)))
+    with Rollouts(setup, policy, name=str(run)) as rollouts:
+        for seed in seeds:
+            torch.manual_seed(seed)
+            out = run / "eval" / task_name / f"seed-{seed}"
+            paths, successes = [], 0
+            for i in range(episodes):
+                reset_seed = seed * RESETS_PER_SEED + i
+                extra = {"checkpoint": str(checkpoint), "eval_seed": str(seed), "variant": variant or ""}
+                metadata = {"episode_id": new_episode_id(f"{_safe(task_name)}-eval-s{seed}-{i:03d}"), "extra": extra}
+                rollout = rollouts.run(out, reset_seed, max_steps=max_steps, metadata=metadata)
+                paths.append(rollout.path)
+                successes += rollout.success
+                progress(1)
+            results.append(SeedResult(seed, successes, episodes, tuple(paths)))
     return Evaluation(run, task_name, variant, tuple(results))
+
+
+def evaluate_suite(run: str | Path, suite: str, **options) -> SuiteEvaluation:
+    """``evaluate`` on every task of ``suite``, in the suite's order (a robot node in this process for each)."""
+    if options.get("remote"):
+        fix = "leave out --robot-remote"
+        raise TaskSpecError(f"{suite} is a suite: its tasks need a robot each, in this process ({fix})")
+    tasks = tuple(evaluate(run, task.name, **options) for task in suite_tasks(suite))
+    return SuiteEvaluation(Path(run), suite, tasks)
+
+
+def _safe(name: str) -> str:
+    return name.replace("/", "__")

@@ -20,6 +20,8 @@ counts the robot's own steps.
 
 from __future__ import annotations
 
+import base64
+import dataclasses
 import json
 import re
 import threading
@@ -30,6 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import zenoh
+from google.protobuf.message import Message
 
 from ..schemas import codec
 from ..schemas.command import Command, commander_key, hold
@@ -170,7 +173,11 @@ class RecordingSession:
         self._attached = True
         return info
 
-    def record_episode(self, seed: int) -> EpisodeResult:
+    def record_episode(
+        self, seed: int, *, restore: Message | None = None, metadata: dict | None = None
+    ) -> EpisodeResult:
+        """One episode from the robot's reset with ``seed`` (or, with ``restore``, from that exact ``SimState``);
+        ``metadata`` overrides fields of the episode's metadata (an evaluation's ids, a branch's parent)."""
         info = self._attach()
         meta = EpisodeMetadata(
             episode_id=episode_id_for(info["task"], seed),
@@ -181,6 +188,8 @@ class RecordingSession:
             operator=self.config.operator_name or self.operator.name,
             seed=seed,
         )
+        if metadata:
+            meta = dataclasses.replace(meta, **metadata)
         # The task rebuilds the exact model (PandaEnv(load_task_file("task.yaml"))); the XML is MuJoCo's own
         # description of it, readable anywhere, though its printed numbers round (about 1e-5 m after a second).
         attachments = {
@@ -188,7 +197,13 @@ class RecordingSession:
             "model.xml": (info["model_xml"].encode(), "application/xml"),
         }
         self.operator.begin(seed, info)
-        reset = self._call("reset", {"seed": seed})
+        request: dict = {"seed": seed}
+        if not self.answers:  # a witness's robot stops at the episode's bound, so the episode ends exactly there
+            request |= {"max_steps": self.config.max_steps, "stop_on_success": True}
+        if restore is None:
+            reset = self._call("reset", request)
+        else:
+            reset = self._call("restore", request | {"state": base64.b64encode(restore.SerializeToString()).decode()})
         started = time.monotonic()
         self.recorder.start(meta, attachments, since=(self.config.robot, reset["stamp_ns"]))
         result = EpisodeResult(meta.episode_id, seed, "failure", 0, 0.0, None)

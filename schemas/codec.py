@@ -31,15 +31,27 @@ def timestamp(ns: int) -> Timestamp:
 
 
 @lru_cache(maxsize=256)
-def _has_timestamp(message_type: type) -> bool:
-    return "timestamp" in message_type.DESCRIPTOR.fields_by_name
+def _time_field(message_type: type) -> str | None:
+    """``timestamp``, or ``transforms`` for a type whose stamps are its transforms' (foxglove.FrameTransforms)."""
+    fields = message_type.DESCRIPTOR.fields_by_name
+    if "timestamp" in fields:
+        return "timestamp"
+    return "transforms" if "transforms" in fields else None
 
 
 def message_time_ns(message: Message) -> int | None:
-    """The message's own capture time, or None if its type has no ``timestamp`` field."""
-    if not _has_timestamp(type(message)):
+    """The message's own capture time: its ``timestamp``, or its first transform's (a FrameTransforms message
+    stamps each transform, all with the same time when a driver publishes them together); None when it has none."""
+    field = _time_field(type(message))
+    if field is None:
         return None
-    stamp = message.timestamp  # type: ignore[attr-defined]
+    if field == "transforms":
+        transforms = message.transforms  # type: ignore[attr-defined]
+        if not transforms:
+            return None
+        stamp = transforms[0].timestamp
+    else:
+        stamp = message.timestamp  # type: ignore[attr-defined]
     return stamp.seconds * _NS + stamp.nanos
 
 

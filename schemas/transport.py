@@ -35,7 +35,7 @@ import zenoh
 from google.protobuf.message import DecodeError, Message
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from .codec import message_time_ns, to_ns
+from .codec import message_time_ns
 from .messages import MESSAGE_TYPES
 from .registry import REGISTRY, TopicRegistry
 
@@ -128,7 +128,6 @@ class Publisher:
         self.topic = topic
         self.type_name = registry.type_name(topic)
         self._type = MESSAGE_TYPES[self.type_name]
-        self._stamped = message_time_ns(self._type()) is not None  # whether the type has a timestamp field
         self.id = uuid.uuid4().bytes
         self.seq = 0
         congestion = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
@@ -140,8 +139,8 @@ class Publisher:
         """Publish ``message``; returns its sequence number."""
         if type(message) is not self._type and message.DESCRIPTOR.full_name != self.type_name:
             raise TypeError(f"topic {self.topic!r} carries {self.type_name}, not {message.DESCRIPTOR.full_name}")
-        stamp = to_ns(message.timestamp) if self._stamped else -1  # type: ignore[attr-defined]
-        return self.put_serialized(message.SerializeToString(), stamp)
+        stamp = message_time_ns(message)
+        return self.put_serialized(message.SerializeToString(), -1 if stamp is None else stamp)
 
     def put_serialized(self, payload: bytes, stamp_ns: int) -> int:
         """Publish an already serialized message of this topic's type, whose own timestamp is ``stamp_ns``."""

@@ -210,9 +210,12 @@ def test_reel_eval_records_every_rollout_and_reports_success_per_seed(dataset_di
     for path in rollouts:
         assert check_episode(path) == []
         with EpisodeReader(path) as r:
-            counts = {t.topic: t.count for t in r.topics()}
             assert r.metadata.source == "policy" and r.metadata.outcome == "failure"
-        assert counts["panda/policy_output"] == counts["panda/action"] == 5
+            actions = [m.message for m in r.messages("panda/action")]
+            outputs = {m.message.obs_stamp.ToNanoseconds(): m.message for m in r.messages("panda/policy_output")}
+        assert len(actions) == 5, "the robot stops at the step budget"
+        for action in actions:  # every applied action is what the policy produced for that observation
+            assert list(outputs[action.obs_stamp.ToNanoseconds()].action.values) == list(action.values)
     assert (run / "eval" / "pick_place_cube.md").read_text().count("seed") == 2
 
 

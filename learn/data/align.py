@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from roboreel.replay.episode_reader import EpisodeReader
+from roboreel.replay.observations import observations_at
 from roboreel.schemas.codec import to_ns
 
 from .observation import ObservationError, camera_streams, observation_frame, streams_for
@@ -36,21 +37,6 @@ def _control_steps(stamps: np.ndarray, hz: float) -> np.ndarray:
     return np.asarray(keep, dtype=np.int64)
 
 
-class _Stream:
-    """One recorded stream, decoded only where a control step reads it."""
-
-    def __init__(self, reader: EpisodeReader, topic: str) -> None:
-        self._reader = reader
-        self.raws = sorted(reader.iter_raw(topic), key=lambda r: r.publish_time)
-        self.stamps = np.array([r.publish_time for r in self.raws], dtype=np.int64)
-        self._decoded: dict[int, object] = {}
-
-    def at(self, index: int):
-        if index not in self._decoded:
-            self._decoded[index] = self._reader.decode(self.raws[index])
-        return self._decoded[index]
-
-
 def align_episode(path: str | Path, spec: DatasetSpec) -> dict[str, np.ndarray]:
     """``stamps`` (obs stamps, ns), ``action`` (values + gripper), ``obs/<key>`` and ``image/<camera>`` rows."""
     path = Path(path)
@@ -67,21 +53,20 @@ def align_episode(path: str | Path, spec: DatasetSpec) -> dict[str, np.ndarray]:
         stamps = np.array([to_ns(a.timestamp) for a in actions], dtype=np.int64)
         keep = _control_steps(stamps, spec.control_hz)
         obs_stamps = np.array([to_ns(actions[i].obs_stamp) for i in keep], dtype=np.int64)
-        streams = {s: _Stream(reader, f"{robot}/{s}") for s in streams_for(spec) if f"{robot}/{s}" in topics}
+        streams = set(streams_for(spec))
         for camera in spec.cameras:  # one colour stream per camera, the compressed one when both were recorded
             compressed, raw = camera_streams(camera)
-            if compressed in streams:
-                streams.pop(raw, None)
-        # per stream, the index of its latest message at or before each step's obs stamp (-1: none yet)
-        latest = {s: np.searchsorted(st.stamps, obs_stamps, side="right") - 1 for s, st in streams.items()}
+            if f"{robot}/{compressed}" in topics:
+                streams.discard(raw)
         frames = []
-        for step, stamp in enumerate(obs_stamps):
-            observation = {s: streams[s].at(int(i[step])) for s, i in latest.items() if i[step] >= 0}
+        for step, observation in enumerate(observations_at(reader, robot, streams, obs_stamps)):
             try:
                 frames.append(observation_frame(spec, observation))
             except ObservationError as exc:
-                late = "" if exc.stream not in streams or exc.missing else f" at or before control step {step}"
-                raise DatasetError(f"{path}: {exc.describe(f'{robot}/')}{late} (obs_stamp {int(stamp)})") from exc
+                recorded = f"{robot}/{exc.stream}" in topics and not exc.missing
+                late = f" at or before control step {step}" if recorded else ""
+                stamp = int(obs_stamps[step])
+                raise DatasetError(f"{path}: {exc.describe(f'{robot}/')}{late} (obs_stamp {stamp})") from exc
     out = {
         "stamps": obs_stamps,
         "action": np.array([[*actions[i].values, actions[i].gripper] for i in keep], dtype=np.float32),

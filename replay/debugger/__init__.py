@@ -1,1 +1,1 @@
-"""``reel debug``: exact re-simulation, policies against recorded steps, branches, a terminal stepper."""
+"""``reel debug --step``: the terminal stepper, which only reads; the simulating half is ``control.debugger``."""

@@ -15,15 +15,14 @@ from pathlib import Path
 
 import numpy as np
 
-from roboreel.control.env import EnvState, PandaEnv
-from roboreel.control.state_messages import env_state_from
-from roboreel.control.tasks.loader import load_task_file
-from roboreel.control.tasks.spec import TaskSpec
-from roboreel.schemas.codec import to_ns
-from roboreel.schemas.command import Command
-from roboreel.schemas.episode_meta import EpisodeMetadata
-
-from ..episode_reader import EpisodeReader
+from ...replay.episode_reader import EpisodeReader
+from ...schemas.codec import to_ns
+from ...schemas.command import Command
+from ...schemas.episode_meta import EpisodeMetadata
+from ..env import EnvState, PandaEnv
+from ..state_messages import env_state_from
+from ..tasks.loader import load_task_file
+from ..tasks.spec import TaskSpec
 
 TASK_ATTACHMENT = "task.yaml"
 

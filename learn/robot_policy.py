@@ -1,0 +1,41 @@
+"""A trained actor as the robot loop's policy: the robot's messages in, a command out.
+
+The observation comes from ``data.observation.observation_frame``, the function training
+built every sample with; the actor (``learn.acting``, any registered algorithm) turns it
+into an action, and the action into the ``Command`` the robot takes, with the skill and
+subgoal the actor reports (published in ``<robot>/policy_output``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from roboreel.control.policy import Decision, Observation, Policy, load_policy
+from roboreel.schemas.command import Command
+
+from .acting import Actor, load_actor
+from .data.observation import observation_frame
+
+
+class ActorPolicy:
+    def __init__(self, actor: Actor) -> None:
+        self.actor = actor
+        self.spec = actor.spec
+
+    def reset(self, language: str = "") -> None:
+        self.actor.reset(language)
+
+    def act(self, observation: Observation) -> Decision:
+        step = self.actor.act(observation_frame(self.spec, observation))
+        action = np.asarray(step.action, dtype=float)
+        command = Command(self.actor.action_space, action[:-1], float(np.clip(action[-1], -1, 1)))
+        return Decision(command, step.skill_index, step.subgoal)
+
+
+def policy_from(spec: str | Path) -> Policy:
+    """A policy by name: a training run or checkpoint directory, else what ``control.policy.load_policy`` knows."""
+    if Path(spec).is_dir():
+        return ActorPolicy(load_actor(spec))
+    return load_policy(str(spec))
