@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from roboreel.cli.main import main as reel
-from roboreel.control.policy import ConstantPolicy, load_policy
-from roboreel.recorder.synthetic import SyntheticSpec, write_synthetic_episode
-from roboreel.replay.check import check_episode
 from roboreel.control.debugger.against_policy import compare_policy
 from roboreel.control.debugger.branch import branch
 from roboreel.control.debugger.recorded import NotResimulable, load_run
 from roboreel.control.debugger.resim import resimulate
+from roboreel.control.policy import ConstantPolicy, load_policy
+from roboreel.recorder.synthetic import SyntheticSpec, write_synthetic_episode
+from roboreel.replay.check import check_episode
 from roboreel.replay.debugger.stepper import Stepper
 from roboreel.replay.episode_reader import EpisodeReader
 from roboreel.schemas import codec

@@ -8,9 +8,7 @@ time (``--speed``) to keep the tests short.
 from __future__ import annotations
 
 import itertools
-import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -29,10 +27,9 @@ from roboreel.replay.episode_reader import EpisodeReader
 from roboreel.replay.index import scan
 from roboreel.schemas import codec
 from roboreel.schemas.transport import Subscriber, open_session
+from tests.nodes import REEL, running_router, spawn
 
 TASK = "pick_place_cube"
-_PORTS = itertools.count(17600)
-REEL = [sys.executable, "-m", "roboreel.cli.main"]
 
 
 def _sequences(path: Path) -> dict[str, list[int]]:
@@ -130,32 +127,14 @@ def _assert_resimulates(path: Path, tmp_path: Path) -> None:
                 np.testing.assert_allclose(data.qpos, target.qpos, atol=1e-4)
 
 
-def _spawn(*args: str, log: Path) -> subprocess.Popen:
-    return subprocess.Popen(
-        [*REEL, *args], stdout=log.open("w"), stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"}
-    )
-
-
 @pytest.fixture
 def router(tmp_path):
-    endpoint = f"tcp/127.0.0.1:{next(_PORTS)}"
-    proc = _spawn("router", "--listen", endpoint, log=tmp_path / "router.log")
-    port = int(endpoint.rsplit(":", 1)[1])
-    deadline = time.monotonic() + 30
-    while True:  # until it accepts connections
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=1).close()
-            break
-        except OSError:
-            assert time.monotonic() < deadline, (tmp_path / "router.log").read_text()
-            time.sleep(0.1)
-    yield endpoint
-    proc.terminate()
-    proc.wait(10)
+    with running_router(tmp_path) as endpoint:
+        yield endpoint
 
 
 def _robot(tmp_path: Path, router: str, name: str = "robot") -> subprocess.Popen:
-    return _spawn("robot", "--task", TASK, "--router", router, "--speed", "3", log=tmp_path / f"{name}.log")
+    return spawn("robot", "--task", TASK, "--router", router, "--speed", "3", log=tmp_path / f"{name}.log")
 
 
 @pytest.fixture
