@@ -31,6 +31,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
 import zenoh
 
 from ..schemas import builders
@@ -120,6 +121,7 @@ class RobotNode:
         self._bound: tuple[int | None, bool] = (None, False)  # (max_steps, stop_on_success) of this episode
         self.halted = False  # the episode reached its bound: no stepping until the next reset
         self.stats = RobotNodeStats()
+        self.failure: BaseException | None = None  # what stopped the loop, if it stopped on an error
         self._latest: Received | None = None
         self.answer_latency_ns: collections.deque[int] = collections.deque(maxlen=100_000)
         self._applied: tuple[bytes | None, int | None] = (None, None)
@@ -135,7 +137,6 @@ class RobotNode:
             for name in ("reset", "restore", "state", "info")
         ]
         self._schemas = SchemaService(session)  # so clients without our code can decode what the node publishes
-        self.failure: BaseException | None = None  # what stopped the loop, if it stopped on an error
 
     @property
     def env(self) -> PandaEnv:
@@ -216,8 +217,20 @@ class RobotNode:
             "stamp_ns": self.loop.obs_stamp,
             "commanders": len(self._commanders),
             "command_timeout": self.config.command_timeout,
+            "control_steps": self.stats.control_steps,
+            "missed_steps": self.stats.missed_steps,
+            "answer_latency_ms": self.answer_latency_ms(),
             "variant": self.config.variant or "",
         }
+
+    def answer_latency_ms(self) -> dict[str, float]:
+        """Percentiles of the lock-step round trip: from publishing an observation to receiving its answer."""
+        with self._wake:  # the subscriber's thread appends
+            latencies = np.array(self.answer_latency_ns, dtype=np.float64) / 1e6
+        if not len(latencies):
+            return {"count": 0}
+        p50, p99 = np.percentile(latencies, [50, 99])
+        return {"count": len(latencies), "p50": float(p50), "p99": float(p99), "max": float(latencies.max())}
 
     # --- the loop --------------------------------------------------------------------------
     def _reset(self, seed: int) -> None:

@@ -42,3 +42,14 @@ def test_dataloader_benchmark_quick_run_reports_every_target(tmp_path):
     assert len(targets) == 6, done.stdout[-2000:]
     for what in ("low-dim samples/s", "image samples/s", "low-dim ours/naive", "image ours/naive", "peak RSS", "step"):
         assert any(what in t for t in targets), what
+
+
+def test_loop_benchmark_quick_run_reports_every_target(tmp_path):
+    command = [sys.executable, str(ROOT / "benchmarks" / "loop.py"), "--quick", "--dir", str(tmp_path)]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    targets = [line for line in done.stdout.splitlines() if line.endswith(("PASS", "FAIL"))]
+    assert len(targets) == 3, done.stdout[-2000:]
+    assert any("lock-step over Zenoh vs in-process loop" in t for t in targets)
+    assert any("BC-RNN round trip p99" in t for t in targets)
+    assert "missed steps over Zenoh = 0: PASS" in targets, "a commander that answers every observation misses none"
