@@ -61,7 +61,7 @@ from roboreel.learn.config import TrainConfig
 from roboreel.learn.data.align import align_episode
 from roboreel.learn.data.dataset import EpisodeDataset, Stats, batched, build_datasets, episode_paths, split_episodes
 from roboreel.learn.data.spec import DatasetSpec
-from roboreel.learn.train import build_policy, seed_everything, train
+from roboreel.learn.train import build_model, seed_everything, train
 from roboreel.recorder.synthetic import SyntheticSpec, write_synthetic_episode
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -177,13 +177,13 @@ def ours_step(config: TrainConfig, sizes: Sizes, rep: int, warmup: int) -> float
 def bare_step(config: TrainConfig, sizes: Sizes, train_set: EpisodeDataset, batches: list, warmup: int) -> float:
     """Seconds per step of a bare torch loop on the same policy, over batches held in memory."""
     seed_everything(config.seed)
-    policy = build_policy(config, train_set)
+    policy = build_model(config, train_set)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=config.optim.lr, weight_decay=config.optim.weight_decay)
     policy.train()
     for step in range(sizes.train_steps):
         if step == warmup:
             start = time.perf_counter()
-        loss = policy.loss(batches[step % len(batches)])
+        loss = policy(batches[step % len(batches)])["loss"]
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(policy.parameters(), config.optim.grad_clip)
@@ -253,7 +253,7 @@ def run(sizes: Sizes, directory: Path, console: Console) -> None:
     )
     console.print(
         f"training step: ours {ours_step * 1e3:.1f} ms, bare torch loop {bare_step * 1e3:.1f} ms "
-        f"({config.model.policy}, batch {config.optim.batch_size}, history {config.data.history})",
+        f"({config.algo}, batch {config.optim.batch_size}, history {config.data.history})",
         highlight=False,
     )
     (_, _, _, low_ours, low_naive), (_, _, _, img_ours, img_naive) = rows

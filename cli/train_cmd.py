@@ -1,14 +1,17 @@
-"""``reel train``: train a policy from episodes with a config file (and ``--set`` overrides)."""
+"""``reel train``: train a policy from episodes with a config file (and ``--set`` overrides), curves in rerun."""
 
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
+import time
 from pathlib import Path
 
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from roboreel.learn.config import TrainConfig
+from roboreel.learn.curves import serve_web, spawn_viewer
 from roboreel.learn.train import train
 
 from .render import console, table
@@ -17,16 +20,22 @@ from .render import console, table
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     cmd = subparsers.add_parser(
         "train",
-        help="train a policy (BC, BC-RNN, BC-Transformer) from episodes",
+        help="train a policy (bc, bc_rnn, bc_transformer or another registered algorithm) from episodes",
         description="Train a policy from the episodes a config names. The config is YAML (examples in "
-        "learn/configs/); --set key=value overrides one setting (e.g. --set data=demos --set optim.steps=500). "
-        "Writes checkpoints (safetensors weights, JSON config, normalisation statistics) every "
-        "checkpoint_every steps and at the end, and the loss curve as loss.csv and loss.png.",
+        "learn/configs/): `algo` names the algorithm and `model` holds its settings; --set key=value overrides one "
+        "setting (e.g. --set data=demos --set optim.steps=500), checked against its type and range. Writes "
+        "checkpoints (safetensors weights, JSON config, normalisation statistics) every checkpoint_every steps and "
+        "at the end, and the curves (train and validation loss, learning rate, gradient norm) to a rerun recording "
+        "train.rrd, loss.csv and loss.png in the run folder.",
     )
     cmd.add_argument("--config", type=Path, required=True, help="training config (YAML)")
     cmd.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                     help="override a setting, e.g. model.policy=bc or data.history=5 (repeatable)")  # fmt: skip
+                     help="override a setting, e.g. algo=bc or data.history=5 (repeatable)")  # fmt: skip
     cmd.add_argument("--resume", action="store_true", help="continue the run in `out` from its latest checkpoint")
+    live = cmd.add_mutually_exclusive_group()
+    live.add_argument("--spawn", action="store_true", help="show the curves live in a rerun viewer on this machine")
+    live.add_argument("--serve", action="store_true", help="show the curves live in a web viewer on 127.0.0.1 "
+                      "(from elsewhere: ssh -L) until Ctrl-C")  # fmt: skip
     cmd.set_defaults(run=run_train)
 
 
@@ -35,22 +44,43 @@ def run_train(args: argparse.Namespace) -> int:
     if int(os.environ.get("RANK", "0")) != 0:  # a torchrun replica: process 0 reports
         train(config, resume=args.resume)
         return 0
+    server: subprocess.Popen | None = None
+    live = None
+    if args.spawn:
+        live = spawn_viewer()
+    elif args.serve:
+        server, live, page = serve_web()
+        console.print(f"curves live at {page}")
+    try:
+        _train(config, args.resume, live)
+        if server is not None:
+            console.print("serving the web viewer; Ctrl-C stops it")
+            while server.poll() is None:
+                time.sleep(1)
+    finally:
+        if server is not None:
+            server.terminate()
+    return 0
+
+
+def _train(config: TrainConfig, resume: bool, live: str | None) -> None:
     columns = (TextColumn("training"), BarColumn(), MofNCompleteColumn(), TextColumn("loss {task.fields[loss]}"),
                TimeRemainingColumn())  # fmt: skip
     with Progress(*columns, console=console, transient=True) as progress:
         bar = progress.add_task("train", total=config.optim.steps, loss="-")
         result = train(
             config,
-            resume=args.resume,
+            resume=resume,
             progress=lambda step, loss: progress.update(bar, completed=step, loss=f"{loss:.4f}"),
+            live=live,
         )
+    head = getattr(config.model, "head", None)
     rows = [
-        ("policy", f"{config.model.policy} ({config.model.head})"),
+        ("algorithm", config.algo + (f" ({head} head)" if head else "")),
         ("steps", f"{result.steps:,}"),
         ("train loss", f"{result.train_loss:.4f}"),
         ("validation loss", "-" if result.val_loss is None else f"{result.val_loss:.4f}"),
         ("checkpoint", str(result.checkpoint)),
-        ("loss curve", f"{result.out / 'loss.csv'}, {result.out / 'loss.png'}"),
+        ("curves", f"{result.recording} (rerun), {result.out / 'loss.csv'}, {result.out / 'loss.png'}"),
     ]
     console.print(table(f"trained {result.out}", ["", ""], rows))
-    return 0

@@ -1,9 +1,11 @@
 """Checkpoints: ``safetensors`` weights, the JSON config, the normalisation statistics; never a pickle.
 
 A checkpoint directory holds ``model.safetensors``, ``config.json``, ``stats.json`` and
-``meta.json`` (step, observation shapes); ``optimizer.safetensors`` + ``optimizer.json`` let a
-run resume exactly. Loading rebuilds the policy from the config and reads the weights with
-``safetensors`` (no code runs from the file).
+``meta.json`` (the algorithm, the step, the shapes the model was built for);
+``optimizer.safetensors`` + ``optimizer.json`` let a run resume exactly. Loading looks the
+algorithm up in the registry, has it build its module from the config and shapes, and reads
+the weights with ``safetensors`` (no code runs from the file). A checkpoint written before
+algorithms were plugins has no algorithm in its meta: its config's ``model.policy`` names it.
 """
 
 from __future__ import annotations
@@ -11,32 +13,35 @@ from __future__ import annotations
 import json
 import os
 import shutil
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import torch
 from safetensors.torch import load_file, save_file
+from torch import nn
 
+from .algos.registry import Shapes, get_algorithm
 from .config import TrainConfig
 from .data.dataset import Stats
-from .models.policies import BCPolicy, make_policy
+from .errors import CheckpointError
 
 
 @dataclass
 class Checkpoint:
-    policy: BCPolicy
+    algo: str
+    model: nn.Module  # what the algorithm's ``build`` made, with the trained weights, in eval mode
     config: TrainConfig
     stats: Stats
     step: int
-    low_dims: dict[str, int]
-    cameras: list[str]
+    shapes: Shapes
 
 
 def save_checkpoint(
     directory: str | Path,
-    policy: BCPolicy,
+    model: nn.Module,
     config: TrainConfig,
     stats: Stats,
+    shapes: Shapes,
     step: int,
     optimizer: torch.optim.Optimizer | None = None,
 ) -> Path:
@@ -45,10 +50,10 @@ def save_checkpoint(
     tmp = directory.with_name(f".{directory.name}.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    save_file({k: v.contiguous() for k, v in policy.state_dict().items()}, tmp / "model.safetensors")
+    save_file({k: v.contiguous() for k, v in model.state_dict().items()}, tmp / "model.safetensors")
     (tmp / "config.json").write_text(config.to_json())
     (tmp / "stats.json").write_text(stats.to_json())
-    meta = {"step": step, "low_dims": policy.encoder.low_dims, "cameras": policy.encoder.cameras}
+    meta = {"algo": config.algo, "step": step, **asdict(shapes)}
     (tmp / "meta.json").write_text(json.dumps(meta, indent=2))
     if optimizer is not None:
         tensors, layout = _flatten_optimizer(optimizer.state_dict())
@@ -66,15 +71,21 @@ def load_checkpoint(directory: str | Path) -> Checkpoint:
         n for n in ("model.safetensors", "config.json", "stats.json", "meta.json") if not (directory / n).exists()
     ]
     if missing:
-        raise ValueError(f"{directory} is not a checkpoint: {', '.join(missing)} missing")
+        raise CheckpointError(f"{directory} is not a checkpoint: {', '.join(missing)} missing")
     config = TrainConfig.from_dict(json.loads((directory / "config.json").read_text()))
     meta = json.loads((directory / "meta.json").read_text())
     stats = Stats.from_json((directory / "stats.json").read_text())
-    action_dim = len(stats["action"].mean)
-    policy = make_policy(config.model, meta["low_dims"], meta["cameras"], action_dim)
-    policy.load_state_dict(load_file(directory / "model.safetensors"))
-    policy.eval()
-    return Checkpoint(policy, config, stats, meta["step"], meta["low_dims"], meta["cameras"])
+    algo = meta.get("algo", config.algo)
+    shapes = Shapes(
+        low_dims=meta["low_dims"],
+        cameras=tuple(meta["cameras"]),
+        action_dim=meta.get("action_dim", len(stats["action"].mean)),
+        language_dim=meta.get("language_dim", 0),
+    )
+    model = get_algorithm(algo).build(config, shapes)
+    model.load_state_dict(load_file(directory / "model.safetensors"))
+    model.eval()
+    return Checkpoint(algo, model, config, stats, meta["step"], shapes)
 
 
 def load_optimizer(directory: str | Path, optimizer: torch.optim.Optimizer) -> None:

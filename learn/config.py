@@ -1,9 +1,16 @@
 """Training configuration: typed dataclasses, loaded from YAML and overridden with ``--set key=value``.
 
-``data`` is the dataset spec, ``model`` the policy, ``optim`` the optimiser and schedule;
-``--set model.policy=bc --set optim.steps=500`` changes one field, parsed as YAML (so
-numbers, booleans and lists come out typed), and an unknown key is an error naming the
-known ones.
+``algo`` names the learner (``learn.algos.registry``) and ``model`` is read as that
+algorithm's own config dataclass; ``data`` is the dataset spec, ``optim`` the optimiser and
+schedule, ``augment`` the batch augmentations, ``language`` the text encoder that conditions
+a multi-task policy on its instruction. ``--set optim.steps=500 --set algo=bc`` changes one
+setting; every value, written in the YAML or given with ``--set``, is checked against its
+field's type and range (``learn.settings``), and one that does not fit is a one-line
+``ConfigError`` quoting it: ``--set optim.steps=abc: optim.steps takes an int >= 1, got 'abc'``.
+
+A config written before algorithms were plugins (``model.policy``, one flat model section
+holding every model's fields) still loads: the policy names the algorithm, and the fields
+that algorithm does not have are dropped.
 """
 
 from __future__ import annotations
@@ -16,44 +23,60 @@ from typing import Any
 
 import yaml
 
+from .algos.registry import get_algorithm
 from .data.augment import AugmentConfig
+from .data.language import LanguageConfig
 from .data.spec import DatasetSpec
-from .models.policies import ModelConfig
+from .errors import ConfigError
+from .settings import Text, bounded, build
 
 
 @dataclass(frozen=True)
 class OptimConfig:
-    lr: float = 1e-4
-    weight_decay: float = 0.0
-    steps: int = 2000
-    warmup_steps: int = 0
-    batch_size: int = 100
-    grad_clip: float = 10.0
+    lr: float = bounded(1e-4, gt=0)
+    weight_decay: float = bounded(0.0, ge=0)
+    steps: int = bounded(2000, ge=1)
+    warmup_steps: int = bounded(0, ge=0)
+    batch_size: int = bounded(100, ge=1)
+    grad_clip: float = bounded(10.0, gt=0)
 
 
 @dataclass(frozen=True)
 class TrainConfig:
     data: DatasetSpec
+    algo: str = "bc_rnn"
+    model: Any = None  # the algorithm's config dataclass; its defaults when None
     out: str = "runs/run"
-    model: ModelConfig = field(default_factory=ModelConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     augment: AugmentConfig = field(default_factory=AugmentConfig)  # training batches only
+    language: LanguageConfig = field(default_factory=LanguageConfig)
     seed: int = 0
-    checkpoint_every: int = 500
-    log_every: int = 10
-    cache: str = ""  # decoded-episode cache; default: <data.episodes>/.cache
-    workers: int = 0
+    checkpoint_every: int = bounded(500, ge=1)
+    log_every: int = bounded(10, ge=1)
+    cache: str = ""  # decoded-episode cache; default: <first data directory>/.cache
+    workers: int = bounded(0, ge=0)
+
+    def __post_init__(self) -> None:
+        kind = get_algorithm(self.algo).config
+        if self.model is None:
+            object.__setattr__(self, "model", kind())
+        elif not isinstance(self.model, kind):
+            raise ConfigError(f"model is a {type(self.model).__name__}; algorithm {self.algo} takes a {kind.__name__}")
 
     @property
     def cache_dir(self) -> Path:
-        return Path(self.cache) if self.cache else Path(self.data.episodes) / ".cache"
+        return Path(self.cache) if self.cache else self.data.directories[0] / ".cache"
 
     def to_json(self) -> str:
         return json.dumps(dataclasses.asdict(self), indent=2, sort_keys=True)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
-        return _build(cls, data, "")
+        if not isinstance(data, dict):
+            raise ConfigError(f"a training config is a mapping of settings, got {data!r}")
+        data = _legacy(_shorthand(data))
+        algo = build(_Algo, {"algo": data["algo"]} if "algo" in data else {}).algo
+        return build(cls, data, "", {"model": get_algorithm(algo).config})
 
     @classmethod
     def load(cls, path: str | Path, overrides: list[str] = ()) -> TrainConfig:
@@ -61,45 +84,52 @@ class TrainConfig:
         try:
             data = yaml.safe_load(path.read_text()) or {}
         except (OSError, yaml.YAMLError) as exc:
-            raise ValueError(f"config {path}: {exc}") from exc
+            raise ConfigError(f"config {path}: {exc}") from exc
+        given = {}  # dotted key -> the --set that gave it
+        if not isinstance(data, dict):
+            raise ConfigError(f"config {path}: a training config is a mapping of settings, got {data!r}")
+        data = _shorthand(data)
         for item in overrides:
             key, sep, value = item.partition("=")
-            if not sep:
-                raise ValueError(f"--set {item!r}: write key=value, e.g. optim.steps=500")
-            keys, parsed = key.split("."), yaml.safe_load(value)
-            if keys == ["data"] and isinstance(parsed, str):
-                keys = ["data", "episodes"]  # --set data=DIR keeps the rest of the dataset settings
-            _assign(data, keys, parsed)
-        return cls.from_dict(data)
+            if not sep or not key:
+                raise ConfigError(f"--set {item!r}: write key=value, e.g. optim.steps=500")
+            if key == "data":
+                key = "data.episodes"  # --set data=DIR keeps the rest of the dataset settings
+            _assign(data, key.split("."), Text(value), item)
+            given[key] = item
+        try:
+            return cls.from_dict(data)
+        except ConfigError as exc:
+            item = given.get(exc.key)
+            raise ConfigError(f"--set {item}: {exc}" if item else f"config {path}: {exc}", exc.key) from None
 
 
-#: The nested sections of a training config.
-SECTIONS = {"data": DatasetSpec, "model": ModelConfig, "optim": OptimConfig, "augment": AugmentConfig}
+@dataclass(frozen=True)
+class _Algo:
+    algo: str = "bc_rnn"  # read first: it says what ``model`` is
 
 
-def _assign(data: dict, keys: list[str], value: Any) -> None:
-    for key in keys[:-1]:
-        data = data.setdefault(key, {})
+def _shorthand(data: dict) -> dict:
+    """``data: DIR`` for ``data: {episodes: DIR}``."""
+    if isinstance(data.get("data"), str | list):
+        return {**data, "data": {"episodes": data["data"]}}
+    return data
+
+
+def _legacy(data: dict) -> dict:
+    model = data.get("model")
+    if "algo" in data or not isinstance(model, dict) or "policy" not in model:
+        return data
+    algo = model["policy"].text if isinstance(model["policy"], Text) else model["policy"]
+    known = {f.name for f in dataclasses.fields(get_algorithm(algo).config)}
+    return {**data, "algo": algo, "model": {k: v for k, v in model.items() if k in known}}
+
+
+def _assign(data: dict, keys: list[str], value: Text, item: str) -> None:
+    for depth, key in enumerate(keys[:-1]):
+        if data.get(key) is None:
+            data[key] = {}
+        data = data[key]
+        if not isinstance(data, dict):
+            raise ConfigError(f"--set {item}: {'.'.join(keys[: depth + 1])} is a setting, not a section of them")
     data[keys[-1]] = value
-
-
-def _build(kind: type, data: dict[str, Any], where: str):
-    known = {f.name: f for f in dataclasses.fields(kind)}
-    unknown = sorted(set(data) - set(known))
-    if unknown:
-        raise ValueError(f"unknown setting {where}{unknown[0]}; known here: {', '.join(sorted(known))}")
-    values = {}
-    for name, value in data.items():
-        nested = SECTIONS.get(name) if kind is TrainConfig else None
-        if nested is DatasetSpec and isinstance(value, str):
-            value = {"episodes": value}  # data: DIR
-        if nested is not None:
-            values[name] = _build(nested, value or {}, f"{name}.")
-        elif isinstance(value, list):
-            values[name] = tuple(value)
-        else:
-            values[name] = value
-    try:
-        return kind(**values)
-    except TypeError as exc:
-        raise ValueError(f"{where or 'config'}: {exc}") from exc

@@ -1,8 +1,11 @@
-"""The training loop: AdamW with warm-up and a cosine schedule, gradient clipping, checkpoints, a loss curve.
+"""The training loop: AdamW with warm-up and a cosine schedule, gradient clipping, checkpoints, the curves.
 
-A run directory holds ``config.json``, ``checkpoints/step-<N>/`` (see ``learn.checkpoint``),
-``latest`` (the name of the newest checkpoint, which ``--resume`` continues from) and the
-loss curve as ``loss.csv`` and ``loss.png``.
+It trains whatever the config's algorithm builds (``learn.algos.registry``): one module
+whose ``forward(batch)`` gives named losses, ``"loss"`` the one minimised. A run directory
+holds ``config.json``, ``checkpoints/step-<N>/`` (see ``learn.checkpoint``), ``latest`` (the
+name of the newest checkpoint, which ``--resume`` continues from) and the curves
+(``learn.curves``: ``train.rrd``, ``loss.csv``, ``loss.png``). The directory is made once the
+data is read and the model built; a run that fails before its first checkpoint removes it.
 
 Started by ``torchrun`` (``WORLD_SIZE`` > 1), it trains data-parallel: each process takes
 its share of every epoch, DistributedDataParallel averages the gradients (gloo on CPU,
@@ -12,28 +15,29 @@ their weights (``replicas.json``): replicas that drifted apart are an error.
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import math
 import os
 import random
+import shutil
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 import torch
 import torch.distributed as dist
 from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, DistributedSampler
 
+from .algos.registry import Shapes, get_algorithm
 from .checkpoint import load_checkpoint, load_optimizer, save_checkpoint
 from .config import TrainConfig
+from .curves import TrainingLog
 from .data.augment import augment, observation_noise
 from .data.dataset import EpisodeDataset, batched, build_datasets
-from .models.policies import BCPolicy, make_policy
+from .data.language import text_encoder
 
 #: Validation batches averaged at each logging step.
 VAL_BATCHES = 4
@@ -46,6 +50,7 @@ class TrainResult:
     train_loss: float
     val_loss: float | None
     checkpoint: Path
+    recording: Path | None  # the curves' rerun recording (process 0 writes it)
 
 
 def seed_everything(seed: int) -> None:
@@ -106,49 +111,79 @@ def weights_digest(policy: torch.nn.Module) -> str:
     return digest.hexdigest()
 
 
-def build_policy(config: TrainConfig, train: EpisodeDataset) -> BCPolicy:
+def data_shapes(train: EpisodeDataset) -> Shapes:
     first = train.episodes[0]
-    low_dims = {k.removeprefix("obs/"): v.shape[1] for k, v in first.items() if k.startswith("obs/")}
-    return make_policy(config.model, low_dims, list(config.data.cameras), first["action"].shape[1])
+    return Shapes(
+        low_dims={k.removeprefix("obs/"): v.shape[1] for k, v in first.items() if k.startswith("obs/")},
+        cameras=tuple(train.spec.cameras),
+        action_dim=first["action"].shape[1],
+        language_dim=0 if train.language is None else train.language.shape[1],
+    )
+
+
+def build_model(config: TrainConfig, train: EpisodeDataset) -> torch.nn.Module:
+    """The config's algorithm's module, for the shapes of the training data."""
+    return get_algorithm(config.algo).build(config, data_shapes(train))
 
 
 @torch.no_grad()
-def validation_loss(policy: BCPolicy, val: EpisodeDataset, config: TrainConfig) -> float | None:
+def validation_loss(model: torch.nn.Module, val: EpisodeDataset, config: TrainConfig) -> float | None:
     if len(val) == 0:
         return None
-    policy.eval()
+    model.eval()
     stream = batches(val, config.optim.batch_size, config.seed, 0)
-    losses = [float(policy.loss(next(stream)).detach()) for _ in range(VAL_BATCHES)]
-    policy.train()
+    losses = [float(model(next(stream))["loss"].detach()) for _ in range(VAL_BATCHES)]
+    model.train()
     return float(np.mean(losses))
 
 
 def train(
-    config: TrainConfig, *, resume: bool = False, progress: Callable[[int, float], None] = lambda s, loss: None
+    config: TrainConfig,
+    *,
+    resume: bool = False,
+    progress: Callable[[int, float], None] = lambda s, loss: None,
+    live: str | None = None,
 ) -> TrainResult:
+    """Train ``config``; ``live`` is a rerun gRPC URL the curves also stream to (``learn.curves``)."""
     rank, world = distributed()
     seed_everything(config.seed)
     out = Path(config.out)
-    out.mkdir(parents=True, exist_ok=True)
+    language = text_encoder(config.language)
     if rank == 0:  # one process decodes what is new; the others find it in the cache
-        train_set, val_set, stats = build_datasets(config.data, config.cache_dir)
+        train_set, val_set, stats = build_datasets(config.data, config.cache_dir, language)
     if world > 1:
         dist.barrier()
     if rank != 0:
-        train_set, val_set, stats = build_datasets(config.data, config.cache_dir)
+        train_set, val_set, stats = build_datasets(config.data, config.cache_dir, language)
     if len(train_set) == 0:
         raise ValueError(f"the training episodes of {config.data.episodes} have no control steps")
-    policy = build_policy(config, train_set)
+    shapes, policy = data_shapes(train_set), build_model(config, train_set)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=config.optim.lr, weight_decay=config.optim.weight_decay)
     step = _resume(out, policy, optimizer) if resume else 0
     # Resumed, the optimizer's groups carry their initial rates, and the schedule picks up at ``step``.
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, schedule(config.optim), last_epoch=step - 1)
     model = DistributedDataParallel(policy) if world > 1 else policy
     writer = rank == 0
+    created = not out.exists()
+    if writer:
+        out.mkdir(parents=True, exist_ok=True)
+    try:
+        result = _loop(config, out, policy, model, optimizer, scheduler, step, stats, shapes, train_set, val_set,
+                       rank, world, progress, live)  # fmt: skip
+    except BaseException:
+        if writer and created and not (out / "latest").exists():  # nothing worth keeping was written
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+    return result
+
+
+def _loop(config, out, policy, model, optimizer, scheduler, step, stats, shapes, train_set, val_set, rank, world,
+          progress, live) -> TrainResult:  # fmt: skip
+    writer = rank == 0
     if writer:
         (out / "config.json").write_text(config.to_json())
     stream = batches(train_set, config.optim.batch_size, config.seed + step, config.workers, rank, world)
-    curve = _Curve(out / "loss.csv", fresh=step == 0) if writer else None
+    log = TrainingLog(out, start_step=step, live=live) if writer else None
     loss = val = None
     checkpoint = out / "checkpoints" / f"step-{step}"
     policy.train()
@@ -158,31 +193,37 @@ def train(
             batch[key] = augment(batch[key], config.augment)
         for key in [k for k in batch if k.startswith("obs/")]:
             batch[key] = observation_noise(batch[key], config.augment.obs_noise)
-        loss_t = model(batch)
+        losses = model(batch)
         optimizer.zero_grad(set_to_none=True)
-        loss_t.backward()
-        torch.nn.utils.clip_grad_norm_(policy.parameters(), config.optim.grad_clip)
+        losses["loss"].backward()
+        grad_norm = float(torch.nn.utils.clip_grad_norm_(policy.parameters(), config.optim.grad_clip))
+        lr = optimizer.param_groups[0]["lr"]  # the rate this step is taken with
         optimizer.step()
         scheduler.step()
         step += 1
-        loss = float(loss_t.detach())
+        loss = float(losses["loss"].detach())
         if not math.isfinite(loss):
             raise FloatingPointError(f"the loss became {loss} at step {step}; lower optim.lr or check the data")
+        if writer:
+            log.step(step, {name: float(value.detach()) for name, value in losses.items()}, lr, grad_norm)
         if writer and (step % config.log_every == 0 or step == config.optim.steps):
             val = validation_loss(policy, val_set, config)
-            curve.add(step, loss, val)
+            log.row(step, loss, val, lr, grad_norm)
         progress(step, loss)
         if writer and (step % config.checkpoint_every == 0 or step == config.optim.steps):
-            checkpoint = save_checkpoint(out / "checkpoints" / f"step-{step}", policy, config, stats, step, optimizer)
+            checkpoint = save_checkpoint(
+                out / "checkpoints" / f"step-{step}", policy, config, stats, shapes, step, optimizer
+            )
             (out / "latest").write_text(checkpoint.name + "\n")
     if world > 1:
         _check_replicas(policy, out, rank, world)
     if writer:
-        curve.plot(out / "loss.png")
-    return TrainResult(out, step, loss if loss is not None else float("nan"), val, checkpoint)
+        log.close(out / "loss.png")
+    recording = log.rrd if writer else None
+    return TrainResult(out, step, loss if loss is not None else float("nan"), val, checkpoint, recording)
 
 
-def _check_replicas(policy: BCPolicy, out: Path, rank: int, world: int) -> None:
+def _check_replicas(policy: torch.nn.Module, out: Path, rank: int, world: int) -> None:
     digests: list[str | None] = [None] * world
     dist.all_gather_object(digests, weights_digest(policy))
     if rank == 0:
@@ -192,61 +233,12 @@ def _check_replicas(policy: BCPolicy, out: Path, rank: int, world: int) -> None:
         raise RuntimeError(f"the {world} replicas ended with different weights: {digests}")
 
 
-def _resume(out: Path, policy: BCPolicy, optimizer) -> int:
+def _resume(out: Path, policy: torch.nn.Module, optimizer) -> int:
     latest = out / "latest"
     if not latest.exists():
         raise ValueError(f"{out} has no checkpoint to resume from (no {latest})")
     directory = out / "checkpoints" / latest.read_text().strip()
     saved = load_checkpoint(directory)
-    policy.load_state_dict(saved.policy.state_dict())
+    policy.load_state_dict(saved.model.state_dict())
     load_optimizer(directory, optimizer)
     return saved.step
-
-
-class _Curve:
-    """The loss curve, appended to a CSV as training goes and drawn as a PNG at the end."""
-
-    def __init__(self, path: Path, *, fresh: bool) -> None:
-        self.path = path
-        if fresh or not path.exists():
-            path.write_text("step,train_loss,val_loss\n")
-
-    def add(self, step: int, loss: float, val: float | None) -> None:
-        with open(self.path, "a", newline="") as f:
-            csv.writer(f).writerow([step, f"{loss:.6g}", "" if val is None else f"{val:.6g}"])
-
-    def plot(self, png: Path, size: tuple[int, int] = (640, 360)) -> None:
-        with open(self.path) as f:
-            rows = list(csv.DictReader(f))
-        if len(rows) < 2:
-            return
-        canvas = np.full((size[1], size[0], 3), 255, np.uint8)
-        steps = np.array([float(r["step"]) for r in rows])
-        series = {"train_loss": (200, 80, 0), "val_loss": (0, 120, 220)}
-        values = {k: np.array([float(r[k]) if r[k] else np.nan for r in rows]) for k in series}
-        lo = np.nanmin([np.nanmin(v) for v in values.values() if np.isfinite(v).any()])
-        hi = np.nanmax([np.nanmax(v) for v in values.values() if np.isfinite(v).any()])
-        margin = 40
-        for name, colour in series.items():
-            v = values[name]
-            ok = np.isfinite(v)
-            if ok.sum() < 2:
-                continue
-            x = margin + (steps[ok] - steps[0]) / max(1.0, steps[-1] - steps[0]) * (size[0] - 2 * margin)
-            y = size[1] - margin - (v[ok] - lo) / max(1e-12, hi - lo) * (size[1] - 2 * margin)
-            cv2.polylines(canvas, [np.stack([x, y], 1).astype(np.int32)], False, colour, 2, cv2.LINE_AA)
-            cv2.putText(
-                canvas,
-                name,
-                (margin + 10, 20 + 18 * list(series).index(name)),
-                cv2.FONT_HERSHEY_SIMPLEX,
-                0.5,
-                colour,
-                1,
-            )
-        cv2.putText(canvas, f"{hi:.3g}", (2, margin), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
-        cv2.putText(canvas, f"{lo:.3g}", (2, size[1] - margin), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
-        cv2.putText(
-            canvas, f"step {int(steps[-1])}", (size[0] - 110, size[1] - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1
-        )
-        cv2.imwrite(str(png), canvas)

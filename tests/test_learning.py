@@ -4,6 +4,7 @@ checkpoints that give back the same outputs, resuming, configs."""
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 from pathlib import Path
@@ -13,11 +14,13 @@ import pytest
 import torch
 
 from roboreel.cli.main import main as reel
+from roboreel.learn.algos.bc_transformer.config import BCTransformerConfig
+from roboreel.learn.algos.bc_transformer.model import BCTransformerPolicy, temporal_encoding
+from roboreel.learn.algos.registry import Shapes
 from roboreel.learn.checkpoint import load_checkpoint
 from roboreel.learn.config import TrainConfig
 from roboreel.learn.data.dataset import build_datasets
 from roboreel.learn.models.heads import GMMHead
-from roboreel.learn.models.policies import ModelConfig, make_policy, temporal_encoding
 from roboreel.learn.train import train
 from tests.test_datasets import STEPS, write_known_episode
 
@@ -79,7 +82,7 @@ def dataset_dir(tmp_path) -> Path:
     return directory
 
 
-def _config(dataset_dir: Path, out: Path, **model) -> TrainConfig:
+def _config(dataset_dir: Path, out: Path, algo: str = "bc", **model) -> TrainConfig:
     return TrainConfig.from_dict(
         {
             "data": {
@@ -88,7 +91,8 @@ def _config(dataset_dir: Path, out: Path, **model) -> TrainConfig:
                 "history": 2,
                 "val_fraction": 0,
             },
-            "model": {"policy": "bc", "head": "deterministic", "hidden": [64, 64], **model},
+            "algo": algo,
+            "model": {"head": "deterministic", "hidden": [64, 64], **model},
             "optim": {"lr": 3e-3, "steps": 600, "batch_size": 8},
             "out": str(out),
             "checkpoint_every": 100,
@@ -107,12 +111,13 @@ def test_a_tiny_policy_overfits_a_tiny_dataset_and_its_checkpoint_gives_the_same
     saved = load_checkpoint(result.checkpoint)
     train_set, _, stats = build_datasets(config.data, config.cache_dir)
     batch = torch.utils.data.default_collate([train_set[i] for i in range(len(train_set))])
-    predicted = stats.denormalize("action", saved.policy.act(batch).numpy())
+    predicted = stats.denormalize("action", saved.model.act(batch).numpy())
     target = stats.denormalize("action", batch["action"][:, 0].numpy())
     np.testing.assert_allclose(predicted[:, 0], target[:, 0], atol=0.3)  # the step number, from joint positions
     fresh = load_checkpoint(result.checkpoint)
-    assert torch.equal(fresh.policy.act(batch), saved.policy.act(batch))
+    assert torch.equal(fresh.model.act(batch), saved.model.act(batch))
     assert saved.step == 600 and saved.config == config and saved.stats.keys() == stats.keys()
+    assert saved.algo == "bc" and json.loads((result.checkpoint / "meta.json").read_text())["algo"] == "bc"
 
 
 def test_observation_noise_perturbs_the_low_dim_inputs_the_trainer_sees(dataset_dir, tmp_path):
@@ -132,8 +137,8 @@ def test_observation_noise_perturbs_the_low_dim_inputs_the_trainer_sees(dataset_
 
 @pytest.mark.parametrize("policy", ["bc_rnn", "bc_transformer"])
 def test_recurrent_and_transformer_policies_learn_with_a_gmm_head(dataset_dir, tmp_path, policy):
-    config = _config(dataset_dir, tmp_path / policy, policy=policy, head="gmm", rnn_hidden=32, d_model=24, heads=6,
-                     layers=1, ffn=32, hidden=[32])  # fmt: skip
+    sizes = {"rnn_hidden": 32} if policy == "bc_rnn" else {"d_model": 24, "heads": 6, "layers": 1, "ffn": 32}
+    config = _config(dataset_dir, tmp_path / policy, algo=policy, head="gmm", hidden=[32], **sizes)
     result = train(config)
     with open(result.out / "loss.csv") as f:
         losses = [float(r["train_loss"]) for r in csv.DictReader(f)]
@@ -156,21 +161,23 @@ def test_a_run_resumes_from_its_latest_checkpoint(dataset_dir, tmp_path):
 
 
 def _as_dict(config: TrainConfig) -> dict:
-    import json
-
     return json.loads(config.to_json())
 
 
 def test_configs_load_with_typed_overrides_and_reject_unknown_keys(tmp_path):
     config = TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim.yaml", ["data=somewhere", "out=RUN", "optim.steps=7"])
     assert config.data.episodes == "somewhere" and config.out == "RUN" and config.optim.steps == 7
-    assert config.model.policy == "bc_rnn" and config.data.history == 10 and config.model.modes == 5
+    assert config.algo == "bc_rnn" and config.data.history == 10 and config.model.modes == 5
+    assert config.model.rnn_hidden == 400 and config.model.hidden == () and config.optim.lr == 1e-3
     image = TrainConfig.load(ROOT / "learn/configs/bc_transformer_image.yaml")
-    assert image.data.cameras == ("agentview", "eye_in_hand") and image.model.heads == 6 and image.model.layers == 4
+    assert image.algo == "bc_transformer" and image.data.cameras == ("agentview", "eye_in_hand")
+    assert image.model.heads == 6 and image.model.layers == 4 and image.model.hidden == (1024, 1024)
     with pytest.raises(ValueError, match=r"unknown setting optim\.stepz"):
         TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim.yaml", ["optim.stepz=7"])
-    with pytest.raises(ValueError, match="unknown policy"):
-        TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim.yaml", ["model.policy=gpt"])
+    with pytest.raises(ValueError, match=r"--set algo=gpt: unknown algorithm 'gpt'; known: bc, bc_rnn, bc_transformer"):
+        TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim.yaml", ["algo=gpt"])
+    with pytest.raises(ValueError, match=r"unknown setting model\.d_model"):  # bc_rnn's settings have no d_model
+        TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim.yaml", ["model.d_model=8"])
 
 
 def test_reel_train_runs_a_config_as_written(dataset_dir, tmp_path, capsys):
@@ -184,8 +191,8 @@ def test_reel_train_runs_a_config_as_written(dataset_dir, tmp_path, capsys):
 
 
 def test_a_policy_takes_extra_tokens(dataset_dir):
-    config = ModelConfig(policy="bc_transformer", d_model=12, heads=2, layers=1, ffn=16, hidden=())
-    policy = make_policy(config, {"joint_pos": 7}, [], 7)
+    config = BCTransformerConfig(d_model=12, heads=2, layers=1, ffn=16, hidden=())
+    policy = BCTransformerPolicy(Shapes({"joint_pos": 7}, (), 7), config)
     batch = {"obs/joint_pos": torch.zeros(2, 3, 7)}
     assert policy.tokens(batch).shape == (2, 3, 12)
     assert policy.tokens(batch, extra=torch.zeros(2, 4, 12)).shape == (2, 7, 12)  # e.g. one token per object
@@ -193,8 +200,6 @@ def test_a_policy_takes_extra_tokens(dataset_dir):
 
 
 def test_reel_eval_records_every_rollout_and_reports_success_per_seed(dataset_dir, tmp_path, capsys):
-    import json
-
     from roboreel.replay.check import check_episode
     from roboreel.replay.episode_reader import EpisodeReader
 
@@ -217,7 +222,6 @@ def test_reel_eval_records_every_rollout_and_reports_success_per_seed(dataset_di
 
 
 def test_torchrun_trains_two_data_parallel_replicas_that_end_identical(dataset_dir, tmp_path):
-    import json
     import subprocess
     import sys
 
@@ -236,7 +240,7 @@ def test_torchrun_trains_two_data_parallel_replicas_that_end_identical(dataset_d
     saved = load_checkpoint(run / "checkpoints" / "step-10")
     from roboreel.learn.train import weights_digest
 
-    assert weights_digest(saved.policy) == replicas["digests"][0]
+    assert weights_digest(saved.model) == replicas["digests"][0]
 
 
 def test_a_trained_run_is_a_policy_for_the_debugger(dataset_dir, tmp_path, capsys):

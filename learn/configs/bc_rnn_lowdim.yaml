@@ -11,8 +11,8 @@ data:
   horizon: 1
   control_hz: 20.0
   val_fraction: 0.1
-model:
-  policy: bc_rnn
+algo: bc_rnn
+model:  # bc_rnn's settings (learn/algos/bc_rnn/config.py)
   head: gmm
   modes: 5
   rnn_hidden: 400

@@ -10,8 +10,8 @@ data:
   history: 10
   horizon: 1
   control_hz: 20.0
-model:
-  policy: bc_transformer
+algo: bc_transformer
+model:  # bc_transformer's settings (learn/algos/bc_transformer/config.py)
   head: gmm
   modes: 5
   d_model: 384

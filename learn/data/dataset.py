@@ -3,7 +3,9 @@
 A sample at control step ``t`` holds the observations of steps ``t - history + 1 .. t``, the
 actions that answered each of them (``window_action``, what a recurrent policy is trained on
 step by step) and the actions of steps ``t .. t + horizon - 1`` (``action``); windows reaching
-past an episode's ends repeat its first or last step (robomimic's padding). Episodes are split into
+past an episode's ends repeat its first or last step (robomimic's padding). With a text encoder,
+each sample also carries its episode's instruction as a vector (``language``, ``learn.data.language``).
+Episodes are split into
 train and validation whole, so no episode is in both. Low-dimensional observations and
 actions are standardised by statistics of the training episodes, kept with the checkpoint.
 """
@@ -24,6 +26,7 @@ from roboreel.replay.index import scan
 
 from .align import DatasetError
 from .cache import EpisodeCache
+from .language import TextEncoder
 from .spec import DatasetSpec
 
 #: Standard deviations below this are treated as this (a constant dimension is not blown up).
@@ -89,8 +92,14 @@ class EpisodeDataset(Dataset):
     set, and DataLoader workers share nothing but the file names.
     """
 
-    def __init__(self, episodes: list[dict[str, np.ndarray]], spec: DatasetSpec, stats: Stats) -> None:
-        self.episodes, self.spec, self.stats = episodes, spec, stats
+    def __init__(
+        self,
+        episodes: list[dict[str, np.ndarray]],
+        spec: DatasetSpec,
+        stats: Stats,
+        language: np.ndarray | None = None,  # (episodes, dim): each episode's instruction, encoded
+    ) -> None:
+        self.episodes, self.spec, self.stats, self.language = episodes, spec, stats, language
         lengths = np.array([len(e["action"]) for e in episodes], dtype=np.int64)
         self.starts = np.cumsum(lengths) - lengths
         self.episode_of = np.repeat(np.arange(len(episodes)), lengths)  # sample -> its episode
@@ -125,6 +134,8 @@ class EpisodeDataset(Dataset):
         for key, files in self.frames.items():  # (batch, history, 3, H, W) uint8; augmented and scaled on batches
             frames = np.stack([files[e].read(steps) for e, steps in zip(episode, past, strict=True)])
             batch[key] = torch.from_numpy(np.ascontiguousarray(frames.transpose(0, 1, 4, 2, 3)))
+        if self.language is not None:
+            batch["language"] = torch.from_numpy(self.language[episode])
         return batch
 
 
@@ -178,21 +189,30 @@ class FrameFile:
             os.close(self._fd[1])
 
 
+def episode_index(spec: DatasetSpec) -> pl.DataFrame:
+    """The index rows (``reel ls`` columns) of the closed, readable episodes of the spec's directories that its
+    ``where`` selects."""
+    tables = []
+    for directory in spec.directories:
+        if not directory.is_dir():
+            raise DatasetError(f"dataset directory {directory} does not exist")
+        index = scan(directory).filter(pl.col("status") == "ok")
+        if spec.where:
+            try:
+                index = index.sql(f"SELECT * FROM self WHERE {spec.where}")
+            except Exception as exc:  # polars names the column or the syntax
+                raise DatasetError(f"where {spec.where!r} does not apply to the index of {directory}: {exc}") from exc
+        tables.append(index)
+    index = pl.concat(tables)
+    if index.is_empty():
+        shown = " ".join(str(d) for d in spec.directories)
+        raise DatasetError(f"no episode of {shown} matches {spec.where!r} (see `reel ls {shown}`)")
+    return index
+
+
 def episode_paths(spec: DatasetSpec) -> list[Path]:
-    """The closed, readable episodes of the spec's directory that its ``where`` selects, in name order."""
-    directory = Path(spec.episodes)
-    if not directory.is_dir():
-        raise DatasetError(f"dataset directory {directory} does not exist")
-    index = scan(directory).filter(pl.col("status") == "ok")
-    if spec.where:
-        try:
-            index = index.sql(f"SELECT * FROM self WHERE {spec.where}")
-        except Exception as exc:  # polars names the column or the syntax
-            raise DatasetError(f"where {spec.where!r} does not apply to the index of {directory}: {exc}") from exc
-    paths = sorted(Path(p) for p in index["path"])
-    if not paths:
-        raise DatasetError(f"no episode of {directory} matches {spec.where!r} (see `reel ls {directory}`)")
-    return paths
+    """The episodes ``episode_index`` selects, in name order."""
+    return sorted(Path(p) for p in episode_index(spec)["path"])
 
 
 def split_episodes(paths: list[Path], spec: DatasetSpec) -> tuple[list[Path], list[Path]]:
@@ -204,11 +224,33 @@ def split_episodes(paths: list[Path], spec: DatasetSpec) -> tuple[list[Path], li
     return sorted(set(paths) - set(val)), val
 
 
-def build_datasets(spec: DatasetSpec, cache_dir: str | Path) -> tuple[EpisodeDataset, EpisodeDataset, Stats]:
-    """Train and validation datasets, and the training statistics, from the cache (decoding what is new)."""
+def build_datasets(
+    spec: DatasetSpec, cache_dir: str | Path, language: TextEncoder | None = None
+) -> tuple[EpisodeDataset, EpisodeDataset, Stats]:
+    """Train and validation datasets, and the training statistics, from the cache (decoding what is new); with a
+    text encoder, every sample carries its episode's instruction encoded."""
     cache = EpisodeCache(cache_dir)
-    train_paths, val_paths = split_episodes(episode_paths(spec), spec)
+    index = episode_index(spec)
+    instructions = dict(zip(index["path"], index["language_instruction"], strict=True))
+    train_paths, val_paths = split_episodes(sorted(Path(p) for p in index["path"]), spec)
     train = [cache.load(p, spec) for p in train_paths]
     val = [cache.load(p, spec) for p in val_paths]
     stats = Stats.of(train)
-    return EpisodeDataset(train, spec, stats), EpisodeDataset(val, spec, stats), stats
+    return (
+        EpisodeDataset(train, spec, stats, _instructions(train_paths, instructions, language)),
+        EpisodeDataset(val, spec, stats, _instructions(val_paths, instructions, language)),
+        stats,
+    )
+
+
+def _instructions(paths: list[Path], instructions: dict[str, str], language: TextEncoder | None) -> np.ndarray | None:
+    if language is None:
+        return None
+    texts = [instructions[str(p)] or "" for p in paths]
+    blank = [str(p) for p, text in zip(paths, texts, strict=True) if not text.strip()]
+    if blank:
+        raise DatasetError(
+            f"{blank[0]}: no language_instruction in its metadata, which a language-conditioned policy is trained "
+            "on; leave language.encoder at none, or select other episodes"
+        )
+    return language.encode(texts) if texts else np.zeros((0, language.dim), np.float32)

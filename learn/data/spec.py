@@ -2,13 +2,19 @@
 
 A typed dataclass, loadable from YAML (the ``data:`` section of a training config) and
 overridable key by key, so a run names its data exactly and the cache knows what to decode.
+``episodes`` is one directory or a list of them: a multi-task dataset may be one folder
+holding episodes of several tasks or one folder per task (``where`` selects in each).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from ..errors import ConfigError
+from ..settings import bounded, build, check_ranges
 
 #: Low-dimensional observation keys and where each comes from (``<robot>/<topic>``).
 LOW_DIM_KEYS = {
@@ -23,39 +29,32 @@ LOW_DIM_KEYS = {
 
 @dataclass(frozen=True)
 class DatasetSpec:
-    episodes: str  # a dataset directory
+    episodes: str | tuple[str, ...]  # a dataset directory, or several
     where: str = "outcome = 'success'"  # SQL over the index (`reel ls` columns); "" takes every episode
     robot: str = "panda"
     obs_keys: tuple[str, ...] = ("joint_pos", "gripper", "ee_pos", "ee_quat", "objects")
     cameras: tuple[str, ...] = ()  # image observations, by camera name
-    image_size: int = 84
-    history: int = 1  # observation frames per sample, the newest last
-    horizon: int = 1  # future actions per sample, the current first
-    control_hz: float = 20.0
-    val_fraction: float = 0.1
+    image_size: int = bounded(84, ge=1)
+    history: int = bounded(1, ge=1)  # observation frames per sample, the newest last
+    horizon: int = bounded(1, ge=1)  # future actions per sample, the current first
+    control_hz: float = bounded(20.0, gt=0)
+    val_fraction: float = bounded(0.1, ge=0, lt=1)
     seed: int = 0
     extra: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         unknown = [k for k in self.obs_keys if k not in LOW_DIM_KEYS]
         if unknown:
-            raise ValueError(f"unknown observation keys {unknown}; known: {', '.join(LOW_DIM_KEYS)}")
-        if self.history < 1 or self.horizon < 1:
-            raise ValueError("history and horizon are counts of steps: at least 1")
-        if not 0 <= self.val_fraction < 1:
-            raise ValueError(f"val_fraction {self.val_fraction} must be in [0, 1)")
+            raise ConfigError(f"unknown observation keys {unknown}; known: {', '.join(LOW_DIM_KEYS)}", "obs_keys")
+        check_ranges(self)
+
+    @property
+    def directories(self) -> tuple[Path, ...]:
+        return tuple(Path(d) for d in ((self.episodes,) if isinstance(self.episodes, str) else self.episodes))
 
     @classmethod
     def from_dict(cls, data: dict) -> DatasetSpec:
-        known = {f.name for f in fields(cls)}
-        extra = sorted(set(data) - known)
-        if extra:
-            raise ValueError(f"unknown dataset settings {extra}; known: {', '.join(sorted(known))}")
-        values = dict(data)
-        for key in ("obs_keys", "cameras"):
-            if key in values:
-                values[key] = tuple(values[key])
-        return cls(**values)
+        return build(cls, data, "data.")
 
     def decoding_key(self) -> str:
         """What decoding depends on (not the split or the windowing): part of every cache entry's name."""

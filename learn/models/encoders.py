@@ -1,4 +1,5 @@
-"""Observation encoders: an MLP for low-dimensional keys; a ResNet-18 with spatial-softmax keypoints for images.
+"""Observation encoders: an MLP for low-dimensional keys; a ResNet-18 with spatial-softmax keypoints for images;
+``ObservationEncoder``, every modality of a window (what the BC family shares).
 
 The ResNet is written here in plain torch (torchvision does not install beside this
 torch); ``truncate`` drops its last stages so a small image keeps a spatial map, from which
@@ -90,3 +91,36 @@ class ImageEncoder(nn.Module):
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         return self.out(self.keypoints(self.trunk(images.float() / 255.0)))
+
+
+class ObservationEncoder(nn.Module):
+    """Each modality of each step: low-dimensional keys as they are, cameras through an image encoder, and the
+    instruction vector (``language``, one per sample) repeated at every step of the window."""
+
+    def __init__(
+        self,
+        low_dims: dict[str, int],
+        cameras: Sequence[str],
+        image_features: int = 64,
+        resnet_stages: int = 3,
+        language_dim: int = 0,
+    ) -> None:
+        super().__init__()
+        self.low_dims, self.cameras, self.language_dim = dict(low_dims), list(cameras), language_dim
+        self.images = nn.ModuleDict({c: ImageEncoder(image_features, resnet_stages) for c in cameras})
+
+    def dims(self) -> dict[str, int]:
+        dims = {f"obs/{k}": d for k, d in self.low_dims.items()}
+        dims |= {f"image/{c}": e.features for c, e in self.images.items()}
+        return dims | ({"language": self.language_dim} if self.language_dim else {})
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        out = {f"obs/{k}": batch[f"obs/{k}"].float() for k in self.low_dims}
+        for camera, encoder in self.images.items():
+            images = batch[f"image/{camera}"]
+            n, t = images.shape[:2]
+            out[f"image/{camera}"] = encoder(images.flatten(0, 1)).reshape(n, t, -1)
+        if self.language_dim:
+            n, t = next(iter(out.values())).shape[:2]
+            out["language"] = batch["language"].float()[:, None].expand(n, t, -1)
+        return out

@@ -1,0 +1,1 @@
+"""Learning algorithms, one package each, found and named by ``registry``."""

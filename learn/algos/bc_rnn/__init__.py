@@ -1,0 +1,15 @@
+"""BC-RNN (robomimic's): an LSTM over a window of observations, acting on the same window of frames as BC."""
+
+from __future__ import annotations
+
+from ..bc import BC
+from ..registry import register
+from .config import BCRNNConfig
+from .model import BCRNNPolicy
+
+
+@register
+class BCRNN(BC):
+    name = "bc_rnn"
+    config = BCRNNConfig
+    policy = BCRNNPolicy

@@ -1,0 +1,15 @@
+"""BC-Transformer: a transformer over per-modality tokens of a window, acting on the same window of frames as BC."""
+
+from __future__ import annotations
+
+from ..bc import BC
+from ..registry import register
+from .config import BCTransformerConfig
+from .model import BCTransformerPolicy
+
+
+@register
+class BCTransformer(BC):
+    name = "bc_transformer"
+    config = BCTransformerConfig
+    policy = BCTransformerPolicy
