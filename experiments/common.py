@@ -80,7 +80,7 @@ def _trained(run: Path, config: TrainConfig) -> float | None:
 
 def _recipe(config: dict) -> dict:
     """A run's settings without where it was written: a run moved to another directory is the same run."""
-    return {key: value for key, value in config.items() if key != "out"}
+    return {key: value for key, value in json.loads(TrainConfig.from_dict(config).to_json()).items() if key != "out"}
 
 
 def write_table(rows: list[dict], out: Path) -> None:

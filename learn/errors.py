@@ -18,3 +18,7 @@ class ConfigError(ValueError):
 
 class CheckpointError(ValueError):
     """A directory that is not a checkpoint this code can load."""
+
+
+class TrainingError(ValueError):
+    """Training that cannot go on as configured (its loss diverged)."""

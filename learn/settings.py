@@ -12,6 +12,7 @@ any other parses it as YAML first (so ``[a, b]`` is a list and ``1e-3`` a number
 from __future__ import annotations
 
 import dataclasses
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -60,6 +61,10 @@ class Text:
     """A value as typed on the command line, before it is known what its field takes."""
 
     text: str
+
+
+#: A number in scientific notation without a decimal point.
+SCIENTIFIC = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 
 
 class _Mismatch(Exception):
@@ -161,6 +166,8 @@ def _convert(value: Any, hint: Any, bounds: Range | None) -> Any:
         if isinstance(value, bool):
             return value
         raise _Mismatch
+    if hint is float and isinstance(value, str) and SCIENTIFIC.fullmatch(value):
+        value = float(value)  # YAML 1.1 (PyYAML) reads 1e-4 as a string: it wants 1.0e-4
     if hint in (int, float):
         if isinstance(value, bool) or not isinstance(value, int | float) or (hint is int and isinstance(value, float)):
             raise _Mismatch

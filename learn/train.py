@@ -38,6 +38,7 @@ from .curves import TrainingLog
 from .data.augment import augment, observation_noise
 from .data.dataset import EpisodeDataset, batched, build_datasets
 from .data.language import text_encoder
+from .errors import TrainingError
 
 #: Validation batches averaged at each logging step.
 VAL_BATCHES = 4
@@ -203,7 +204,7 @@ def _loop(config, out, policy, model, optimizer, scheduler, step, stats, shapes,
         step += 1
         loss = float(losses["loss"].detach())
         if not math.isfinite(loss):
-            raise FloatingPointError(f"the loss became {loss} at step {step}; lower optim.lr or check the data")
+            raise TrainingError(f"the loss became {loss} at step {step}; lower optim.lr or check the data")
         if writer:
             log.step(step, {name: float(value.detach()) for name, value in losses.items()}, lr, grad_norm)
         if writer and (step % config.log_every == 0 or step == config.optim.steps):

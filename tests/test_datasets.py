@@ -38,12 +38,14 @@ def write_known_episode(
     objects: bool = True,
     tf: bool = True,
     gripper=lambda k: (-1) ** k,
+    language: str = "",
 ) -> Path:
     """Joint states at 100 Hz whose position is their index; TCP, objects and actions at 20 Hz numbered by step;
     each action answers the observation 3 ms before it. One joint state stamped 1 ns after an obs_stamp
     carries -999: alignment must never take it."""
     arm = [f"panda_joint{i}" for i in range(1, 8)]
-    writer = EpisodeWriter(directory, EpisodeMetadata(episode_id=name, task_id="known", outcome="unknown"))
+    meta = EpisodeMetadata(episode_id=name, task_id="known", language_instruction=language, outcome="unknown")
+    writer = EpisodeWriter(directory, meta)
     if tf:  # where the TCP's frame is in the world, as a robot node publishes it
         base = np.eye(4)
         base[:3, 3] = [-0.5, 0.0, 0.8]

@@ -1,1 +1,1 @@
-"""Policies for behavioural cloning: observation encoders, action heads, and the BC family."""
+"""What learners share: observation encoders and action heads (the algorithms are in ``learn.algos``)."""
