@@ -15,6 +15,7 @@ their weights (``replicas.json``): replicas that drifted apart are an error.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
@@ -165,63 +166,63 @@ def train(
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, schedule(config.optim), last_epoch=step - 1)
     model = DistributedDataParallel(policy) if world > 1 else policy
     writer = rank == 0
-    created = not out.exists()
+    with _run_folder(out, writer):
+        if writer:
+            (out / "config.json").write_text(config.to_json())
+        stream = batches(train_set, config.optim.batch_size, config.seed + step, config.workers, rank, world)
+        log = TrainingLog(out, start_step=step, live=live) if writer else None
+        loss = val = None
+        checkpoint = out / "checkpoints" / f"step-{step}"
+        policy.train()
+        while step < config.optim.steps:
+            batch = next(stream)
+            for key in [k for k in batch if k.startswith("image/")]:
+                batch[key] = augment(batch[key], config.augment)
+            for key in [k for k in batch if k.startswith("obs/")]:
+                batch[key] = observation_noise(batch[key], config.augment.obs_noise)
+            losses = model(batch)
+            optimizer.zero_grad(set_to_none=True)
+            losses["loss"].backward()
+            grad_norm = float(torch.nn.utils.clip_grad_norm_(policy.parameters(), config.optim.grad_clip))
+            lr = optimizer.param_groups[0]["lr"]  # the rate this step is taken with
+            optimizer.step()
+            scheduler.step()
+            step += 1
+            loss = float(losses["loss"].detach())
+            if not math.isfinite(loss):
+                raise TrainingError(f"the loss became {loss} at step {step}; lower optim.lr or check the data")
+            if writer:
+                log.step(step, {name: float(value.detach()) for name, value in losses.items()}, lr, grad_norm)
+            if writer and (step % config.log_every == 0 or step == config.optim.steps):
+                val = validation_loss(policy, val_set, config)
+                log.row(step, loss, val, lr, grad_norm)
+            progress(step, loss)
+            if writer and (step % config.checkpoint_every == 0 or step == config.optim.steps):
+                checkpoint = save_checkpoint(
+                    out / "checkpoints" / f"step-{step}", policy, config, stats, shapes, step, optimizer
+                )
+                (out / "latest").write_text(checkpoint.name + "\n")
+        if world > 1:
+            _check_replicas(policy, out, rank, world)
+        if writer:
+            log.close(out / "loss.png")
+        recording = log.rrd if writer else None
+        return TrainResult(out, step, loss if loss is not None else float("nan"), val, checkpoint, recording)
+
+
+@contextlib.contextmanager
+def _run_folder(out: Path, writer: bool) -> Iterator[None]:
+    """The run folder, made now that the data is read and the model built; removed again if training fails before
+    its first checkpoint (a failed run leaves nothing behind, an interrupted one keeps what it saved)."""
+    created = writer and not out.exists()
     if writer:
         out.mkdir(parents=True, exist_ok=True)
     try:
-        result = _loop(config, out, policy, model, optimizer, scheduler, step, stats, shapes, train_set, val_set,
-                       rank, world, progress, live)  # fmt: skip
+        yield
     except BaseException:
-        if writer and created and not (out / "latest").exists():  # nothing worth keeping was written
+        if created and not (out / "latest").exists():
             shutil.rmtree(out, ignore_errors=True)
         raise
-    return result
-
-
-def _loop(config, out, policy, model, optimizer, scheduler, step, stats, shapes, train_set, val_set, rank, world,
-          progress, live) -> TrainResult:  # fmt: skip
-    writer = rank == 0
-    if writer:
-        (out / "config.json").write_text(config.to_json())
-    stream = batches(train_set, config.optim.batch_size, config.seed + step, config.workers, rank, world)
-    log = TrainingLog(out, start_step=step, live=live) if writer else None
-    loss = val = None
-    checkpoint = out / "checkpoints" / f"step-{step}"
-    policy.train()
-    while step < config.optim.steps:
-        batch = next(stream)
-        for key in [k for k in batch if k.startswith("image/")]:
-            batch[key] = augment(batch[key], config.augment)
-        for key in [k for k in batch if k.startswith("obs/")]:
-            batch[key] = observation_noise(batch[key], config.augment.obs_noise)
-        losses = model(batch)
-        optimizer.zero_grad(set_to_none=True)
-        losses["loss"].backward()
-        grad_norm = float(torch.nn.utils.clip_grad_norm_(policy.parameters(), config.optim.grad_clip))
-        lr = optimizer.param_groups[0]["lr"]  # the rate this step is taken with
-        optimizer.step()
-        scheduler.step()
-        step += 1
-        loss = float(losses["loss"].detach())
-        if not math.isfinite(loss):
-            raise TrainingError(f"the loss became {loss} at step {step}; lower optim.lr or check the data")
-        if writer:
-            log.step(step, {name: float(value.detach()) for name, value in losses.items()}, lr, grad_norm)
-        if writer and (step % config.log_every == 0 or step == config.optim.steps):
-            val = validation_loss(policy, val_set, config)
-            log.row(step, loss, val, lr, grad_norm)
-        progress(step, loss)
-        if writer and (step % config.checkpoint_every == 0 or step == config.optim.steps):
-            checkpoint = save_checkpoint(
-                out / "checkpoints" / f"step-{step}", policy, config, stats, shapes, step, optimizer
-            )
-            (out / "latest").write_text(checkpoint.name + "\n")
-    if world > 1:
-        _check_replicas(policy, out, rank, world)
-    if writer:
-        log.close(out / "loss.png")
-    recording = log.rrd if writer else None
-    return TrainResult(out, step, loss if loss is not None else float("nan"), val, checkpoint, recording)
 
 
 def _check_replicas(policy: torch.nn.Module, out: Path, rank: int, world: int) -> None:

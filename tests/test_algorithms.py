@@ -4,8 +4,6 @@ multi-task data conditions a policy on its instruction (both text encoders); old
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,9 +23,7 @@ from roboreel.learn.evaluate import evaluate
 from roboreel.learn.settings import bounded
 from roboreel.learn.train import train
 from tests.test_datasets import STEPS, write_known_episode
-
-RERUN = [sys.executable, "-m", "rerun_cli"]
-
+from tests.test_training_runs import rrd_rows
 
 # --- a toy hierarchical algorithm, known to nothing but this module --------------------------------------------
 
@@ -103,19 +99,6 @@ def dataset_dir(tmp_path) -> Path:
 
 def _data(episodes) -> dict:
     return {"episodes": episodes, "obs_keys": ["joint_pos", "ee_pos"], "history": 2, "val_fraction": 0}
-
-
-def rrd_rows(path: Path) -> dict[str, int]:
-    """Entity path -> rows logged, from ``rerun rrd print -v``."""
-    done = subprocess.run([*RERUN, "rrd", "print", "-v", str(path)], capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr[-2000:]
-    rows: dict[str, int] = {}
-    for line in done.stdout.splitlines():
-        if line.startswith("Chunk(") and " rows " in line:
-            count = int(line.split(" with ")[1].split()[0])
-            entity = line.split(" - ")[1]
-            rows[entity] = rows.get(entity, 0) + count
-    return rows
 
 
 def test_an_algorithm_defined_in_a_test_trains_checkpoints_and_evaluates_through_the_registry(dataset_dir, tmp_path):

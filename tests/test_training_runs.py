@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import subprocess
+import sys
 from pathlib import Path
 
 import cv2
@@ -15,11 +16,24 @@ from roboreel.cli.main import main as reel
 from roboreel.learn.config import TrainConfig
 from roboreel.learn.curves import COLUMNS, TrainingLog, plot_curves, serve_web
 from roboreel.learn.train import train
-from tests.test_algorithms import RERUN, rrd_rows
 from tests.test_datasets import write_known_episode
 
 ROOT = Path(__file__).resolve().parents[1]
 LOWDIM = str(ROOT / "learn/configs/bc_rnn_lowdim.yaml")
+RERUN = [sys.executable, "-m", "rerun_cli"]
+
+
+def rrd_rows(path: Path) -> dict[str, int]:
+    """Entity path -> rows logged, from ``rerun rrd print -v``."""
+    done = subprocess.run([*RERUN, "rrd", "print", "-v", str(path)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows: dict[str, int] = {}
+    for line in done.stdout.splitlines():
+        if line.startswith("Chunk(") and " rows " in line:
+            count = int(line.split(" with ")[1].split()[0])
+            entity = line.split(" - ")[1]
+            rows[entity] = rows.get(entity, 0) + count
+    return rows
 
 
 @pytest.fixture

@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from ..registry import Algorithm, Shapes, register
 from .actor import WindowActor
 from .config import BCConfig
 from .model import BCPolicy
+
+if TYPE_CHECKING:
+    from ...checkpoint import Checkpoint
+    from ...config import TrainConfig
 
 
 @register
@@ -16,8 +22,8 @@ class BC(Algorithm):
     config = BCConfig
     policy = BCPolicy
 
-    def build(self, config, shapes: Shapes) -> BCPolicy:
+    def build(self, config: TrainConfig, shapes: Shapes) -> BCPolicy:
         return self.policy(shapes, config.model)
 
-    def actor(self, checkpoint) -> WindowActor:
+    def actor(self, checkpoint: Checkpoint) -> WindowActor:
         return WindowActor(checkpoint)
