@@ -7,7 +7,7 @@ from pathlib import Path
 
 import polars as pl
 
-from roboreel.replay.index import scan
+from roboreel.replay.index import scan, where
 
 from .render import console, human_bytes, print_json, table
 
@@ -29,7 +29,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 def run_ls(args: argparse.Namespace) -> int:
     frame = scan(args.directory, use_cache=not args.no_cache)
     if args.where:
-        frame = frame.sql(f"SELECT * FROM self WHERE {args.where}")
+        frame = where(frame, args.where)
     if args.json:
         print_json(frame.drop("index_version").to_dicts())
         return 0

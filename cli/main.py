@@ -1,4 +1,8 @@
-"""The ``reel`` command: thin wiring of roboreel's packages (DESIGN.md section 1)."""
+"""The ``reel`` command: thin wiring of roboreel's packages (ARCHITECTURE.md, layering).
+
+A :class:`RoboreelError` is a problem the user can fix, and its message says which thing and how: it is
+printed as one line, exit status 2. Any other exception is a bug in roboreel and keeps its traceback.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +11,8 @@ import importlib
 import os
 import sys
 from importlib import metadata
+
+from roboreel.schemas.errors import RoboreelError
 
 from .render import errors
 
@@ -26,9 +32,6 @@ COMMANDS = {
     "train": "train_cmd",
     "eval": "eval_cmd",
 }
-
-# Errors a user can act on: print the message, no traceback.
-_USER_ERRORS = (OSError, ValueError, KeyError)
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
@@ -53,8 +56,8 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into `head` and the like
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    except _USER_ERRORS as exc:
-        errors.print(f"reel: error: {exc}", soft_wrap=True)
+    except RoboreelError as exc:
+        errors.print(f"reel: error: {' '.join(str(exc).split())}", soft_wrap=True, markup=False)
         return 2
     except KeyboardInterrupt:
         errors.print("reel: interrupted")

@@ -12,7 +12,7 @@ from rich.live import Live
 
 from roboreel.control.experts.operator import ExpertOperator
 from roboreel.control.robot_node import RobotNode
-from roboreel.recorder.devices import KeyboardDevice, ReplayDevice, SpaceMouseDevice
+from roboreel.recorder.devices import DEVICES, DeviceError, ReplayDevice
 from roboreel.recorder.operators import DeviceOperator
 from roboreel.recorder.recorder_node import RecorderNode
 from roboreel.recorder.session import EpisodeResult, RecordingSession, SessionConfig
@@ -37,7 +37,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     record.add_argument(
         "--device",
         required=True,
-        help=f"who operates: {', '.join(DEVICES)} (replay:EPISODE.mcap replays an earlier episode's actions)",
+        help=f"who operates: {', '.join(DEVICE_FORMS)} (replay:EPISODE.mcap replays an earlier episode's actions)",
     )
     record.add_argument("--episodes", type=int, default=1)
     record.add_argument("--out", required=True, type=Path, help="dataset directory")
@@ -67,20 +67,20 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 #: Fraction of late actions (see ``late_actions``) above which the summary warns.
 LATE_WARNING = 0.02
-DEVICES = ("scripted", "keyboard", "spacemouse", "replay:EPISODE.mcap")
+#: ``--device`` values: the task's scripted expert, then the teleop devices of ``recorder.devices.DEVICES``.
+DEVICE_FORMS = ("scripted", *(f"{n}:{d.argument}" if d.argument else n for n, d in DEVICES.items()))
 
 
 def _operator(args: argparse.Namespace) -> Operator:
     name, _, argument = args.device.partition(":")
     if name == "scripted":
         return ExpertOperator(args.task)
-    if name == "keyboard":
-        return DeviceOperator(KeyboardDevice())
-    if name == "spacemouse":
-        return DeviceOperator(SpaceMouseDevice())
-    if name == "replay" and argument:
+    device = DEVICES.get(name)
+    if device is None or bool(argument) != bool(device.argument):
+        raise DeviceError(f"unknown device {args.device!r}; use one of {', '.join(DEVICE_FORMS)}")
+    if device is ReplayDevice:  # the recorder may not read episodes (ARCHITECTURE.md, layering): read them here
         return DeviceOperator(ReplayDevice(*recorded_actions(argument, f"{args.robot}/action")))
-    raise ValueError(f"unknown device {args.device!r}; use one of {', '.join(DEVICES)}")
+    return DeviceOperator(device())
 
 
 def _status(result: EpisodeResult, recorder: RecorderNode, started: float, total: int, index: int) -> str:

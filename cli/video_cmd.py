@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
 
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -36,6 +37,22 @@ def open_video_source(
     return recorder_video.open_source(text, fps=fps)
 
 
+def _int_in(low: int, high: int | None = None) -> Callable[[str], int]:
+    """An argparse type: an integer in [low, high], so a bad value is a usage error before any source opens."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < low or (high is not None and value > high):
+            bounds = f"between {low} and {high}" if high is not None else f"at least {low}"
+            raise argparse.ArgumentTypeError(f"{value}: must be {bounds}")
+        return value
+
+    return parse
+
+
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     video = subparsers.add_parser(
         "record-video",
@@ -54,7 +71,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     video.add_argument("--out", required=True, type=Path, metavar="DIR", help="dataset directory for the episode")
     video.add_argument(
         "--frames",
-        type=int,
+        type=_int_in(1),
         metavar="N",
         help="frames to record (sim: the demonstration is paced to fill them, default 60; "
         "folder: the first N, default all; realsense: default until Ctrl-C)",
@@ -64,7 +81,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     video.add_argument("--image-size", type=int, default=128, metavar="PX", help="sim: square image size (default 128)")
     video.add_argument("--seed", type=int, default=0, help="sim: seed of the initial layout (default 0)")
-    video.add_argument("--jpeg-quality", type=int, default=90, metavar="Q", help="JPEG quality 1-100 (default 90)")
+    video.add_argument(
+        "--jpeg-quality", type=_int_in(1, 100), default=90, metavar="Q", help="JPEG quality 1-100 (default 90)"
+    )
     video.add_argument("--episode-id", metavar="ID", help="episode id (default: video-<date>-<time>-<random>)")
     video.set_defaults(run=run_record_video)
 
@@ -84,10 +103,6 @@ def _summary(path: Path, rgb_topic: str) -> list[tuple[str, object]]:
 
 
 def run_record_video(args: argparse.Namespace) -> int:
-    if args.frames is not None and args.frames < 1:
-        raise ValueError("--frames must be at least 1")
-    if not 1 <= args.jpeg_quality <= 100:
-        raise ValueError("--jpeg-quality must be between 1 and 100")
     source = open_video_source(
         args.source, frames=args.frames, fps=args.fps, image_size=args.image_size, seed=args.seed
     )

@@ -16,8 +16,10 @@ from functools import cache
 from importlib.metadata import PackageNotFoundError, distribution
 from pathlib import Path
 
+from roboreel.schemas.errors import RoboreelError
 
-class RobotAssetError(FileNotFoundError):
+
+class RobotAssetError(RoboreelError, FileNotFoundError):
     """A robot description that cannot be found; says which package provides it."""
 
 

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from roboreel.schemas.errors import RoboreelError
+
 from . import panda
 
 
@@ -40,7 +42,7 @@ class SafetyReport:
         self.reasons[reason] = self.reasons.get(reason, 0) + 1
 
 
-class CommandRejected(ValueError):
+class CommandRejected(RoboreelError, ValueError):
     """A command that must not reach the robot; the robot holds its last target."""
 
 

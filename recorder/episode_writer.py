@@ -33,6 +33,7 @@ from mcap.writer import Writer as McapWriter
 
 from roboreel.schemas.codec import message_time_ns, set_ns
 from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, OUTCOME_TOPIC, EpisodeMetadata
+from roboreel.schemas.errors import RoboreelError
 from roboreel.schemas.mcap_io import (
     LIBRARY,
     MESSAGE_OVERHEAD,
@@ -58,8 +59,12 @@ _HINTS = {
 }
 
 
-class EpisodeWriteError(OSError):
+class EpisodeWriteError(RoboreelError, OSError):
     """Writing an episode failed; the message names the file and the fix."""
+
+
+class EpisodeExistsError(EpisodeWriteError, FileExistsError):
+    """The episode (or the ``.part`` of an interrupted one) is already there; episodes are never overwritten."""
 
 
 def _write_error(path: Path, exc: OSError, doing: str) -> EpisodeWriteError:
@@ -135,13 +140,15 @@ class EpisodeWriter:
     # --- opening ---------------------------------------------------------------------------
     def _open_file(self) -> None:
         if self.path.exists():
-            raise FileExistsError(f"episode {self.path} already exists; episodes are never overwritten")
+            raise EpisodeExistsError(
+                f"episode {self.path} already exists; episodes are never overwritten: choose another --out or id"
+            )
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
             # "x": a leftover .part from a crash is evidence, never clobbered.
             self._file = open(self.part_path, "xb")  # noqa: SIM115 - lives as long as the writer
         except FileExistsError:
-            raise FileExistsError(
+            raise EpisodeExistsError(
                 f"{self.part_path} is left from an interrupted recording; "
                 f"recover it with `reel log recover {self.part_path}` or choose another episode id"
             ) from None
@@ -304,7 +311,7 @@ class EpisodeWriter:
                 self._fail(exc, "finish")
             self._closed = True
             if self.path.exists():
-                raise FileExistsError(f"{self.path} appeared while recording; the episode stays at {self.part_path}")
+                raise EpisodeExistsError(f"{self.path} appeared while recording; the episode stays at {self.part_path}")
             os.rename(self.part_path, self.path)
         return self.path
 

@@ -10,17 +10,17 @@ from google.protobuf.message import Message
 
 from ..schemas.codec import to_ns
 from ..schemas.episode_meta import EpisodeMetadata
-from .episode_reader import EpisodeReader
+from .episode_reader import EpisodeReader, MissingTopicError
 
 
 def recorded_actions(path: str | Path, topic: str = "panda/action") -> tuple[list[Message], str]:
     """The ``roboreel.Action`` messages on ``topic`` in log-time order, and the episode's outcome.
 
-    Raises ValueError naming the file when it has none, so a replay fails before a robot moves.
+    Raises MissingTopicError naming the file when it has none, so a replay fails before a robot moves.
     """
     actions, metadata = _actions(path, topic)
     if not actions:
-        raise ValueError(f"{path} has no actions on {topic}; replay needs an episode recorded with actions")
+        raise MissingTopicError(f"{path} has no actions on {topic}; replay needs an episode recorded with actions")
     return actions, metadata.outcome if metadata is not None else "unknown"
 
 

@@ -28,13 +28,21 @@ from mcap.summary import Summary
 from mcap_protobuf.decoder import DecoderFactory
 
 from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, OUTCOME_TOPIC, EpisodeMetadata
+from roboreel.schemas.errors import RoboreelError
 from roboreel.schemas.messages import MESSAGE_TYPES
 
 from .salvage import SalvageEnd, iter_salvaged
 
 
-class EpisodeReadError(OSError):
+class EpisodeReadError(RoboreelError, OSError):
     """The file cannot be read as an episode; the message says why and what to do."""
+
+
+class MissingTopicError(RoboreelError, KeyError):
+    """An episode without a topic that was asked for; the message names the file and the topics it has."""
+
+    def __str__(self) -> str:  # KeyError quotes its argument; this is a sentence
+        return str(self.args[0])
 
 
 class EpisodeMessage(NamedTuple):
@@ -185,7 +193,7 @@ class EpisodeReader:
         try:
             return self._channel_of_topic[topic]
         except KeyError:
-            raise KeyError(
+            raise MissingTopicError(
                 f"{self.path} has no topic {topic!r}; it has: {', '.join(sorted(self._channel_of_topic))}"
             ) from None
 

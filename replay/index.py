@@ -17,8 +17,14 @@ from pathlib import Path
 import polars as pl
 
 from roboreel.schemas.episode_meta import INFO_TOPIC, OUTCOME_TOPIC, EpisodeMetadata
+from roboreel.schemas.errors import RoboreelError
 
 from .episode_reader import EpisodeReader
+
+
+class DatasetIndexError(RoboreelError, ValueError):
+    """A directory that cannot be indexed, or a filter the index cannot answer; the message says which and why."""
+
 
 INDEX_FILE = "index.parquet"
 INDEX_VERSION = 1
@@ -106,7 +112,8 @@ def scan(directory: str | Path, *, use_cache: bool = True) -> pl.DataFrame:
     """Index every episode in ``directory`` (not recursive), reusing ``index.parquet`` where valid."""
     directory = Path(directory)
     if not directory.is_dir():
-        raise NotADirectoryError(f"{directory} is not a directory of episodes")
+        what = "does not exist" if not directory.exists() else "is a file"
+        raise DatasetIndexError(f"{directory} is not a directory of episodes ({what}): give the folder of DIR/*.mcap")
     cache_path = directory / INDEX_FILE
     cached = _load_cache(cache_path) if use_cache and cache_path.exists() else None
     known: dict[str, dict] = {}
@@ -127,6 +134,18 @@ def scan(directory: str | Path, *, use_cache: bool = True) -> pl.DataFrame:
     if changed and use_cache:
         _write_cache(frame, cache_path)
     return frame
+
+
+def where(frame: pl.DataFrame, condition: str) -> pl.DataFrame:
+    """The rows of ``frame`` for which the SQL ``condition`` holds, e.g. ``outcome = 'success'``."""
+    try:
+        return frame.sql(f"SELECT * FROM self WHERE {condition}")
+    except pl.exceptions.PolarsError as exc:
+        why = str(exc).strip().splitlines()[0].split("; valid columns")[0]
+        raise DatasetIndexError(
+            f"cannot filter the index with {condition!r}: {why}; write a SQL condition such as "
+            f"\"outcome = 'success'\" on the columns {', '.join(frame.columns)}"
+        ) from exc
 
 
 def _write_cache(frame: pl.DataFrame, cache_path: Path) -> None:

@@ -18,13 +18,14 @@ from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
 from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, OUTCOME_TOPIC, EpisodeMetadata
+from roboreel.schemas.errors import RoboreelError
 from roboreel.schemas.mcap_io import LIBRARY, compression_from_name, set_chunk_compression
 from roboreel.schemas.messages import EpisodeInfo, EpisodeOutcome
 
 from .salvage import SalvageEnd, iter_salvaged
 
 
-class RecoveryError(OSError):
+class RecoveryError(RoboreelError, OSError):
     """The file cannot be recovered; the message says why."""
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import zenoh
 
+from ..schemas.errors import RoboreelError
 from ..schemas.messages import MESSAGE_TYPES
 from ..schemas.registry import TopicRegistry, topic_matches
 from ..schemas.transport import Publisher
@@ -26,6 +27,10 @@ from .episode_reader import EpisodeReader
 
 #: Topics that describe the recording rather than what was recorded.
 BOOKKEEPING = ("episode/**", "recorder/**")
+
+
+class ReplayError(RoboreelError, ValueError):
+    """Replay options or an episode that give nothing to play; the message names the option or file."""
 
 
 @dataclass(frozen=True)
@@ -36,6 +41,10 @@ class ReplayOptions:
     prefix: str = ""  # published as ``<prefix>/<topic>``
     start_s: float | None = None  # seconds from the first message of the replayed topics
     end_s: float | None = None
+
+    def __post_init__(self) -> None:  # checked when the options are made, before any session is opened
+        if self.speed <= 0:
+            raise ReplayError(f"--speed must be positive, got {self.speed:g}; 1 plays at the recorded pace")
 
 
 @dataclass
@@ -54,8 +63,6 @@ class Replayer:
     """Plays one episode file into a Zenoh session; see the module docstring."""
 
     def __init__(self, session: zenoh.Session, path: str | Path, options: ReplayOptions = ReplayOptions()) -> None:
-        if options.speed <= 0:
-            raise ValueError(f"--speed must be positive, got {options.speed:g}")
         self.path = Path(path)
         self.options = options
         self._session = session
@@ -82,7 +89,7 @@ class Replayer:
             self._first = info.start_ns if self._first is None else min(self._first, info.start_ns)
         if not chosen:
             wanted = ", ".join(self.options.topics) or "any data topic"
-            raise ValueError(f"{self.path}: nothing to replay ({wanted} matches no replayable topic)")
+            raise ReplayError(f"{self.path}: nothing to replay ({wanted} matches no replayable topic)")
         return chosen
 
     def out_topic(self, topic: str) -> str:
@@ -147,4 +154,3 @@ class Replayer:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-

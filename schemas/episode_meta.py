@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, fields, replace
 from importlib import metadata as importlib_metadata
 
 from .codec import set_ns, to_ns
+from .errors import RoboreelError
 from .proto.roboreel.episode_pb2 import EpisodeInfo
 
 METADATA_NAME = "roboreel.episode"
@@ -41,7 +42,7 @@ def new_episode_id(prefix: str = "ep") -> str:
     return f"{prefix}-{time.strftime('%Y%m%d-%H%M%S')}-{secrets.token_hex(3)}"
 
 
-class EpisodeMetadataError(ValueError):
+class EpisodeMetadataError(RoboreelError, ValueError):
     """Metadata that does not follow DESIGN.md section 4."""
 
 

@@ -11,17 +11,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
+from .errors import RoboreelError
 from .messages import MESSAGE_TYPES, MessageType
 
 
-class UnknownTopicError(KeyError):
+class UnknownTopicError(RoboreelError, KeyError):
     """A topic that no registry pattern matches."""
 
     def __str__(self) -> str:  # KeyError quotes its argument; this is a sentence
         return str(self.args[0])
 
 
-class TopicTypeError(TypeError):
+class TopicTypeError(RoboreelError, TypeError):
     """A message of one type sent to a topic registered for another."""
 
 

@@ -36,17 +36,22 @@ from google.protobuf.message import DecodeError, Message
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from .codec import message_time_ns, to_ns
+from .errors import RoboreelError
 from .messages import MESSAGE_TYPES
-from .registry import REGISTRY, TopicRegistry
+from .registry import REGISTRY, TopicRegistry, TopicTypeError
 
 #: Where ``reel router`` listens and where separately started nodes connect by default.
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
+#: Seconds a node started as its own process keeps trying to reach the router before it gives up: long enough
+#: for a router started in the same breath (``reel router & reel robot``), short enough that a missing one is
+#: an error, not a hang.
+ROUTER_WAIT_S = 10.0
 ENCODING_PREFIX = "application/protobuf;"
 #: publisher id (16 bytes, a UUID), sequence number, message timestamp (ns; -1 when it has none)
 _ATTACHMENT = struct.Struct("<16sQq")
 
 
-class TransportError(RuntimeError):
+class TransportError(RoboreelError, RuntimeError):
     """A session, publisher or subscriber could not be set up; the message says what to do."""
 
 
@@ -66,8 +71,13 @@ def session_config(
     connect: Iterable[str] = (),
     listen: Iterable[str] | None = None,
     config_file: str | Path | None = None,
+    connect_timeout: float | None = None,
 ) -> zenoh.Config:
-    """A Zenoh config: the file's, untouched, when one is given; otherwise loopback only, no multicast."""
+    """A Zenoh config: the file's, untouched, when one is given; otherwise loopback only, no multicast.
+
+    With ``connect_timeout`` (s), opening fails unless a ``connect`` endpoint answers within it; without, the
+    session opens at once and keeps trying to connect in the background.
+    """
     if config_file is not None:
         path = Path(config_file)
         if not path.is_file():
@@ -81,6 +91,9 @@ def session_config(
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
     conf.insert_json5("listen/endpoints", json.dumps(list(listen) if listen is not None else ["tcp/127.0.0.1:0"]))
+    if connect_timeout is not None:
+        conf.insert_json5("connect/timeout_ms", str(int(connect_timeout * 1000)))
+        conf.insert_json5("connect/exit_on_failure", "true")
     return conf
 
 
@@ -90,9 +103,12 @@ def open_session(
     listen: Iterable[str] | None = None,
     config_file: str | Path | None = None,
     mode: str = "peer",
+    connect_timeout: float | None = None,
 ) -> zenoh.Session:
     """A Zenoh session (see ``session_config``). Close it with ``session.close()``."""
-    conf = session_config(mode=mode, connect=connect, listen=listen, config_file=config_file)
+    conf = session_config(
+        mode=mode, connect=connect, listen=listen, config_file=config_file, connect_timeout=connect_timeout
+    )
     try:
         return zenoh.open(conf)
     except Exception as exc:
@@ -100,8 +116,20 @@ def open_session(
 
 
 def node_session(config_file: str | Path | None = None, router: str = DEFAULT_ROUTER) -> zenoh.Session:
-    """The session of a node started as its own process: connected to the local router (``reel router``)."""
-    return open_session(connect=[router], config_file=config_file)
+    """The session of a node started as its own process: connected to the local router (``reel router``).
+
+    Without a config file the router must answer within ``ROUTER_WAIT_S``: a node with nobody to talk to would
+    otherwise wait on its first request for minutes.
+    """
+    try:
+        return open_session(connect=[router], config_file=config_file, connect_timeout=ROUTER_WAIT_S)
+    except TransportError as exc:
+        if config_file is not None:
+            raise
+        raise TransportError(
+            f"no Zenoh router answers at {router} (waited {ROUTER_WAIT_S:.0f} s): start one with `reel router` "
+            "or point --router at the one you run"
+        ) from exc
 
 
 def open_router(listen: str = DEFAULT_ROUTER, config_file: str | Path | None = None) -> zenoh.Session:
@@ -139,7 +167,7 @@ class Publisher:
     def put(self, message: Message) -> int:
         """Publish ``message``; returns its sequence number."""
         if type(message) is not self._type and message.DESCRIPTOR.full_name != self.type_name:
-            raise TypeError(f"topic {self.topic!r} carries {self.type_name}, not {message.DESCRIPTOR.full_name}")
+            raise TopicTypeError(f"topic {self.topic!r} carries {self.type_name}, not {message.DESCRIPTOR.full_name}")
         stamp = to_ns(message.timestamp) if self._stamped else -1  # type: ignore[attr-defined]
         return self.put_serialized(message.SerializeToString(), stamp)
 

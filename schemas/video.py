@@ -20,8 +20,10 @@ from typing import Protocol
 
 import numpy as np
 
+from .errors import RoboreelError
 
-class VideoSourceError(ValueError):
+
+class VideoSourceError(RoboreelError, ValueError):
     """A source that cannot be opened or read; the message names the file and the fix."""
 
 

@@ -96,7 +96,8 @@ def test_a_window_of_topics_and_time_is_replayed_at_its_pace(source):
     assert stats.seconds >= 0.9 * 0.5 / 2.0  # half a second of recording at twice its speed
 
 
-def test_nothing_to_replay_is_a_clear_error(source, capsys):
-    code = main(["replay", str(source), "--topics", "nothing/**", "--router", "tcp/127.0.0.1:1"])
+def test_nothing_to_replay_is_a_clear_error(source, router_and_recorder, capsys):
+    endpoint, _node = router_and_recorder
+    code = main(["replay", str(source), "--topics", "nothing/**", "--router", endpoint])
     assert code == 2
     assert "nothing to replay" in capsys.readouterr().err

@@ -20,6 +20,7 @@ from roboreel.recorder.devices import (
     ActionSource,
     Button,
     ButtonLatch,
+    DeviceError,
     GripperToggle,
     KeyboardDevice,
     KeyboardState,
@@ -360,7 +361,7 @@ def test_spacemouse_lookup_and_missing_hidapi_say_what_to_do(monkeypatch):
         find_spacemouse([{"vendor_id": 0x046D, "product_id": 0xC52B}])
     assert find_spacemouse(_FakeHid.enumerate(), vendor_id=0x046D, product_id=0xC52B) == (0x046D, 0xC52B)
     monkeypatch.setitem(sys.modules, "hid", None)
-    with pytest.raises(ImportError, match="pip install hidapi"):
+    with pytest.raises(DeviceError, match="pip install hidapi"):
         import_hid()
 
 

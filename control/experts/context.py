@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from roboreel.schemas.errors import RoboreelError
+
 from ..env import PandaEnv
 from ..world.parts import Articulation, Part
 from .motion import Mover, closest_equivalent_yaw
 
 
-class SkillFailed(RuntimeError):
+class SkillFailed(RoboreelError, RuntimeError):
     """A skill could not do its job (e.g. the object slipped); the episode is a failure."""
 
 

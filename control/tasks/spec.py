@@ -12,11 +12,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from roboreel.schemas.errors import RoboreelError
+
 #: Canonical predicate names; parsers map any capitalisation (``turnon``, ``Turnon``) to these.
 PREDICATES = ("On", "In", "Open", "Close", "TurnOn", "TurnOff", "Up")
 
 
-class TaskSpecError(ValueError):
+class TaskSpecError(RoboreelError, ValueError):
     """A task spec that cannot be used; the message names the file, the line or entity, and the fix."""
 
 

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .spec import Entity, Predicate, Region, TaskSpec
+from .spec import Entity, Predicate, Region, TaskSpec, TaskSpecError
 
 if TYPE_CHECKING:  # the CLI lists variants without loading MuJoCo
     from ..env import EnvConfig
@@ -47,7 +47,7 @@ def apply_variant(
         return task, replace(config, look=look)
     if variant == "distractor":
         return _with_distractors(task, rng, distractors), config
-    raise ValueError(f"unknown variant {variant!r}; variants: {', '.join(VARIANTS)}")
+    raise TaskSpecError(f"unknown variant {variant!r}; variants: {', '.join(VARIANTS)}")
 
 
 def _with_distractors(task: TaskSpec, rng: np.random.Generator, count: int) -> TaskSpec:

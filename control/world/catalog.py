@@ -15,6 +15,7 @@ from roboreel.control.world import fixtures as fx
 from roboreel.control.world import geometry
 from roboreel.control.world import objects as ob
 from roboreel.control.world.parts import PartBuilder
+from roboreel.schemas.errors import RoboreelError
 
 _BROWN = (0.45, 0.28, 0.15, 1.0)
 _CREAM = (0.95, 0.92, 0.80, 1.0)
@@ -108,7 +109,7 @@ OBJECTS: dict[str, PartBuilder] = {
 CATEGORIES: tuple[str, ...] = tuple(sorted(FIXTURES.keys() | OBJECTS.keys()))
 
 
-class UnknownCategoryError(KeyError):
+class UnknownCategoryError(RoboreelError, KeyError):
     """A category the library has no builder for; the message lists the known ones."""
 
     def __init__(self, category: str) -> None:

@@ -24,6 +24,7 @@ from typing import NamedTuple, Protocol, runtime_checkable
 import numpy as np
 
 from roboreel.schemas.codec import set_ns
+from roboreel.schemas.errors import RoboreelError
 from roboreel.schemas.messages import MESSAGE_TYPES
 
 #: The protobuf type a device emits on ``teleop/command``.
@@ -150,6 +151,11 @@ class ActionSource(Protocol):
         ...
 
 
+class DeviceError(RoboreelError, OSError):
+    """A device that cannot be opened or named; the message says which and the fix (plug it in, install its
+    driver, pick a known one)."""
+
+
 class Device(ABC):
     """A teleop input polled by the recorder at 20 Hz.
 
@@ -159,6 +165,8 @@ class Device(ABC):
     """
 
     name: str
+    #: What ``--device NAME:ARGUMENT`` carries after the colon, e.g. ``EPISODE.mcap``; empty: the device takes none.
+    argument: str = ""
 
     @abstractmethod
     def poll(self, now_ns: int) -> TeleopCommand | None:

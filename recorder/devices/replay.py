@@ -33,6 +33,7 @@ class ReplayDevice(Device):
     """
 
     name = "replay"
+    argument = "EPISODE.mcap"
 
     def __init__(
         self, actions: Sequence[Action], outcome: str = "unknown", mapping: TeleopMapping | None = None

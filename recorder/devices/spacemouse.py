@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from .base import AXES, Button, Device, GripperToggle, TeleopCommand, make_command
+from .base import AXES, Button, Device, DeviceError, GripperToggle, TeleopCommand, make_command
 
 FULL_SCALE = 350.0
 RAW_AXES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
@@ -167,12 +167,12 @@ def import_hid() -> ModuleType:
     try:
         import hid
     except ImportError as exc:
-        raise ImportError(
+        raise DeviceError(
             "the spacemouse device needs hidapi: pip install hidapi "
             "(on Linux also read access to /dev/hidraw*, e.g. a udev rule for vendor 256f / 046d)"
         ) from exc
     if not hasattr(hid, "device"):
-        raise ImportError(f"the `hid` module at {hid.__file__} is not hidapi's: pip uninstall hid; pip install hidapi")
+        raise DeviceError(f"the `hid` module at {hid.__file__} is not hidapi's: pip uninstall hid; pip install hidapi")
     return hid
 
 
@@ -188,7 +188,7 @@ def find_spacemouse(
         named = vendor_id is not None and product_id is not None
         if wanted and (named or (vid, pid) in KNOWN_DEVICES):
             return vid, pid
-    raise OSError(
+    raise DeviceError(
         f"no SpaceMouse among the HID devices ({', '.join(seen) or 'none'}); plug it in, check read access "
         "to /dev/hidraw*, or name it with vendor_id / product_id"
     )

@@ -25,6 +25,7 @@ from google.protobuf.message import Message
 from roboreel.recorder.episode_writer import EpisodeWriteError, EpisodeWriter
 from roboreel.schemas import builders
 from roboreel.schemas.episode_meta import EpisodeMetadata, new_episode_id
+from roboreel.schemas.errors import RoboreelError
 from roboreel.schemas.video import SourceInfo, VideoFrame, VideoSource, VideoSourceError
 
 CALIBRATION_PERIOD_NS = 1_000_000_000
@@ -32,7 +33,7 @@ CALIBRATION_PERIOD_NS = 1_000_000_000
 Progress = Callable[[int], None]
 
 
-class VideoCaptureError(RuntimeError):
+class VideoCaptureError(RoboreelError, RuntimeError):
     """The source failed midway; ``path`` is the closed episode holding the ``frames`` captured before."""
 
     def __init__(self, message: str, path: Path, frames: int) -> None:

@@ -22,13 +22,14 @@ from roboreel.control.tasks.loader import load_task_file
 from roboreel.control.tasks.spec import TaskSpec
 from roboreel.schemas.codec import to_ns
 from roboreel.schemas.episode_meta import EpisodeMetadata
+from roboreel.schemas.errors import RoboreelError
 
 from ..episode_reader import EpisodeReader
 
 TASK_ATTACHMENT = "task.yaml"
 
 
-class NotResimulable(ValueError):
+class NotResimulable(RoboreelError, ValueError):
     """The episode lacks what re-simulation needs; the message names the file and what is missing."""
 
 

@@ -22,6 +22,8 @@ import pyarrow as pa
 import rerun as rr
 from rerun.chunk import Chunk, McapReader
 
+from ..episode_reader import EpisodeReadError
+
 #: Meters per unit of a depth pixel, by the rerun channel datatype the importer gives it.
 DEPTH_METERS = {rr.ChannelDatatype.U16.value: 1000.0, rr.ChannelDatatype.F32.value: 1.0}
 _DEPTH = "rerun.archetypes.DepthImage"
@@ -83,7 +85,7 @@ class Importer:
         assert self._thread is not None, "start() first"
         self._thread.join()
         if self._error is not None:
-            raise ValueError(
+            raise EpisodeReadError(
                 f"{self.path}: rerun's MCAP importer cannot read it ({self._error}); check it with `reel log check`"
             ) from self._error
         for entity, meter in self.depth.items():
