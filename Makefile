@@ -49,8 +49,10 @@ bench: $(STAMP)
 	$(PY) benchmarks/control.py
 	$(PY) benchmarks/record.py
 
+# ruff, then the import contracts of pyproject.toml (the layering of ARCHITECTURE.md).
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/lint-imports --no-cache
 
 schemas: $(STAMP)
 	$(PY) -m roboreel.schemas.codegen

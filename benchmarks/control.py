@@ -76,10 +76,11 @@ from report import pass_mark, version
 from rich.console import Console
 from rich.table import Table
 
-from roboreel.control import assets, panda
+from roboreel.control import panda
 from roboreel.control.controller import Command, JointImpedanceController, rotation_matrix
 from roboreel.control.panda import IKSettings
 from roboreel.control.world.robot import RobotNames, add_panda
+from roboreel.replay import robots
 
 SEED = 20240601
 STEP_TRANSLATION = 0.01  # metres per target
@@ -202,8 +203,8 @@ def ours_step(targets: Targets) -> StepFn:
 
 
 def bare_placo_step(targets: Targets) -> StepFn:
-    assets.use_ros_package_path()
-    robot = placo.RobotWrapper(str(assets.panda().urdf), placo.Flags.ignore_collisions)
+    robots.use_ros_package_path()
+    robot = placo.RobotWrapper(str(robots.panda().urdf), placo.Flags.ignore_collisions)
     names = list(robot.joint_names())
     if tuple(names[:7]) != panda.ARM_JOINTS:
         raise BenchmarkError(f"unexpected PLACO joint order {names}")

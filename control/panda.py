@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .assets import panda as panda_description
-from .assets import use_ros_package_path
+from roboreel.replay.robots import panda as panda_description
+from roboreel.replay.robots import use_ros_package_path
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")

@@ -36,7 +36,6 @@ import mujoco
 import numpy as np
 
 from roboreel.control import panda
-from roboreel.control.assets import panda as panda_description
 from roboreel.control.tasks.loader import dump_yaml
 from roboreel.control.tasks.predicates import Area, PredicateEvaluator, resolve_place, resting_point
 from roboreel.control.tasks.registry import get_task
@@ -45,6 +44,7 @@ from roboreel.control.tasks.spec import Predicate, TaskSpec
 from roboreel.control.world.cameras import CameraRig, extrinsics, intrinsics, look_at_quat
 from roboreel.control.world.robot import joint_addresses
 from roboreel.control.world.scene import PHYSICS_DT, TABLE_TOP, Scene, build_scene
+from roboreel.replay.robots import panda as panda_description
 from roboreel.schemas.builders import depth_to_mm
 from roboreel.schemas.video import Attachment, Intrinsics, SourceInfo, VideoFrame, VideoSourceError
 

@@ -17,7 +17,7 @@ from collections import OrderedDict, defaultdict
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
@@ -31,6 +31,7 @@ from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, OUTCOME_TOP
 from roboreel.schemas.errors import RoboreelError
 from roboreel.schemas.messages import MESSAGE_TYPES
 
+from .records import EpisodeMessage, RawMessage
 from .salvage import SalvageEnd, iter_salvaged
 
 
@@ -43,21 +44,6 @@ class MissingTopicError(RoboreelError, KeyError):
 
     def __str__(self) -> str:  # KeyError quotes its argument; this is a sentence
         return str(self.args[0])
-
-
-class EpisodeMessage(NamedTuple):
-    topic: str
-    log_time: int
-    publish_time: int
-    message: Any  # a protobuf message
-
-
-class RawMessage(NamedTuple):
-    topic: str
-    type_name: str
-    log_time: int
-    publish_time: int
-    data: bytes
 
 
 @dataclass(frozen=True)

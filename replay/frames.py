@@ -16,7 +16,7 @@ import polars as pl
 
 from roboreel.schemas.codec import array, message_time_ns, to_ns
 
-from .episode_reader import EpisodeMessage
+from .records import EpisodeMessage
 
 Row = dict[str, Any]
 IMAGE_TYPES = frozenset(

@@ -9,14 +9,28 @@
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol, TypeVar
 
 import numpy as np
 
 from .spec import Entity, Predicate, Region, TaskSpec, TaskSpecError
 
 if TYPE_CHECKING:  # the CLI lists variants without loading MuJoCo
-    from ..env import EnvConfig
+    from ..world.scene import Look
+
+
+class VariedConfig(Protocol):
+    """What a variant changes of an environment configuration (``control.env.EnvConfig`` is one): named by its
+    fields, since the environment is built from tasks and ``tasks`` may not import it back."""
+
+    @property
+    def widen_placement(self) -> bool: ...
+
+    @property
+    def look(self) -> Look: ...
+
+
+Config = TypeVar("Config", bound=VariedConfig)
 
 VARIANTS = ("placement", "camera", "distractor", "visual")
 DISTRACTOR_CATEGORIES = ("white_bowl", "ketchup", "yellow_book", "blue_cube", "milk", "red_coffee_mug")
@@ -25,13 +39,13 @@ DISTRACTOR_AREA = (-0.2, -0.3, 0.15, 0.3)
 
 def apply_variant(
     task: TaskSpec,
-    config: EnvConfig,
+    config: Config,
     variant: str | None,
     *,
     seed: int = 0,
     camera_angle: float = 0.26,
     distractors: int = 2,
-) -> tuple[TaskSpec, EnvConfig]:
+) -> tuple[TaskSpec, Config]:
     """The task and environment configuration for ``variant`` (None: unchanged)."""
     if variant is None:
         return task, config

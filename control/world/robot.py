@@ -11,13 +11,16 @@ mimic, which MuJoCo does not import).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from roboreel.replay.robots import RobotDescription
+from roboreel.replay.robots import panda as panda_description
+
 from .. import panda
-from ..assets import panda as panda_description
 
 PREFIX = "robot/"
 GRIPPER_KP = 2000.0
@@ -60,9 +63,26 @@ class RobotNames:
         return self.prefix + "gripper"
 
 
+def mujoco_urdf(description: RobotDescription) -> str:
+    """The URDF text rewritten so ``mujoco.MjSpec.from_string`` loads it with its collision meshes.
+
+    MuJoCo does not resolve ``package://`` paths and cannot read the ``.dae`` visual meshes, so the
+    mesh paths are made relative to the collision-mesh folder and the visual elements are dropped
+    (the collision meshes are what is rendered).
+    """
+    text = description.urdf.read_text()
+    text = re.sub(r"<visual>.*?</visual>", "", text, flags=re.S)
+    text = re.sub(r"package://[^\"']*/([\w.-]+?)\.(?:dae|stl|obj)", r"\1.stl", text)
+    compiler = (
+        f'<mujoco><compiler meshdir="{description.collision_meshes}" balanceinertia="true" '
+        'discardvisual="true" fusestatic="false"/></mujoco>'
+    )
+    return re.sub(r"(<robot\b[^>]*>)", r"\1" + compiler, text, count=1)
+
+
 def add_panda(scene: mujoco.MjSpec, base_pos: tuple[float, float, float], names: RobotNames = RobotNames()) -> None:
     """Attach the Panda at ``base_pos`` (facing +x), with its actuators."""
-    robot = mujoco.MjSpec.from_string(panda_description().mujoco_urdf())
+    robot = mujoco.MjSpec.from_string(mujoco_urdf(panda_description()))
     for body in robot.bodies:
         body.gravcomp = 1.0
     frame = scene.worldbody.add_frame(pos=list(base_pos))

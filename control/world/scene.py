@@ -7,12 +7,13 @@ compiled scene is kept, to be attached to episodes so they can be re-simulated.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import mujoco
 import numpy as np
 
-from ..tasks.spec import TaskSpec
 from . import catalog
 from .cameras import add_cameras
 from .parts import Part
@@ -21,6 +22,32 @@ from .robot import RobotNames, add_panda
 TABLE_TOP = 0.80
 ROBOT_X = -0.56  # the robot base's default x from the main table's centre (TaskSpec.robot_x overrides it)
 PHYSICS_DT = 0.002
+
+
+class Named(Protocol):
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def category(self) -> str: ...
+
+
+class SceneSpec(Protocol):
+    """What a scene is composed from: a task spec (``control.tasks.spec.TaskSpec``) is one. Named by its fields
+    because ``world`` lies below ``tasks`` (the tasks' predicates and samplers read world parts) and may not import
+    it back."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def robot_x(self) -> float | None: ...
+
+    @property
+    def fixtures(self) -> Sequence[Named]: ...
+
+    @property
+    def entities(self) -> Sequence[Named]: ...
 
 
 @dataclass(frozen=True)
@@ -43,7 +70,7 @@ class Scene:
     geom_part_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
 
 
-def _table_fixture(task: TaskSpec) -> str | None:
+def _table_fixture(task: SceneSpec) -> str | None:
     """The fixture that supports the others: the first one whose category is a table (or the floor)."""
     for fixture in task.fixtures:
         if "table" in fixture.category or fixture.category == "floor":
@@ -51,7 +78,7 @@ def _table_fixture(task: TaskSpec) -> str | None:
     return None
 
 
-def build_scene(task: TaskSpec, look: Look = Look(), extra_objects: tuple[tuple[str, str], ...] = ()) -> Scene:
+def build_scene(task: SceneSpec, look: Look = Look(), extra_objects: tuple[tuple[str, str], ...] = ()) -> Scene:
     """Compile the scene of ``task``; ``extra_objects`` are (name, category) distractors."""
     spec = mujoco.MjSpec()
     spec.modelname = task.name or "task"

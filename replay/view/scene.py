@@ -17,14 +17,11 @@ import numpy as np
 import pyarrow.compute as pc
 import rerun as rr
 
-from roboreel.control.assets import panda, use_ros_package_path
-
+from ..robots import DESCRIPTIONS, use_ros_package_path
 from .kinematics import joint_transforms
 from .streams import Stream, groups, numbers
 
 WORLD_FRAME = "world"
-#: Robot descriptions by the episode's ``robot`` name.
-ROBOTS = {"panda": lambda: panda().urdf}
 
 
 def link_world(rec: rr.RecordingStream) -> None:
@@ -41,8 +38,8 @@ class RobotModel:
 
     @classmethod
     def for_robot(cls, robot: str, entity: str) -> RobotModel | None:
-        describe = ROBOTS.get(robot)
-        return cls(describe(), entity) if describe else None
+        describe = DESCRIPTIONS.get(robot)
+        return cls(describe().urdf, entity) if describe else None
 
     def log_model(self, rec: rr.RecordingStream) -> None:
         self.tree.log_urdf_to_recording(rec)

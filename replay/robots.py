@@ -1,16 +1,20 @@
-"""Where the robot descriptions live, and the one URDF rewrite MuJoCo needs.
+"""The robot an episode names (its ``robot`` field), as the description files it was recorded with.
 
 example-robot-data installs its URDFs and meshes under ``site-packages/cmeel.prefix/share``;
-URDFs refer to meshes as ``package://example-robot-data/...``. PLACO resolves those
-through ``ROS_PACKAGE_PATH``; MuJoCo does not, and cannot read the ``.dae`` visual meshes,
-so for MuJoCo the mesh paths are made relative to the collision-mesh folder and the
-visual elements are dropped (the collision meshes are what is rendered).
+URDFs refer to meshes as ``package://example-robot-data/...``, which PLACO and rerun's URDF
+loader resolve through ``ROS_PACKAGE_PATH``.
+
+Why here, in ``replay``: the view draws an episode's robot from these files and must not need
+the simulator (ARCHITECTURE.md, layering: reading and viewing episodes import no MuJoCo, PLACO
+or torch), while ``control``, above ``replay``, builds its simulated robot from the same files.
+The lookup is plain path handling, so one copy serves both; what MuJoCo alone needs of a URDF
+stays in ``control.world.robot``.
 """
 
 from __future__ import annotations
 
 import os
-import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 from importlib.metadata import PackageNotFoundError, distribution
@@ -49,17 +53,6 @@ class RobotDescription:
     urdf: Path
     collision_meshes: Path
 
-    def mujoco_urdf(self) -> str:
-        """The URDF text rewritten so ``mujoco.MjSpec.from_string`` loads it with its collision meshes."""
-        text = self.urdf.read_text()
-        text = re.sub(r"<visual>.*?</visual>", "", text, flags=re.S)
-        text = re.sub(r"package://[^\"']*/([\w.-]+?)\.(?:dae|stl|obj)", r"\1.stl", text)
-        compiler = (
-            f'<mujoco><compiler meshdir="{self.collision_meshes}" balanceinertia="true" '
-            'discardvisual="true" fusestatic="false"/></mujoco>'
-        )
-        return re.sub(r"(<robot\b[^>]*>)", r"\1" + compiler, text, count=1)
-
 
 def panda() -> RobotDescription:
     robots = share_dir() / "example-robot-data" / "robots" / "panda_description"
@@ -67,3 +60,7 @@ def panda() -> RobotDescription:
     if not urdf.exists():
         raise RobotAssetError(f"{urdf} is missing; reinstall example-robot-data")
     return RobotDescription("panda", urdf, robots / "meshes" / "collision")
+
+
+#: Robot descriptions by the name episodes record (``EpisodeMetadata.robot``).
+DESCRIPTIONS: dict[str, Callable[[], RobotDescription]] = {"panda": panda}
