@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import asdict
 
 from rich.progress import Progress
 
 from roboreel.control.tasks.builtin import BUILTIN, SUITES
 from roboreel.control.tasks.registry import get_task
-from roboreel.control.tasks.variants import VARIANTS, apply_variant
+from roboreel.control.tasks.variants import VARIANTS
 
 from .render import console, print_json, table
 
@@ -108,106 +109,72 @@ def run_show(args: argparse.Namespace) -> int:
         table(
             "predicates",
             ["when", "predicate"],
-            [("init", str(p)) for p in spec.init] + [("goal", str(p)) for p in spec.goal],
+            [("init", str(p)) for p in spec.init]
+            + [("goal", str(p)) for p in spec.goal]
+            + [("expert plan", str(p)) for p in spec.plan],
         )
     )
     return 0
 
 
 def run_check(args: argparse.Namespace) -> int:
-    from roboreel.control.env import EnvConfig, PandaEnv
+    from roboreel.control.task_check import check_task  # MuJoCo: only when a task is reset
 
     spec = get_task(args.task)
-    task, config = apply_variant(spec, EnvConfig(), args.variant)
-    env = PandaEnv(task, config)
-    rows, failures = [], 0
     with Progress(console=console, transient=True) as progress:
         bar = progress.add_task(f"resetting {spec.name}", total=args.seeds)
-        for seed in range(args.seeds):
-            env.reset(seed)
-            init, goal = env.init_values(), env.goal_values()
-            failures += not all(init.values())
-            rows.append({"seed": seed, "init": init, "goal": goal})
-            progress.advance(bar)
+        check = check_task(spec, args.seeds, args.variant, on_reset=lambda: progress.advance(bar))
+    status = 1 if check.init_failures else 0
     if args.json:
-        print_json({"task": spec.name, "seeds": args.seeds, "init_failures": failures, "resets": rows})
-        return 1 if failures else 0
-    predicates = list(rows[0]["init"]) + list(rows[0]["goal"]) if rows else []
+        resets = [asdict(r) for r in check.resets]
+        print_json({"task": spec.name, "seeds": args.seeds, "init_failures": check.init_failures, "resets": resets})
+        return status
+    first = check.resets[0] if check.resets else None
+    predicates = [*first.init, *first.goal] if first else []
     console.print(
         table(
             f"{spec.name}: {args.seeds} resets",
             ["seed", *predicates],
-            [(r["seed"], *("yes" if v else "NO" for v in (*r["init"].values(), *r["goal"].values()))) for r in rows],
+            [(r.seed, *("yes" if v else "NO" for v in (*r.init.values(), *r.goal.values()))) for r in check.resets],
         )
     )
+    failures = check.init_failures
     verdict = (
         "[green]all init predicates held[/]" if not failures else f"[red]{failures} resets broke an init predicate[/]"
     )
     console.print(f"{spec.name}: {verdict} (init columns first, then goal)")
-    return 1 if failures else 0
-
-
-def _expert_batch(job: tuple[str, list[int]]) -> list[dict]:
-    from roboreel.control.env import PandaEnv
-    from roboreel.control.experts.planner import run_expert
-
-    name, seeds = job
-    env = PandaEnv(get_task(name))
-    out = []
-    for seed in seeds:
-        result = run_expert(env, seed)
-        out.append(
-            {"task": name, "seed": seed, "success": result.success, "steps": result.steps, "failure": result.failure}
-        )
-    env.close()
-    return out
+    return status
 
 
 def run_expert_check(args: argparse.Namespace) -> int:
-    import multiprocessing
+    from roboreel.control.experts.check import check_expert  # MuJoCo and PLACO: only when the expert runs
 
-    names = SUITES.get(args.task, [args.task])
-    get_task(names[0])  # fail early on a bad name
-    chunk = max(1, args.seeds // max(1, args.jobs * 4))
-    jobs = [(n, list(range(s, min(s + chunk, args.seeds)))) for n in names for s in range(0, args.seeds, chunk)]
-    results: list[dict] = []
+    tasks = SUITES.get(args.task, [args.task])
     with Progress(console=console, transient=True) as progress:
-        bar = progress.add_task(f"expert on {args.task}", total=len(names) * args.seeds)
-        if args.jobs > 1:
-            with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
-                for batch in pool.imap_unordered(_expert_batch, jobs):
-                    results += batch
-                    progress.advance(bar, len(batch))
-        else:
-            for job in jobs:
-                batch = _expert_batch(job)
-                results += batch
-                progress.advance(bar, len(batch))
-    rates = {n: sum(r["success"] for r in results if r["task"] == n) / args.seeds for n in names}
-    worst = min(rates.values())
+        bar = progress.add_task(f"expert on {args.task}", total=len(tasks) * args.seeds)
+        check = check_expert(args.task, args.seeds, args.jobs, on_runs=lambda n: progress.advance(bar, n))
+    rates = {t: check.success_rate(t) for t in check.tasks}
+    status = 0 if check.worst_rate >= args.min_rate else 1
     if args.json:
+        results = [asdict(r) for r in check.runs]
         print_json({"task": args.task, "seeds": args.seeds, "success_rate": rates, "results": results})
-        return 0 if worst >= args.min_rate else 1
-    failures = sorted((r for r in results if not r["success"]), key=lambda r: (r["task"], r["seed"]))
-    if failures:
+        return status
+    if failures := check.failures():
         console.print(
             table(
                 "failed episodes",
                 ["task", "seed", "steps", "why"],
-                [(r["task"], r["seed"], r["steps"], r["failure"]) for r in failures],
+                [(r.task, r.seed, r.steps, r.failure) for r in failures],
             )
         )
     console.print(
         table(
             f"scripted expert, {args.seeds} seeds",
             ["task", "success rate", "mean steps"],
-            [
-                (n, f"{rates[n]:.0%}", round(sum(r["steps"] for r in results if r["task"] == n) / args.seeds))
-                for n in names
-            ],
+            [(t, f"{rates[t]:.0%}", round(check.mean_steps(t))) for t in check.tasks],
             right=["success rate", "mean steps"],
         )
     )
-    verdict = "[green]PASS[/]" if worst >= args.min_rate else "[red]below[/]"
-    console.print(f"success rate {min(rates.values()):.0%} (worst task) {verdict} the {args.min_rate:.0%} target")
-    return 0 if worst >= args.min_rate else 1
+    verdict = "[green]PASS[/]" if not status else "[red]below[/]"
+    console.print(f"success rate {check.worst_rate:.0%} (worst task) {verdict} the {args.min_rate:.0%} target")
+    return status

@@ -15,7 +15,6 @@ import numpy as np
 
 from ..controller import Command
 from ..env import PandaEnv
-from ..tasks.builtin import KITCHEN_PLAN
 from ..tasks.predicates import PredicateEvaluator, drawer_of, resolve_articulation, resolve_place
 from ..tasks.spec import Predicate, TaskSpec
 from . import drawers, knobs
@@ -23,12 +22,12 @@ from .context import SkillContext, SkillFailed
 from .motion import MotionStyle, Mover
 from .pick_place import PickPlace
 
-PLANS: dict[str, tuple[Predicate, ...]] = {"kitchen": KITCHEN_PLAN}
 SETTLE_STEPS = 10
 
 
 def plan_for(task: TaskSpec) -> tuple[Predicate, ...]:
-    return PLANS.get(task.name, task.goal)
+    """What the expert does, one skill per predicate: the task's plan, or else its goal in order."""
+    return task.plan or task.goal
 
 
 class ScriptedExpert:

@@ -85,6 +85,7 @@ def build_task(
     source: str,
     extra: Mapping[str, str] | None = None,
     robot_x: float | None = None,
+    plan: Sequence[WrittenPredicate] = (),
 ) -> TaskSpec:
     """Check a task read from any format and return it as a ``TaskSpec``; raise ``TaskSpecError`` on the first problem.
 
@@ -116,6 +117,7 @@ def build_task(
         source=source,
         extra=dict(extra or {}),
         robot_x=robot_x,
+        plan=tuple(make_predicate(p, declared) for p in plan),
     )
 
 

@@ -34,6 +34,7 @@ def _task(
     init: list[Predicate],
     goal: list[Predicate],
     interest: tuple[str, ...] = (),
+    plan: tuple[Predicate, ...] = (),
 ) -> TaskSpec:
     return TaskSpec(
         name=name,
@@ -45,6 +46,7 @@ def _task(
         init=tuple(init),
         goal=tuple(goal),
         source="builtin",
+        plan=plan,
     )
 
 
@@ -145,17 +147,16 @@ def kitchen() -> TaskSpec:
         [_on_table(stove), _on_table(pot), _on_table(food), _p("TurnOff", stove)],
         [_p("In", food, pot), _p("On", pot, f"{TABLE}_serving_region"), _p("TurnOff", stove)],
         interest=(stove, pot, food),
+        # The goal is the final state; the expert follows the seed's sequence to it.
+        plan=(
+            _p("TurnOn", stove),
+            _p("On", pot, f"{stove}_cook_region"),
+            _p("In", food, pot),
+            _p("On", pot, f"{TABLE}_serving_region"),
+            _p("TurnOff", stove),
+        ),
     )
 
-
-#: The expert's plan for kitchen: its goal is the final state, the plan is the seed's sequence.
-KITCHEN_PLAN = (
-    _p("TurnOn", "flat_stove_1"),
-    _p("On", "pot_1", "flat_stove_1_cook_region"),
-    _p("In", "butter_1", "pot_1"),
-    _p("On", "pot_1", f"{TABLE}_serving_region"),
-    _p("TurnOff", "flat_stove_1"),
-)
 
 # --- suite_goal: one fixed layout, ten goals ---------------------------------------------
 _GOAL_OBJECTS = {

@@ -14,6 +14,7 @@ diff as plain data, and a task spec travels in each simulated episode as a YAML 
     init: ["On(akita_black_bowl_1, kitchen_table_plate_init_region)"]   # optional
     goal: ["On(akita_black_bowl_1, plate_1)"]
     extra: {key: value}                               # optional, free-form strings
+    plan: ["TurnOn(flat_stove_1)", ...]               # optional: the scripted expert's steps (default: the goal)
 
 The dict is checked by ``bddl.build_task``, the same checks BDDL files pass, so a task
 means the same whichever format it is written in.
@@ -44,6 +45,7 @@ _FIELDS = (
     "goal",
     "extra",
     "robot_x",
+    "plan",
 )
 _REQUIRED = ("name", "language", "fixtures", "goal")
 _REGION_FIELDS = ("target", "ranges", "yaw")
@@ -67,6 +69,8 @@ def task_to_dict(spec: TaskSpec) -> dict[str, Any]:
         data["extra"] = dict(spec.extra)
     if spec.robot_x is not None:
         data["robot_x"] = spec.robot_x
+    if spec.plan:
+        data["plan"] = [str(p) for p in spec.plan]
     return data
 
 
@@ -92,6 +96,7 @@ def task_from_dict(data: dict[str, Any], source: str) -> TaskSpec:
         source=source,
         extra=_string_mapping(data.get("extra", {}), "extra", source),
         robot_x=_number(data["robot_x"], "robot_x", source) if "robot_x" in data else None,
+        plan=_predicates(data.get("plan", []), "plan", source),
     )
 
 

@@ -73,6 +73,9 @@ class TaskSpec:
     #: The robot base's x (m) from the main table's centre; None: the scene's default. LIBERO's files are laid
     #: out for LIBERO's robot placement, which stands 10 cm further back than ours.
     robot_x: float | None = None
+    #: The scripted expert's sequence, for a goal that is a final state reached through steps (``kitchen``: the
+    #: stove is off at the end, but it was on while the pot cooked); empty: the goal's predicates in order.
+    plan: tuple[Predicate, ...] = ()
 
     @property
     def entities(self) -> tuple[Entity, ...]:
