@@ -1,4 +1,4 @@
-"""The ``reel`` command: thin wiring of roboreel's packages (ARCHITECTURE.md, layering).
+"""The ``reel`` command: thin wiring of roboreel's packages (ARCHITECTURE.md section 1).
 
 A :class:`RoboreelError` is a problem the user can fix, and its message says which thing and how: it is
 printed as one line, exit status 2. Any other exception is a bug in roboreel and keeps its traceback.

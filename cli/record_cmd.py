@@ -78,7 +78,7 @@ def _operator(args: argparse.Namespace) -> Operator:
     device = DEVICES.get(name)
     if device is None or bool(argument) != bool(device.argument):
         raise DeviceError(f"unknown device {args.device!r}; use one of {', '.join(DEVICE_FORMS)}")
-    if device is ReplayDevice:  # the recorder may not read episodes (ARCHITECTURE.md, layering): read them here
+    if device is ReplayDevice:  # the recorder may not read episodes (ARCHITECTURE.md section 1): read them here
         return DeviceOperator(ReplayDevice(*recorded_actions(argument, f"{args.robot}/action")))
     return DeviceOperator(device())
 

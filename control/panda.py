@@ -1,7 +1,7 @@
 """The Franka Panda: its constants, and its kinematics through PLACO.
 
 PLACO solves one IK step in microseconds; the controller calls it at the policy rate
-(DESIGN.md section 5). PLACO's model starts at q = 0, which is outside joint 4's limits,
+(ARCHITECTURE.md section 5). PLACO's model starts at q = 0, which is outside joint 4's limits,
 so the solver is always seeded with the measured joints (or the home pose).
 """
 

@@ -1,4 +1,4 @@
-"""The last check between any command and the robot (DESIGN.md section 5).
+"""The last check between any command and the robot (ARCHITECTURE.md section 5).
 
 Policies, teleop devices and replayed logs all reach the robot through here. A command
 with NaN or inf is rejected outright (and counted: it is never applied, the robot holds

@@ -1,4 +1,4 @@
-"""Crash-safe writing of one episode to one MCAP file (DESIGN.md section 4).
+"""Crash-safe writing of one episode to one MCAP file (ARCHITECTURE.md section 4).
 
 Why it is built this way:
 

@@ -3,7 +3,7 @@
 Until a real robot or simulator is attached, this is the data that exercises the log
 stack end to end: ``make demo``, the crash-recovery test (``--realtime`` paces messages
 on the wall clock so a killed writer can be checked against the 1 s bound), and the
-benchmarks. The streams follow DESIGN.md: joint states and EE pose at 100 Hz, actions,
+benchmarks. The streams follow ARCHITECTURE.md: joint states and EE pose at 100 Hz, actions,
 sim state, object states and task status at 20 Hz, camera RGB (raw or JPEG), depth in
 millimetres and calibration at the camera rate.
 """

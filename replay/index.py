@@ -1,6 +1,6 @@
 """The dataset index: one row per episode file of a directory, as a polars table.
 
-The files are the truth and the index is a cache (DESIGN.md section 4): ``index.parquet``
+The files are the truth and the index is a cache (ARCHITECTURE.md section 4): ``index.parquet``
 holds, for every file, its size and modification time; a scan re-reads only the files
 that are new or changed and drops those that are gone, so indexing a large dataset
 again is cheap. An unreadable file or a ``.part`` left by a crash becomes a row with a

@@ -5,7 +5,7 @@ URDFs refer to meshes as ``package://example-robot-data/...``, which PLACO and r
 loader resolve through ``ROS_PACKAGE_PATH``.
 
 Why here, in ``replay``: the view draws an episode's robot from these files and must not need
-the simulator (ARCHITECTURE.md, layering: reading and viewing episodes import no MuJoCo, PLACO
+the simulator (ARCHITECTURE.md section 1: reading and viewing episodes import no MuJoCo, PLACO
 or torch), while ``control``, above ``replay``, builds its simulated robot from the same files.
 The lookup is plain path handling, so one copy serves both; what MuJoCo alone needs of a URDF
 stays in ``control.world.robot``.

@@ -1,6 +1,6 @@
 """Conversions between protobuf fields and the numbers roboreel computes with.
 
-All times are int64 nanoseconds (DESIGN.md section 3); protobuf messages carry them as
+All times are int64 nanoseconds (ARCHITECTURE.md section 3); protobuf messages carry them as
 ``google.protobuf.Timestamp`` so Foxglove and rerun read them natively.
 """
 

@@ -1,6 +1,6 @@
 """What an episode is, as one typed record shared by the writer, the reader and the index.
 
-It is stored twice in every episode (DESIGN.md section 4): as the ``episode/info``
+It is stored twice in every episode (ARCHITECTURE.md section 4): as the ``episode/info``
 message written first, so a crashed recording still says what it was, and as the
 ``roboreel.episode`` MCAP metadata record written on close, with the final outcome,
 which other MCAP tools (Foxglove, ``mcap info``) display as is.
@@ -43,7 +43,7 @@ def new_episode_id(prefix: str = "ep") -> str:
 
 
 class EpisodeMetadataError(RoboreelError, ValueError):
-    """Metadata that does not follow DESIGN.md section 4."""
+    """Metadata that does not follow ARCHITECTURE.md section 4."""
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """The one base of roboreel's errors: what a user can act on, as opposed to a bug.
 
-Every package may import ``schemas`` (ARCHITECTURE.md, layering), so the base lives here and every
+Every package may import ``schemas`` (ARCHITECTURE.md section 1), so the base lives here and every
 error class of roboreel derives from it, keeping a builtin base too where callers catch that
 (``class EpisodeReadError(RoboreelError, OSError)``). The ``reel`` command prints a RoboreelError as
 one line and exits 2; any other exception is a bug and keeps its traceback. So a RoboreelError's

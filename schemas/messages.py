@@ -1,7 +1,7 @@
 """Every message type roboreel speaks, by protobuf full name.
 
 Foxglove's well-known schemas are used wherever one fits, so episodes open in Foxglove
-and rerun without our code; our own types fill the gaps (DESIGN.md section 2).
+and rerun without our code; our own types fill the gaps (ARCHITECTURE.md section 2).
 """
 
 from __future__ import annotations

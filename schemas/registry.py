@@ -1,6 +1,6 @@
 """The one place that says which message type travels on which topic.
 
-Topic names are Zenoh key expressions and MCAP topics at once (DESIGN.md section 2).
+Topic names are Zenoh key expressions and MCAP topics at once (ARCHITECTURE.md section 2).
 Patterns use Zenoh's wildcards: ``*`` matches one path segment, ``**`` any number of
 segments. The episode writer, the reader and the Zenoh transport all ask this registry,
 so a topic can never carry two types in two places.

@@ -1,4 +1,4 @@
-"""Typed messages over Zenoh (DESIGN.md sections 2 and 6).
+"""Typed messages over Zenoh (ARCHITECTURE.md sections 2 and 6).
 
 Every node talks through this module, so every node gets the same guarantees:
 

@@ -66,7 +66,7 @@ class SourceInfo:
     camera: str  # camera name in topics and frame ids
     intrinsics: Intrinsics
     fps: float
-    prefix: str = "video"  # topic prefix, DESIGN.md section 2's <robot>
+    prefix: str = "video"  # topic prefix, ARCHITECTURE.md section 2's <robot>
     live: bool = False  # frames arrive in real time (log_time is the wall clock) rather than replayed from files
     frame_count: int | None = None  # how many frames it will give, when known (for progress bars)
     task_id: str = ""
@@ -78,7 +78,7 @@ class SourceInfo:
 
 @dataclass(frozen=True)
 class VideoFrame:
-    stamp_ns: int  # capture time (DESIGN.md section 3)
+    stamp_ns: int  # capture time (ARCHITECTURE.md section 3)
     rgb: np.ndarray  # (H, W, 3) uint8
     depth_mm: np.ndarray  # (H, W) uint16 millimetres, 0 = no reading, registered to rgb
     camera_pose: np.ndarray | None = None  # 4x4 camera-to-world, OpenCV axes, when the source knows it

@@ -30,7 +30,8 @@ def test_view_benchmark_quick_run_reports_its_targets(tmp_path):
                           capture_output=True, text=True, timeout=300)  # fmt: skip
     assert done.returncode == 0, done.stderr[-2000:]
     targets = [line for line in done.stdout.splitlines() if line.endswith(("PASS", "FAIL"))]
-    assert any(t.startswith("view time ours/rerun") for t in targets)
+    assert any(t.startswith("view work ours/rerun in one warm process") for t in targets)
+    assert any(line.startswith("end to end, each its own process: ours/rerun") for line in done.stdout.splitlines())
     assert "view rrd verifies: PASS" in targets
 
 

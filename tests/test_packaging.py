@@ -1,4 +1,4 @@
-"""The wheel carries every module of the source tree (DESIGN.md section 1)."""
+"""The wheel carries every module of the source tree (ARCHITECTURE.md section 1)."""
 
 from __future__ import annotations
 

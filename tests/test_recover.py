@@ -16,7 +16,7 @@ from roboreel.replay.check import check_episode
 from roboreel.replay.episode_reader import EpisodeReader
 from roboreel.replay.recover import RecoveryError, recover
 
-TIME_BOUND_NS = 1_000_000_000  # DESIGN.md section 4: at most about one second at risk
+TIME_BOUND_NS = 1_000_000_000  # ARCHITECTURE.md section 4: at most about one second at risk
 
 
 def test_sigkill_mid_episode_loses_nothing_older_than_the_time_bound(tmp_path):

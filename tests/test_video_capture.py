@@ -393,7 +393,7 @@ def test_cli_help_describes_the_sources(capsys):
 
 
 def test_the_recorder_side_does_not_import_control():
-    """DESIGN.md section 1: recorder may use schemas only; sim:TASK comes from roboreel.control via the command."""
+    """ARCHITECTURE.md section 1: the recorder uses schemas only; sim:TASK comes from roboreel.control via the CLI."""
     code = (
         "import sys, roboreel.recorder.video, roboreel.schemas.video; "
         "print(sorted(m for m in sys.modules if m.startswith(('roboreel.control', 'roboreel.cli'))))"

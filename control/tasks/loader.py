@@ -2,7 +2,7 @@
 
 BDDL is LIBERO's format and we read it as it is; new tasks are easier to write, review and
 diff as plain data, and a task spec travels in each simulated episode as a YAML attachment
-(DESIGN.md section 4). The format mirrors ``TaskSpec`` field by field::
+(ARCHITECTURE.md section 4). The format mirrors ``TaskSpec`` field by field::
 
     name: bowl_on_plate
     language: put the bowl on the plate

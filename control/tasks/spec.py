@@ -1,6 +1,6 @@
 """What a task is, independent of the file format it came from.
 
-A task spec (LIBERO's model, DESIGN.md section 5) names the fixtures and objects of a
+A task spec (LIBERO's model, ARCHITECTURE.md section 5) names the fixtures and objects of a
 scene, the regions where they start (boxes on a target's top surface, with yaw ranges)
 or that they define (a cabinet's ``top_region``), the objects of interest, the
 predicates that must hold after a reset, and the goal: a conjunction of predicates.

@@ -1,6 +1,6 @@
 """The Panda as MuJoCo bodies: the example-robot-data URDF, impedance actuators and a gripper.
 
-The joint-impedance law (deoxys' gains, DESIGN.md section 5) runs inside MuJoCo at the
+The joint-impedance law (deoxys' gains, ARCHITECTURE.md section 5) runs inside MuJoCo at the
 physics rate: each arm joint has a servo ``tau = kp (q* - q) - kd dq`` saturated at the
 joint's effort limit, and the arm's bodies are gravity-compensated (MuJoCo's ``gravcomp``).
 MuJoCo integrates the damping implicitly (``implicitfast``) and no Python runs between

@@ -1,4 +1,4 @@
-"""Teleop devices: raw operator input -> ``roboreel.TeleopCommand`` at 20 Hz (DESIGN.md sections 5, 6).
+"""Teleop devices: raw operator input -> ``roboreel.TeleopCommand`` at 20 Hz (ARCHITECTURE.md sections 5, 6).
 
 The recorder drives any device the same way::
 

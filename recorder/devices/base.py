@@ -4,7 +4,7 @@ A device only turns raw input (key bytes, HID reports, a recorded episode) into 
 ``roboreel.TeleopCommand``: normalized axes, the names of the buttons held, and the
 gripper as the device sees it. Scaling into metres and radians lives in
 :class:`TeleopMapping`, one place for all devices, so switching from a keyboard to a
-SpaceMouse never changes how far the robot moves per step (DESIGN.md section 5).
+SpaceMouse never changes how far the robot moves per step (ARCHITECTURE.md section 5).
 
 Buttons travel as *levels* (held now or not), because a level survives a dropped Zenoh
 sample or a missed poll while a one-shot event would not; :class:`ButtonLatch` turns the
@@ -33,7 +33,7 @@ TeleopCommand = MESSAGE_TYPES["roboreel.TeleopCommand"]
 #: TeleopCommand's motion fields, in the order of an ``ee_delta`` action's values.
 AXES: tuple[str, ...] = ("vx", "vy", "vz", "wx", "wy", "wz")
 
-#: Teleop runs at 20 Hz (DESIGN.md section 5); devices size their timing windows against it.
+#: Teleop runs at 20 Hz (ARCHITECTURE.md section 5); devices size their timing windows against it.
 POLL_HZ = 20.0
 
 

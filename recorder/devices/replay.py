@@ -39,7 +39,7 @@ class ReplayDevice(Device):
         self, actions: Sequence[Action], outcome: str = "unknown", mapping: TeleopMapping | None = None
     ) -> None:
         """``actions`` and ``outcome`` as ``roboreel.replay.actions.recorded_actions`` reads them from an episode
-        (the recorder may not import the replay package, DESIGN.md section 1)."""
+        (the recorder may not import the replay package, ARCHITECTURE.md section 1)."""
         self.actions = list(actions)
         self.outcome = outcome
         self.end_button = _END_BUTTONS.get(self.outcome, Button.SUCCESS)

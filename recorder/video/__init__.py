@@ -5,7 +5,7 @@
 vocabulary (``VideoSource``, ``SourceInfo``, ``VideoFrame``, ``Intrinsics``, ``Attachment``,
 ``VideoSourceError``) is defined in ``roboreel.schemas.video`` and re-exported here. The
 simulated source, ``sim:TASK``, is ``SimDemonstrator`` in the control package (``video_demo``):
-it needs MuJoCo and the task library, which the recorder may not import (DESIGN.md section 1).
+it needs MuJoCo and the task library, which the recorder may not import (ARCHITECTURE.md section 1).
 """
 
 from roboreel.schemas.video import Attachment, Intrinsics, SourceInfo, VideoFrame, VideoSource, VideoSourceError

@@ -1,4 +1,4 @@
-"""Writing one RGB-D video episode from any source (DESIGN.md sections 2-4).
+"""Writing one RGB-D video episode from any source (ARCHITECTURE.md sections 2-4).
 
 A video episode has no actions: per frame it holds the colour image as JPEG, depth as
 16UC1 millimetres, and whatever ground truth the source knows (camera pose as ``tf``,

@@ -3,7 +3,7 @@
 The source vocabulary (``VideoSource``, ``SourceInfo``, ``VideoFrame``, ``Intrinsics``,
 ``Attachment``, ``VideoSourceError``) lives in ``roboreel.schemas.video``, shared with the
 simulated demonstrator (``video_demo`` in the control package), which this package may
-not import (DESIGN.md section 1): ``reel record-video`` opens ``sim:TASK`` itself and hands
+not import (ARCHITECTURE.md section 1): ``reel record-video`` opens ``sim:TASK`` itself and hands
 every other source name to ``open_source`` here.
 """
 

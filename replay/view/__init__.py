@@ -1,1 +1,1 @@
-"""``reel view``: episodes in rerun, on top of rerun's own MCAP importer (DESIGN.md section 4)."""
+"""``reel view``: episodes in rerun, on top of rerun's own MCAP importer (ARCHITECTURE.md section 4)."""

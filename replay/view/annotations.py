@@ -1,4 +1,4 @@
-"""Annotations kept next to an episode: skill segments, plans, policy outputs (DESIGN.md section 4).
+"""Annotations kept next to an episode: skill segments, plans, policy outputs (ARCHITECTURE.md section 4).
 
 A closed episode is never rewritten, so whatever is learned about it later lives in sidecar
 MCAP files beside it, ``<episode>.<what>.mcap`` (``pick-s0001.skills.mcap``), with typed

@@ -16,7 +16,7 @@ import rerun as rr
 
 from .streams import Stream, groups, numbers, scattered
 
-#: Names of an action's values by action space (DESIGN.md section 5); other spaces number them.
+#: Names of an action's values by action space (ARCHITECTURE.md section 5); other spaces number them.
 ACTION_DIMENSIONS = {
     "ee_delta": ("dx", "dy", "dz", "droll", "dpitch", "dyaw"),
     "ee_pose": ("x", "y", "z", "qw", "qx", "qy", "qz"),
