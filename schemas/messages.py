@@ -69,6 +69,7 @@ def lane_of(type_name: str) -> str:
         return "precompressed"
     return "bulk" if type_name in BULK_TYPES else "state"
 
+
 __all__ = [
     "BULK_TYPES",
     "MESSAGE_TYPES",
