@@ -11,7 +11,7 @@ from rich.progress import Progress
 
 from roboreel.control.debugger.against_policy import compare_policy
 from roboreel.control.debugger.branch import branch
-from roboreel.control.debugger.recorded import load_run
+from roboreel.control.debugger.recorded import NotResimulable, load_run
 from roboreel.control.debugger.resim import resimulate
 from roboreel.replay.debugger.stepper import Stepper
 from roboreel.replay.episode_reader import EpisodeReader
@@ -99,7 +99,7 @@ def _compare(run, policy, args) -> int:
         bar = progress.add_task("asking the policy", total=sum(1 for s in run.steps if s.actions))
         rows = compare_policy(run, policy, lambda n: progress.advance(bar, n))
     if not rows:
-        raise ValueError(f"{run.path} has no recorded actions to compare with")
+        raise NotResimulable(f"{run.path} has no recorded actions to compare with")
     worst = max(rows, key=lambda r: r.error)
     fmt = lambda v: " ".join(f"{x:+.3f}" for x in v)  # noqa: E731
     shown = [(r.step, fmt(r.recorded), fmt(r.predicted), f"{r.error:.4f}") for r in _rows(rows, worst)]

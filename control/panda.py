@@ -1,7 +1,7 @@
 """The Franka Panda: its constants, and its kinematics through PLACO.
 
 PLACO solves one IK step in microseconds; the controller calls it at the policy rate
-(DESIGN.md section 5). PLACO's model starts at q = 0, which is outside joint 4's limits,
+(ARCHITECTURE.md section 5). PLACO's model starts at q = 0, which is outside joint 4's limits,
 so the solver is always seeded with the measured joints (or the home pose).
 """
 
@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .assets import panda as panda_description
-from .assets import use_ros_package_path
+from roboreel.replay.robots import panda as panda_description
+from roboreel.replay.robots import use_ros_package_path
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")

@@ -17,12 +17,13 @@ import numpy as np
 from google.protobuf.message import Message
 
 from ..schemas.command import SPACES, Command
+from ..schemas.errors import RoboreelError
 
 #: The robot's latest message per stream (``joint_states``, ``ee_pose``, ``cameras/agentview/rgb/compressed``, ...).
 Observation = Mapping[str, Message]
 
 
-class PolicyError(ValueError):
+class PolicyError(RoboreelError, ValueError):
     """A policy that cannot be loaded as named; the message lists what a name may be."""
 
 

@@ -1,4 +1,4 @@
-"""The last check between any command and the robot (DESIGN.md section 5).
+"""The last check between any command and the robot (ARCHITECTURE.md section 5).
 
 Policies, teleop devices and replayed logs all reach the robot through here. A command
 with NaN or inf is rejected outright (and counted: it is never applied, the robot holds
@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from roboreel.schemas.errors import RoboreelError
 
 from . import panda
 
@@ -40,7 +42,7 @@ class SafetyReport:
         self.reasons[reason] = self.reasons.get(reason, 0) + 1
 
 
-class CommandRejected(ValueError):
+class CommandRejected(RoboreelError, ValueError):
     """A command that must not reach the robot; the robot holds its last target."""
 
 

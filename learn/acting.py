@@ -6,7 +6,7 @@ frame is one control step's observation as ``learn.data`` builds it from the rob
 messages: ``obs/<key>`` (unnormalised float rows, as in a dataset) and ``image/<camera>``
 (H x W x 3 uint8 at the dataset's image size). The actor keeps its own history window and
 normalisation. Which actor a checkpoint gets is its algorithm's business
-(``learn.algos.registry``): the BC family's is ``learn.algos.bc.actor.WindowActor``.
+(``learn.registry``): the BC family's is ``learn.algos.bc.actor.WindowActor``.
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from typing import Protocol
 
 import numpy as np
 
-from .algos.registry import get_algorithm
 from .checkpoint import load_checkpoint
 from .data.spec import DatasetSpec
+from .registry import get_algorithm
 
 #: The action space of the recorded demonstrations the policies are trained on (the experts' and teleop's).
 ACTION_SPACE = "ee_delta"

@@ -20,10 +20,10 @@ import torch
 from safetensors.torch import load_file, save_file
 from torch import nn
 
-from .algos.registry import Shapes, get_algorithm
 from .config import TrainConfig
 from .data.dataset import Stats
 from .errors import CheckpointError
+from .registry import Shapes, get_algorithm
 
 
 @dataclass

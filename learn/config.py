@@ -1,6 +1,6 @@
 """Training configuration: typed dataclasses, loaded from YAML and overridden with ``--set key=value``.
 
-``algo`` names the learner (``learn.algos.registry``) and ``model`` is read as that
+``algo`` names the learner (``learn.registry``) and ``model`` is read as that
 algorithm's own config dataclass; ``data`` is the dataset spec, ``optim`` the optimiser and
 schedule, ``augment`` the batch augmentations, ``language`` the text encoder that conditions
 a multi-task policy on its instruction. ``--set optim.steps=500 --set algo=bc`` changes one
@@ -23,11 +23,11 @@ from typing import Any
 
 import yaml
 
-from .algos.registry import get_algorithm
 from .data.augment import AugmentConfig
 from .data.language import LanguageConfig
 from .data.spec import DatasetSpec
 from .errors import ConfigError
+from .registry import get_algorithm
 from .settings import Text, bounded, build
 
 

@@ -6,8 +6,10 @@ the CLI prints it as it is.
 
 from __future__ import annotations
 
+from roboreel.schemas.errors import RoboreelError
 
-class ConfigError(ValueError):
+
+class ConfigError(RoboreelError, ValueError):
     """A training setting that cannot be used: unknown, of the wrong type, or out of its range. ``key`` is the
     setting's dotted name, so that the one given with ``--set`` can be quoted back."""
 
@@ -16,9 +18,9 @@ class ConfigError(ValueError):
         self.key = key
 
 
-class CheckpointError(ValueError):
+class CheckpointError(RoboreelError, ValueError):
     """A directory that is not a checkpoint this code can load."""
 
 
-class TrainingError(ValueError):
+class TrainingError(RoboreelError, ValueError):
     """Training that cannot go on as configured (its loss diverged)."""

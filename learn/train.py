@@ -1,6 +1,6 @@
 """The training loop: AdamW with warm-up and a cosine schedule, gradient clipping, checkpoints, the curves.
 
-It trains whatever the config's algorithm builds (``learn.algos.registry``): one module
+It trains whatever the config's algorithm builds (``learn.registry``): one module
 whose ``forward(batch)`` gives named losses, ``"loss"`` the one minimised. A run directory
 holds ``config.json``, ``checkpoints/step-<N>/`` (see ``learn.checkpoint``), ``latest`` (the
 name of the newest checkpoint, which ``--resume`` continues from) and the curves
@@ -32,14 +32,14 @@ import torch.distributed as dist
 from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, DistributedSampler
 
-from .algos.registry import Shapes, get_algorithm
 from .checkpoint import load_checkpoint, load_optimizer, save_checkpoint
 from .config import TrainConfig
 from .curves import TrainingLog
 from .data.augment import augment, observation_noise
 from .data.dataset import EpisodeDataset, batched, build_datasets
 from .data.language import text_encoder
-from .errors import TrainingError
+from .errors import CheckpointError, TrainingError
+from .registry import Shapes, get_algorithm
 
 #: Validation batches averaged at each logging step.
 VAL_BATCHES = 4
@@ -158,7 +158,7 @@ def train(
     if rank != 0:
         train_set, val_set, stats = build_datasets(config.data, config.cache_dir, language)
     if len(train_set) == 0:
-        raise ValueError(f"the training episodes of {config.data.episodes} have no control steps")
+        raise TrainingError(f"the training episodes of {config.data.episodes} have no control steps")
     shapes, policy = data_shapes(train_set), build_model(config, train_set)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=config.optim.lr, weight_decay=config.optim.weight_decay)
     step = _resume(out, policy, optimizer) if resume else 0
@@ -238,7 +238,7 @@ def _check_replicas(policy: torch.nn.Module, out: Path, rank: int, world: int) -
 def _resume(out: Path, policy: torch.nn.Module, optimizer) -> int:
     latest = out / "latest"
     if not latest.exists():
-        raise ValueError(f"{out} has no checkpoint to resume from (no {latest})")
+        raise CheckpointError(f"{out} has no checkpoint to resume from (no {latest}): train it without --resume")
     directory = out / "checkpoints" / latest.read_text().strip()
     saved = load_checkpoint(directory)
     policy.load_state_dict(saved.model.state_dict())

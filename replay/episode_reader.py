@@ -17,7 +17,7 @@ from collections import OrderedDict, defaultdict
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
@@ -28,28 +28,22 @@ from mcap.summary import Summary
 from mcap_protobuf.decoder import DecoderFactory
 
 from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, OUTCOME_TOPIC, EpisodeMetadata
+from roboreel.schemas.errors import RoboreelError
 from roboreel.schemas.messages import MESSAGE_TYPES
 
+from .records import EpisodeMessage, RawMessage
 from .salvage import SalvageEnd, iter_salvaged
 
 
-class EpisodeReadError(OSError):
+class EpisodeReadError(RoboreelError, OSError):
     """The file cannot be read as an episode; the message says why and what to do."""
 
 
-class EpisodeMessage(NamedTuple):
-    topic: str
-    log_time: int
-    publish_time: int
-    message: Any  # a protobuf message
+class MissingTopicError(RoboreelError, KeyError):
+    """An episode without a topic that was asked for; the message names the file and the topics it has."""
 
-
-class RawMessage(NamedTuple):
-    topic: str
-    type_name: str
-    log_time: int
-    publish_time: int
-    data: bytes
+    def __str__(self) -> str:  # KeyError quotes its argument; this is a sentence
+        return str(self.args[0])
 
 
 @dataclass(frozen=True)
@@ -185,7 +179,7 @@ class EpisodeReader:
         try:
             return self._channel_of_topic[topic]
         except KeyError:
-            raise KeyError(
+            raise MissingTopicError(
                 f"{self.path} has no topic {topic!r}; it has: {', '.join(sorted(self._channel_of_topic))}"
             ) from None
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from . import codec
 from .builders import stamped
+from .errors import RoboreelError
 from .messages import MESSAGE_TYPES
 
 Action = MESSAGE_TYPES["roboreel.Action"]
@@ -29,7 +30,7 @@ HOLD = "hold"
 MISSED_STEP = "lockstep/missed"
 
 
-class CommandError(ValueError):
+class CommandError(RoboreelError, ValueError):
     """A command in an unknown space or with the wrong number of values; the message says which."""
 
 

@@ -1,6 +1,6 @@
 """What an episode is, as one typed record shared by the writer, the reader and the index.
 
-It is stored twice in every episode (DESIGN.md section 4): as the ``episode/info``
+It is stored twice in every episode (ARCHITECTURE.md section 4): as the ``episode/info``
 message written first, so a crashed recording still says what it was, and as the
 ``roboreel.episode`` MCAP metadata record written on close, with the final outcome,
 which other MCAP tools (Foxglove, ``mcap info``) display as is.
@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, fields, replace
 from importlib import metadata as importlib_metadata
 
 from .codec import set_ns, to_ns
+from .errors import RoboreelError
 from .proto.roboreel.episode_pb2 import EpisodeInfo
 
 METADATA_NAME = "roboreel.episode"
@@ -41,8 +42,8 @@ def new_episode_id(prefix: str = "ep") -> str:
     return f"{prefix}-{time.strftime('%Y%m%d-%H%M%S')}-{secrets.token_hex(3)}"
 
 
-class EpisodeMetadataError(ValueError):
-    """Metadata that does not follow DESIGN.md section 4."""
+class EpisodeMetadataError(RoboreelError, ValueError):
+    """Metadata that does not follow ARCHITECTURE.md section 4."""
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """The one place that says which message type travels on which topic.
 
-Topic names are Zenoh key expressions and MCAP topics at once (DESIGN.md section 2).
+Topic names are Zenoh key expressions and MCAP topics at once (ARCHITECTURE.md section 2).
 Patterns use Zenoh's wildcards: ``*`` matches one path segment, ``**`` any number of
 segments. The episode writer, the reader and the Zenoh transport all ask this registry,
 so a topic can never carry two types in two places.
@@ -11,17 +11,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
+from .errors import RoboreelError
 from .messages import MESSAGE_TYPES, MessageType
 
 
-class UnknownTopicError(KeyError):
+class UnknownTopicError(RoboreelError, KeyError):
     """A topic that no registry pattern matches."""
 
     def __str__(self) -> str:  # KeyError quotes its argument; this is a sentence
         return str(self.args[0])
 
 
-class TopicTypeError(TypeError):
+class TopicTypeError(RoboreelError, TypeError):
     """A message of one type sent to a topic registered for another."""
 
 

@@ -14,12 +14,12 @@ from safetensors.numpy import save_file
 from torch import nn
 
 from roboreel.learn.acting import ACTION_SPACE, PolicyStep, load_actor
-from roboreel.learn.algos.registry import ALGORITHMS, Algorithm, Shapes, algorithm_names, register
 from roboreel.learn.checkpoint import load_checkpoint
 from roboreel.learn.config import TrainConfig
 from roboreel.learn.data.dataset import build_datasets
 from roboreel.learn.data.language import LanguageConfig, Model2VecText, text_encoder
 from roboreel.learn.evaluate import evaluate
+from roboreel.learn.registry import ALGORITHMS, Algorithm, Shapes, algorithm_names, register
 from roboreel.learn.settings import bounded
 from roboreel.learn.train import train
 from tests.test_datasets import STEPS, write_known_episode

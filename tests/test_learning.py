@@ -16,11 +16,11 @@ import torch
 from roboreel.cli.main import main as reel
 from roboreel.learn.algos.bc_transformer.config import BCTransformerConfig
 from roboreel.learn.algos.bc_transformer.model import BCTransformerPolicy, temporal_encoding
-from roboreel.learn.algos.registry import Shapes
 from roboreel.learn.checkpoint import load_checkpoint
 from roboreel.learn.config import TrainConfig
 from roboreel.learn.data.dataset import build_datasets
 from roboreel.learn.models.heads import GMMHead
+from roboreel.learn.registry import Shapes
 from roboreel.learn.train import train
 from tests.test_datasets import STEPS, write_known_episode
 

@@ -19,6 +19,7 @@ from ...replay.episode_reader import EpisodeReader
 from ...schemas.codec import to_ns
 from ...schemas.command import Command
 from ...schemas.episode_meta import EpisodeMetadata
+from ...schemas.errors import RoboreelError
 from ..env import EnvState, PandaEnv
 from ..state_messages import env_state_from
 from ..tasks.loader import load_task_file
@@ -27,7 +28,7 @@ from ..tasks.spec import TaskSpec
 TASK_ATTACHMENT = "task.yaml"
 
 
-class NotResimulable(ValueError):
+class NotResimulable(RoboreelError, ValueError):
     """The episode lacks what re-simulation needs; the message names the file and what is missing."""
 
 
@@ -57,7 +58,7 @@ class RecordedRun:
 
     def step_at(self, index: int) -> RecordedStep:
         if not 0 <= index < len(self.steps):
-            raise ValueError(f"{self.path}: step {index} is outside 0..{len(self.steps) - 1}")
+            raise NotResimulable(f"{self.path}: step {index} is outside 0..{len(self.steps) - 1}")
         return self.steps[index]
 
 

@@ -20,6 +20,7 @@ from ...schemas.operator import Decision, Observation
 from ..env import PandaEnv
 from ..state_messages import env_state_from
 from ..tasks.registry import get_task
+from ..tasks.spec import TaskSpecError
 from .context import SkillFailed
 from .planner import STEPS_PER_SKILL, ScriptedExpert, plan_for
 
@@ -42,7 +43,10 @@ class ExpertOperator:
 
     def begin(self, seed: int, info: dict) -> None:
         if info.get("task") and info["task"] != self.env.task.name:
-            raise ValueError(f"the robot runs task {info['task']!r}, the expert knows {self.env.task.name!r}")
+            raise TaskSpecError(
+                f"the robot runs task {info['task']!r}, the expert knows {self.env.task.name!r}: "
+                "start the robot with the same --task"
+            )
         self.seed = seed
         self._commands = None
         self._plan_done = False

@@ -1,6 +1,6 @@
 """What a task is, independent of the file format it came from.
 
-A task spec (LIBERO's model, DESIGN.md section 5) names the fixtures and objects of a
+A task spec (LIBERO's model, ARCHITECTURE.md section 5) names the fixtures and objects of a
 scene, the regions where they start (boxes on a target's top surface, with yaw ranges)
 or that they define (a cabinet's ``top_region``), the objects of interest, the
 predicates that must hold after a reset, and the goal: a conjunction of predicates.
@@ -12,11 +12,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from roboreel.schemas.errors import RoboreelError
+
 #: Canonical predicate names; parsers map any capitalisation (``turnon``, ``Turnon``) to these.
 PREDICATES = ("On", "In", "Open", "Close", "TurnOn", "TurnOff", "Up")
 
 
-class TaskSpecError(ValueError):
+class TaskSpecError(RoboreelError, ValueError):
     """A task spec that cannot be used; the message names the file, the line or entity, and the fix."""
 
 
@@ -71,6 +73,9 @@ class TaskSpec:
     #: The robot base's x (m) from the main table's centre; None: the scene's default. LIBERO's files are laid
     #: out for LIBERO's robot placement, which stands 10 cm further back than ours.
     robot_x: float | None = None
+    #: The scripted expert's sequence, for a goal that is a final state reached through steps (``kitchen``: the
+    #: stove is off at the end, but it was on while the pot cooked); empty: the goal's predicates in order.
+    plan: tuple[Predicate, ...] = ()
 
     @property
     def entities(self) -> tuple[Entity, ...]:

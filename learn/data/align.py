@@ -17,12 +17,13 @@ import numpy as np
 from roboreel.replay.episode_reader import EpisodeReader
 from roboreel.replay.observations import observations_at
 from roboreel.schemas.codec import to_ns
+from roboreel.schemas.errors import RoboreelError
 
 from .observation import ObservationError, camera_streams, observation_frame, streams_for
 from .spec import DatasetSpec
 
 
-class DatasetError(ValueError):
+class DatasetError(RoboreelError, ValueError):
     """An episode that does not fit the dataset spec; the message names the file and what is missing."""
 
 

@@ -23,6 +23,7 @@ import numpy as np
 from google.protobuf.message import Message
 
 from roboreel.schemas.builders import quat_to_matrix
+from roboreel.schemas.errors import RoboreelError
 
 from .spec import DatasetSpec
 
@@ -30,7 +31,7 @@ from .spec import DatasetSpec
 POSE_VALUES = 7
 
 
-class ObservationError(KeyError):
+class ObservationError(RoboreelError, KeyError):
     """An observation that lacks a stream (or a frame in its ``tf``) that ``needed_by`` needs."""
 
     def __init__(self, stream: str, needed_by: str, missing: str = "", fix: str = "") -> None:

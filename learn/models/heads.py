@@ -13,6 +13,8 @@ import torch
 from torch import nn
 from torch.distributions import Categorical, Independent, MixtureSameFamily, Normal
 
+from ..errors import ConfigError
+
 #: Standard deviation used when sampling at evaluation.
 LOW_NOISE_STD = 1e-4
 
@@ -53,7 +55,7 @@ class GMMHead(nn.Module):
     ) -> None:
         super().__init__()
         if acting not in ACTING:
-            raise ValueError(f"unknown GMM acting {acting!r}; known: {', '.join(ACTING)}")
+            raise ConfigError(f"unknown GMM acting {acting!r}; known: {', '.join(ACTING)}")
         self.action_dim, self.modes, self.min_std, self.acting = action_dim, modes, min_std, acting
         self.means = nn.Linear(features, modes * action_dim)
         self.scales = nn.Linear(features, modes * action_dim)

@@ -1,4 +1,4 @@
-"""Teleop devices: raw operator input -> ``roboreel.TeleopCommand`` at 20 Hz (DESIGN.md sections 5, 6).
+"""Teleop devices: raw operator input -> ``roboreel.TeleopCommand`` at 20 Hz (ARCHITECTURE.md sections 5, 6).
 
 The recorder drives any device the same way::
 
@@ -24,6 +24,7 @@ from .base import (
     Button,
     ButtonLatch,
     Device,
+    DeviceError,
     ExactAction,
     GripperToggle,
     TeleopCommand,
@@ -51,6 +52,7 @@ __all__ = [
     "Button",
     "ButtonLatch",
     "Device",
+    "DeviceError",
     "ExactAction",
     "GripperToggle",
     "KeyboardDevice",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from ..registry import Algorithm, Shapes, register
+from ...registry import Algorithm, Shapes, register
 from .actor import WindowActor
 from .config import BCConfig
 from .model import BCPolicy

@@ -15,6 +15,7 @@ import torch
 from ...acting import ACTION_SPACE, PolicyStep
 from ...checkpoint import Checkpoint
 from ...data.language import text_encoder
+from ...errors import ConfigError
 
 
 class WindowActor:
@@ -31,7 +32,7 @@ class WindowActor:
         self.history.clear()
         if self.text is not None:
             if not language.strip():
-                raise ValueError("this policy is conditioned on the task's language instruction: give it at reset")
+                raise ConfigError("this policy is conditioned on the task's language instruction: give it at reset")
             self.language = torch.from_numpy(self.text.encode([language]))
 
     def _normalised(self, frame: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -50,7 +51,9 @@ class WindowActor:
         batch = {k: torch.from_numpy(np.stack([f[k] for f in window]))[None] for k in window[0]}
         if self.text is not None:
             if self.language is None:
-                raise ValueError("this policy is conditioned on the task's language instruction: reset(language) first")
+                raise ConfigError(
+                    "this policy is conditioned on the task's language instruction: reset(language) first"
+                )
             batch["language"] = self.language
         action = self.checkpoint.stats.denormalize("action", self.checkpoint.model.act(batch)[0].numpy())
         return PolicyStep(np.asarray(action, dtype=float))

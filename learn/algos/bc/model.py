@@ -14,7 +14,7 @@ from torch import nn
 
 from ...models.encoders import ObservationEncoder, mlp
 from ...models.heads import DeterministicHead, GMMHead
-from ..registry import Shapes
+from ...registry import Shapes
 from .config import BCConfig
 
 #: The batch key of the actions answering each observation of the window (``learn.data.dataset``).

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from ...registry import register
 from ..bc import BC
-from ..registry import register
 from .config import BCRNNConfig
 from .model import BCRNNPolicy
 

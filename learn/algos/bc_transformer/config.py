@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ...errors import ConfigError
 from ...settings import bounded
 from ..bc.config import BCConfig
 
@@ -18,4 +19,4 @@ class BCTransformerConfig(BCConfig):
 
     def __post_init__(self) -> None:
         if self.d_model % self.heads:
-            raise ValueError(f"d_model {self.d_model} must be a multiple of heads {self.heads}")
+            raise ConfigError(f"model.d_model {self.d_model} must be a multiple of heads {self.heads}")

@@ -29,14 +29,14 @@ import pkgutil
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar, TypeVar
 
-from ..errors import ConfigError
+from .errors import ConfigError
 
 if TYPE_CHECKING:
     from torch import nn
 
-    from ..acting import Actor
-    from ..checkpoint import Checkpoint
-    from ..config import TrainConfig
+    from .acting import Actor
+    from .checkpoint import Checkpoint
+    from .config import TrainConfig
 
 
 @dataclass(frozen=True)
@@ -91,8 +91,9 @@ def algorithm_names() -> list[str]:
 
 
 def _load_builtin() -> None:
-    """Import every algorithm package beside this module (each registers itself)."""
-    package = __name__.rpartition(".")[0]
+    """Import every algorithm package of ``learn.algos`` (each registers itself); by name, so that this module
+    imports no algorithm and every algorithm imports this one."""
+    package = f"{__name__.rpartition('.')[0]}.algos"
     for module in pkgutil.iter_modules(importlib.import_module(package).__path__):
         if module.ispkg:
             importlib.import_module(f"{package}.{module.name}")
