@@ -237,3 +237,29 @@ def test_a_run_written_before_algorithms_were_plugins_still_loads(dataset_dir, t
     old.reset()
     assert old.checkpoint.algo == "bc_rnn" and old.checkpoint.config == config
     np.testing.assert_array_equal(old.act(frame).action, now)
+
+
+@pytest.mark.parametrize("head", ["deterministic", "gmm"])
+def test_bc_rnn_acts_one_lstm_step_at_a_time_exactly_as_on_the_whole_window(tmp_path, head):
+    from roboreel.learn.algos.bc.actor import WindowActor
+    from roboreel.learn.algos.bc_rnn.actor import StreamingActor
+
+    data = tmp_path / "episodes"
+    data.mkdir()
+    for i in range(2):
+        write_known_episode(data, f"ep{i}", offset=i)
+    config = TrainConfig.load(
+        Path(__file__).resolve().parents[1] / "learn/configs/bc_rnn_lowdim.yaml",
+        [f"data={data}", f"out={tmp_path / 'run'}", "optim.steps=30", "optim.batch_size=8", "model.rnn_hidden=32",
+         "data.history=4", "data.obs_keys=[joint_pos, ee_pos]", "data.val_fraction=0", f"model.head={head}"],
+    )  # fmt: skip
+    checkpoint = load_checkpoint(train(config).checkpoint)
+    streaming, window = StreamingActor(checkpoint), WindowActor(checkpoint)
+    assert isinstance(load_actor(tmp_path / "run"), StreamingActor), "bc_rnn checkpoints act streaming"
+    rng = np.random.default_rng(0)
+    for _ in range(2):  # the padding at an episode's start, then the sliding window, after each reset
+        streaming.reset()
+        window.reset()
+        for _ in range(9):
+            frame = {"obs/joint_pos": rng.normal(size=7), "obs/ee_pos": rng.normal(size=3)}
+            np.testing.assert_allclose(streaming.act(frame).action, window.act(frame).action, atol=1e-5)

@@ -35,6 +35,11 @@ class WindowActor:
                 raise ConfigError("this policy is conditioned on the task's language instruction: give it at reset")
             self.language = torch.from_numpy(self.text.encode([language]))
 
+    def _instruction(self) -> torch.Tensor:
+        if self.language is None:
+            raise ConfigError("this policy is conditioned on the task's language instruction: reset(it) first")
+        return self.language
+
     def _normalised(self, frame: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         out = {}
         for key in self.checkpoint.shapes.low_dims:
@@ -50,10 +55,6 @@ class WindowActor:
         window = [self.history[0]] * (self.spec.history - len(self.history)) + list(self.history)
         batch = {k: torch.from_numpy(np.stack([f[k] for f in window]))[None] for k in window[0]}
         if self.text is not None:
-            if self.language is None:
-                raise ConfigError(
-                    "this policy is conditioned on the task's language instruction: reset(language) first"
-                )
-            batch["language"] = self.language
+            batch["language"] = self._instruction()
         action = self.checkpoint.stats.denormalize("action", self.checkpoint.model.act(batch)[0].numpy())
         return PolicyStep(np.asarray(action, dtype=float))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ...registry import register
 from ..bc import BC
+from .actor import StreamingActor
 from .config import BCRNNConfig
 from .model import BCRNNPolicy
 
@@ -13,3 +14,6 @@ class BCRNN(BC):
     name = "bc_rnn"
     config = BCRNNConfig
     policy = BCRNNPolicy
+
+    def actor(self, checkpoint) -> StreamingActor:
+        return StreamingActor(checkpoint)
