@@ -1,4 +1,4 @@
-"""From an action in a named space to joint torques (DESIGN.md section 5).
+"""From an action in a named space to joint torques (ARCHITECTURE.md section 5).
 
 At the policy rate, a task-space command (``ee_delta`` or ``ee_pose``) becomes joint
 targets through one PLACO IK solve from the measured joints; ``joint_position`` commands

@@ -1,4 +1,4 @@
-"""The simulated robot's state as the typed messages a real robot driver would publish (DESIGN.md sections 2-4).
+"""The simulated robot's state as the typed messages a real robot driver would publish (ARCHITECTURE.md sections 2-4).
 
 One place turns the environment into messages, so the robot node, policy evaluation and
 anything else that records the simulator produce the same topics with the same contents:

@@ -1,7 +1,7 @@
 """The one command type: what an operator or a policy asks of the robot, and its one form on the wire.
 
 ``Command`` is what the controller takes (an action in a named space plus a gripper); on
-Zenoh and in episodes it travels as ``roboreel.Action`` (DESIGN.md section 5), and
+Zenoh and in episodes it travels as ``roboreel.Action`` (ARCHITECTURE.md section 5), and
 ``to_action`` / ``from_action`` are the only two conversions. A commander in lock-step
 (ARCHITECTURE.md, "the robot loop") answers every observation, also when it has nothing
 to change: ``hold`` is that answer, an ``Action`` in the space ``hold`` that lets the robot

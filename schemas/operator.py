@@ -2,7 +2,7 @@
 
 The operator may be a person behind a device (``recorder.devices``), the task's scripted
 expert (``control.experts.operator``) or an earlier episode; those live in packages that
-may not import each other (DESIGN.md section 1), so the interface they share lives here,
+may not import each other (ARCHITECTURE.md section 1), so the interface they share lives here,
 next to the messages it carries.
 """
 

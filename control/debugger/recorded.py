@@ -4,7 +4,7 @@ A roboreel episode of a simulated robot carries its task (``task.yaml``), the fu
 state after every control step (``<robot>/sim_state``, with the servo targets) and every
 action the robot applied (``<robot>/action``, stamped with the simulated time it was
 applied at). Restoring a state and applying the actions stamped at it through the same
-controller must land on the next recorded state (DESIGN.md section 4).
+controller must land on the next recorded state (ARCHITECTURE.md section 4).
 """
 
 from __future__ import annotations

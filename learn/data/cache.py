@@ -1,4 +1,4 @@
-"""Decoded episodes, kept as ``.npy`` arrays that training memory-maps (DESIGN.md section 7).
+"""Decoded episodes, kept as ``.npy`` arrays that training memory-maps (ARCHITECTURE.md section 7).
 
 An entry is named by the episode file's content hash and the spec's decoding key, so an
 episode that changes (re-recorded, recovered) is decoded again, and a spec that reads other
