@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -106,3 +108,15 @@ def synthetic_dir(tmp_path):
     for i in range(3):
         write_synthetic_episode(tmp_path, f"ep-{i}", spec, seed=i, start_ns=T0 + i * 10**10)
     return tmp_path
+
+
+@pytest.fixture
+def dataset_dir(tmp_path) -> Path:
+    """Two known episodes (``tests.test_datasets.write_known_episode``) in a folder of their own."""
+    from tests.test_datasets import write_known_episode
+
+    directory = tmp_path / "episodes"
+    directory.mkdir()
+    for i in range(2):
+        write_known_episode(directory, f"ep{i}", offset=i)
+    return directory

@@ -88,15 +88,6 @@ class Toy(Algorithm):
 # ------------------------------------------------------------------------------------------------------------------
 
 
-@pytest.fixture
-def dataset_dir(tmp_path) -> Path:
-    directory = tmp_path / "episodes"
-    directory.mkdir()
-    for i in range(2):
-        write_known_episode(directory, f"ep{i}", offset=i)
-    return directory
-
-
 def _data(episodes) -> dict:
     return {"episodes": episodes, "obs_keys": ["joint_pos", "ee_pos"], "history": 2, "val_fraction": 0}
 
@@ -240,14 +231,11 @@ def test_a_run_written_before_algorithms_were_plugins_still_loads(dataset_dir, t
 
 
 @pytest.mark.parametrize("head", ["deterministic", "gmm"])
-def test_bc_rnn_acts_one_lstm_step_at_a_time_exactly_as_on_the_whole_window(tmp_path, head):
+def test_bc_rnn_acts_one_lstm_step_at_a_time_exactly_as_on_the_whole_window(dataset_dir, tmp_path, head):
     from roboreel.learn.algos.bc.actor import WindowActor
     from roboreel.learn.algos.bc_rnn.actor import StreamingActor
 
-    data = tmp_path / "episodes"
-    data.mkdir()
-    for i in range(2):
-        write_known_episode(data, f"ep{i}", offset=i)
+    data = dataset_dir
     config = TrainConfig.load(
         Path(__file__).resolve().parents[1] / "learn/configs/bc_rnn_lowdim.yaml",
         [f"data={data}", f"out={tmp_path / 'run'}", "optim.steps=30", "optim.batch_size=8", "model.rnn_hidden=32",

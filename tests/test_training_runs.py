@@ -16,7 +16,6 @@ from roboreel.cli.main import main as reel
 from roboreel.learn.config import TrainConfig
 from roboreel.learn.curves import COLUMNS, TrainingLog, plot_curves, serve_web
 from roboreel.learn.train import train
-from tests.test_datasets import write_known_episode
 
 ROOT = Path(__file__).resolve().parents[1]
 LOWDIM = str(ROOT / "learn/configs/bc_rnn_lowdim.yaml")
@@ -34,15 +33,6 @@ def rrd_rows(path: Path) -> dict[str, int]:
             entity = line.split(" - ")[1]
             rows[entity] = rows.get(entity, 0) + count
     return rows
-
-
-@pytest.fixture
-def dataset_dir(tmp_path) -> Path:
-    directory = tmp_path / "episodes"
-    directory.mkdir()
-    for i in range(2):
-        write_known_episode(directory, f"ep{i}", offset=i)
-    return directory
 
 
 @pytest.mark.parametrize(
