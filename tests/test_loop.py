@@ -162,19 +162,19 @@ def _actions(path: Path) -> np.ndarray:
         return np.array([[*m.message.values, m.message.gripper] for m in reader.messages("panda/action")])
 
 
-def test_one_checkpoint_acts_the_same_in_process_and_against_a_separate_robot_process(tmp_path):
-    from roboreel.learn.evaluate import evaluate
-    from tests.test_datasets import write_known_episode
-
-    data = tmp_path / "episodes"
-    data.mkdir()
-    for i in range(2):
-        write_known_episode(data, f"ep{i}", offset=i, gripper=lambda k: 1.0 if k > 4 else -1.0)
-    run = tmp_path / "run"
+def _tiny_bc_rnn(data: Path, run: Path) -> Path:
+    """A BC-RNN trained a few steps on ``data`` (joint positions and the TCP: what the known episodes hold)."""
     settings = [f"data={data}", f"out={run}", "optim.steps=20", "optim.batch_size=8", "model.rnn_hidden=16",
                 "data.history=3", "data.obs_keys=[joint_pos, ee_pos]", "data.val_fraction=0"]  # fmt: skip
     overrides = [a for setting in settings for a in ("--set", setting)]
     assert reel(["train", "--config", str(ROOT / "learn/configs/bc_rnn_lowdim.yaml"), *overrides]) == 0
+    return run
+
+
+def test_one_checkpoint_acts_the_same_in_process_and_against_a_separate_robot_process(dataset_dir, tmp_path):
+    from roboreel.learn.evaluate import evaluate
+
+    run = _tiny_bc_rnn(dataset_dir, tmp_path / "run")
     remote_run = tmp_path / "remote-run"
     shutil.copytree(run, remote_run)
     local = evaluate(run, TASK, seeds=(0,), episodes=2, max_steps=25)
@@ -191,3 +191,20 @@ def test_one_checkpoint_acts_the_same_in_process_and_against_a_separate_robot_pr
         assert a.shape == b.shape == (25, 7)
         np.testing.assert_allclose(a, b, atol=1e-6)
         assert missed_steps(there) == 0 and late_actions(there)[0] == 0
+
+
+def test_a_suite_is_evaluated_task_by_task_into_one_table(dataset_dir, tmp_path, capsys):
+    import json
+
+    from roboreel.control.tasks.builtin import SUITES
+
+    run = _tiny_bc_rnn(dataset_dir, tmp_path / "run")
+    capsys.readouterr()
+    args = ["eval", str(run), "--task", "suite_object", "--episodes", "1", "--seeds", "0", "--max-steps", "2"]
+    assert reel([*args, "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert [t["task"] for t in result["tasks"]] == SUITES["suite_object"]
+    for task in SUITES["suite_object"]:
+        assert len(list((run / "eval" / task / "seed-0").glob("*.mcap"))) == 1
+    table = (run / "eval" / "suite_object.md").read_text()
+    assert all(task in table for task in SUITES["suite_object"]) and "mean over tasks" in table
