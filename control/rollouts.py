@@ -25,7 +25,7 @@ from ..recorder.recorder_node import RecorderNode
 from ..recorder.session import EpisodeResult, RecordingSession, SessionConfig
 from ..schemas.operator import Decision, Observation
 from ..schemas.transport import DEFAULT_ROUTER, TransportError, call, node_session, open_session
-from .policy import Policy
+from .policy import Policy, PolicyError
 from .policy_node import PolicyNode
 from .robot_node import RobotNode, RobotNodeConfig
 from .tasks.spec import TaskSpec
@@ -159,6 +159,10 @@ class Rollouts:
         session = self._recording(Path(out))
         session.config = dataclasses.replace(session.config, max_steps=max_steps)
         result: EpisodeResult = session.record_episode(seed, restore=restore, metadata=metadata)
+        stats = self.policy_node.stats
+        if stats.failures:  # the robot held still where the policy failed: not a rollout of this policy
+            raise PolicyError(f"the policy could not answer {stats.failures} observations of {result.path}: "
+                              f"{stats.last_error}")  # fmt: skip
         return Rollout(Path(result.path or ""), result.steps, result.outcome == "success", result.reason)
 
     def close(self) -> None:

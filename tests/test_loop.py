@@ -208,3 +208,15 @@ def test_a_suite_is_evaluated_task_by_task_into_one_table(dataset_dir, tmp_path,
         assert len(list((run / "eval" / task / "seed-0").glob("*.mcap"))) == 1
     table = (run / "eval" / "suite_object.md").read_text()
     assert all(task in table for task in SUITES["suite_object"]) and "mean over tasks" in table
+
+
+class _Failing(ConstantPolicy):
+    def act(self, observation) -> Decision:
+        raise ValueError("no such camera")
+
+
+def test_a_policy_that_cannot_answer_is_a_clear_error_not_a_silent_rollout(tmp_path):
+    from roboreel.control.policy import PolicyError
+
+    with Rollouts(RobotSetup(TASK), _Failing()) as rollouts, pytest.raises(PolicyError, match="no such camera"):
+        rollouts.run(tmp_path, seed=0, max_steps=2)
