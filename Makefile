@@ -25,22 +25,23 @@ install: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-# The main job on the embedded default: record 30 scripted pick_place_cube demonstrations through the recorder (as
-# fast as the simulator runs), index and check them, train a low-dimensional BC-RNN (GMM head) on them, evaluate it
-# on 20 recorded rollouts, write rerun views of one demonstration and one rollout, re-simulate the demonstration.
-DEMO_STEPS ?= 2000
+# The main job on the embedded default: record 50 scripted pick_place_cube demonstrations through the recorder (the
+# robot in lock-step with the expert, as fast as both go), index and check them, train the small-data BC-RNN recipe
+# (learn/configs/bc_rnn_lowdim_small.yaml: one 256-unit LSTM, GMM head, 4,000 steps) on them, evaluate it on 20
+# recorded rollouts, write rerun views of one demonstration and one rollout, re-simulate the demonstration.
+DEMO_EPISODES ?= 50
 demo: $(STAMP)
 	rm -rf $(DEMO_DIR)
-	$(VENV)/bin/reel record --task pick_place_cube --device scripted --episodes 30 --out $(DEMO_DIR)/demos
+	$(VENV)/bin/reel record --task pick_place_cube --device scripted --episodes $(DEMO_EPISODES) --out $(DEMO_DIR)/demos
 	$(VENV)/bin/reel ls $(DEMO_DIR)/demos
 	$(VENV)/bin/reel log check $(DEMO_DIR)/demos/*.mcap | tail -1
-	$(VENV)/bin/reel train --config learn/configs/bc_rnn_lowdim.yaml --set data=$(DEMO_DIR)/demos \
-		--set out=$(DEMO_DIR)/run --set optim.steps=$(DEMO_STEPS) --set optim.lr=0.001 --set checkpoint_every=1000
+	$(VENV)/bin/reel train --config learn/configs/bc_rnn_lowdim_small.yaml --set data=$(DEMO_DIR)/demos \
+		--set out=$(DEMO_DIR)/run
 	$(VENV)/bin/reel eval $(DEMO_DIR)/run --task pick_place_cube --episodes 20 --seeds 0
 	$(VENV)/bin/reel view $$(ls $(DEMO_DIR)/demos/*.mcap | head -1) -o $(DEMO_DIR)/demo.rrd | tail -1
 	$(VENV)/bin/reel view $$(ls $(DEMO_DIR)/run/eval/pick_place_cube/seed-0/*.mcap | head -1) -o $(DEMO_DIR)/rollout.rrd | tail -1
 	$(VENV)/bin/reel debug $$(ls $(DEMO_DIR)/demos/*.mcap | head -1) --resim | tail -1
-	@echo "look at the results: $(VENV)/bin/rerun $(DEMO_DIR)/demo.rrd $(DEMO_DIR)/rollout.rrd;" \
+	@echo "look at the results: $(VENV)/bin/rerun $(DEMO_DIR)/demo.rrd $(DEMO_DIR)/rollout.rrd $(DEMO_DIR)/run/train.rrd;" \
 		"the loss curve: $(DEMO_DIR)/run/loss.png; the success table: $(DEMO_DIR)/run/eval/pick_place_cube.md"
 
 bench: $(STAMP)
@@ -48,6 +49,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/log_io.py
 	$(PY) benchmarks/control.py
 	$(PY) benchmarks/record.py
+	$(PY) benchmarks/loop.py
 
 # ruff, then the import contracts of pyproject.toml (the layering of ARCHITECTURE.md).
 lint: $(STAMP)
