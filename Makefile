@@ -27,7 +27,7 @@ test: $(STAMP)
 
 # The main job on the embedded default: record 50 scripted pick_place_cube demonstrations through the recorder (the
 # robot in lock-step with the expert, as fast as both go), index and check them, train the small-data BC-RNN recipe
-# (learn/configs/bc_rnn_lowdim_small.yaml: one 256-unit LSTM, GMM head, 4,000 steps) on them, evaluate it on 20
+# (learn/configs/bc_rnn_lowdim_small.yaml: one 256-unit LSTM, GMM head, 6,000 steps) on them, evaluate it on 20
 # recorded rollouts, write rerun views of one demonstration and one rollout, re-simulate the demonstration.
 DEMO_EPISODES ?= 50
 demo: $(STAMP)

@@ -170,7 +170,7 @@ def test_configs_load_with_typed_overrides_and_reject_unknown_keys(tmp_path):
     assert config.algo == "bc_rnn" and config.data.history == 10 and config.model.modes == 5
     assert config.model.rnn_hidden == 400 and config.model.hidden == () and config.optim.lr == 1e-3
     small = TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim_small.yaml")
-    assert (small.model.rnn_hidden, small.model.rnn_layers, small.optim.steps) == (256, 1, 4000)
+    assert (small.model.rnn_hidden, small.model.rnn_layers, small.optim.steps) == (256, 1, 6000)
     assert small.data == TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim.yaml").data, "the same observations"
     image = TrainConfig.load(ROOT / "learn/configs/bc_transformer_image.yaml")
     assert image.algo == "bc_transformer" and image.data.cameras == ("agentview", "eye_in_hand")

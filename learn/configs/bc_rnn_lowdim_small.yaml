@@ -1,9 +1,10 @@
 # Low-dimensional BC-RNN for the data sets a person records in an afternoon (tens of demonstrations) and for
 # `make demo`: the observations, head and schedule of bc_rnn_lowdim.yaml, with one LSTM layer of 256 instead of two of
-# 400 and 4,000 steps instead of 10,000. The robomimic-size network overfits small data sets: on 30 demonstrations of
-# pick_place_cube its validation NLL climbs to thousands and it succeeds on 25% (2,000 steps) to 35% (10,000 steps) of
-# 20 rollouts; this one's validation NLL stays flat. Measured on pick_place_cube (scripted demonstrations, 20 rollouts
-# per evaluation seed): 50 demonstrations, 85% / 85% / 75% on seeds 0-2 (81.7%), trained in 166 s of one core.
+# 400 and 6,000 steps instead of 10,000 (33 ms a step on one core against 201 ms). The robomimic-size network overfits
+# small data sets: on 30 demonstrations of pick_place_cube its validation NLL climbs to thousands and it succeeds on
+# 25% (2,000 steps) to 35% (10,000 steps) of 20 rollouts; this one's validation NLL stays flat. Measured on
+# pick_place_cube, scripted demonstrations, 20 rollouts per evaluation seed (experiments/results/bc_rnn_small_data.md):
+# 50 demonstrations, 90% / 90% / 85% on seeds 0-2 (88.3% of 60); at 4,000 steps 81.7%; 30 demonstrations, 63%.
 #   reel train --config learn/configs/bc_rnn_lowdim_small.yaml --set data=DIR --set out=RUN
 data:
   episodes: demos
@@ -25,7 +26,7 @@ model:  # bc_rnn's settings (learn/algos/bc_rnn/config.py)
 optim:
   lr: 0.001
   weight_decay: 0.0
-  steps: 4000
+  steps: 6000
   batch_size: 100
   grad_clip: 10.0
 out: runs/bc_rnn_lowdim_small
