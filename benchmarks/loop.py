@@ -107,13 +107,10 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def over_zenoh(directory: Path, policy: str, seconds: float) -> dict:
-    """Router, robot and policy node as three processes: the robot's steps/s, round trip and missed steps."""
-    router = f"tcp/127.0.0.1:{_free_port()}"
-    procs = [_spawn(directory, "router", "router", "--listen", router)]
+def over_zenoh(directory: Path, router: str, policy: str, seconds: float) -> dict:
+    """Robot and policy node as two processes through ``router``: the robot's steps/s, round trip, missed steps."""
+    procs = [_spawn(directory, "robot", "robot", "--task", TASK, "--speed", "0", "--router", router)]
     try:
-        time.sleep(1.0)
-        procs.append(_spawn(directory, "robot", "robot", "--task", TASK, "--speed", "0", "--router", router))
         session = open_session(connect=[router])
         try:
             info = lambda: json.loads(call(session, "panda/service/info", b"{}", timeout=120))  # noqa: E731
@@ -152,14 +149,21 @@ def train_bc_rnn(directory: Path, demos: int, steps: int) -> Path:
 def main() -> int:
     parser = scratch_parser(__doc__, "fewer steps and shorter windows (a smoke test, not a measurement)")
     args = parser.parse_args()
-    steps, seconds = (300, 3.0) if args.quick else (2000, 10.0)
+    steps, seconds = (300, 2.0) if args.quick else (2000, 10.0)
 
     def run(directory: Path, console: Console) -> None:
         baseline = in_process_loop(steps)
         local = in_process_lockstep(seconds)
-        zero = over_zenoh(directory, "zero", seconds)
-        checkpoint = train_bc_rnn(directory, demos=1 if args.quick else 2, steps=5 if args.quick else 50)
-        bc_rnn = over_zenoh(directory, str(checkpoint), seconds)
+        checkpoint = train_bc_rnn(directory, demos=1 if args.quick else 2, steps=2 if args.quick else 50)
+        router = f"tcp/127.0.0.1:{_free_port()}"
+        proc = _spawn(directory, "router", "router", "--listen", router)
+        try:
+            time.sleep(1.0)
+            zero = over_zenoh(directory, router, "zero", seconds)
+            bc_rnn = over_zenoh(directory, router, str(checkpoint), seconds)
+        finally:
+            proc.terminate()
+            proc.wait(10)
         ratio = zero["steps_per_s"] / baseline
         p50, p99 = bc_rnn["latency"]["p50"], bc_rnn["latency"]["p99"]
         console.print(f"in-process loop (zero policy, messages serialized): {baseline:.0f} steps/s")

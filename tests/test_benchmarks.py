@@ -47,7 +47,7 @@ def test_dataloader_benchmark_quick_run_reports_every_target(tmp_path):
 
 def test_loop_benchmark_quick_run_reports_every_target(tmp_path):
     command = [sys.executable, str(ROOT / "benchmarks" / "loop.py"), "--quick", "--dir", str(tmp_path)]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(command, capture_output=True, text=True, timeout=540)
     assert done.returncode == 0, done.stderr[-2000:]
     targets = [line for line in done.stdout.splitlines() if line.endswith(("PASS", "FAIL"))]
     assert len(targets) == 3, done.stdout[-2000:]
