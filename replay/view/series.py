@@ -14,6 +14,8 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import rerun as rr
 
+from roboreel.schemas.command import HOLD
+
 from .streams import Stream, groups, numbers, scattered
 
 #: Names of an action's values by action space (ARCHITECTURE.md section 5); other spaces number them.
@@ -43,11 +45,16 @@ def joint_series(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
 
 
 def action_table(actions: pa.StructArray) -> dict[str, np.ndarray]:
-    """Each action dimension, named by its space, plus the gripper; rows of another space are NaN."""
+    """Each action dimension, named by its space, plus the gripper; rows of another space are NaN. A ``hold`` (a
+    lock-step answer with no target) has no values: its rows stay NaN."""
     n = len(actions)
     values = actions.field("values")
     table: dict[str, np.ndarray] = {}
+    gripper = numbers(actions.field("gripper")).astype(float)
     for space, rows in groups(actions.field("space")).items():
+        if space == HOLD:
+            gripper[rows] = np.nan
+            continue
         names = ACTION_DIMENSIONS.get(space, ())
         picked = values.take(pa.array(rows))
         lengths = pc.list_value_length(picked).to_numpy(zero_copy_only=False)
@@ -62,7 +69,7 @@ def action_table(actions: pa.StructArray) -> dict[str, np.ndarray]:
                 block[i, : b - a] = flat[a:b]
         for k in range(width):
             table[f"{space}/{names[k] if k < len(names) else k}"] = scattered(n, rows, block[:, k])
-    table["gripper"] = numbers(actions.field("gripper"))
+    table["gripper"] = gripper
     return table
 
 

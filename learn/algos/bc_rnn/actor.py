@@ -24,9 +24,13 @@ State = tuple[torch.Tensor, torch.Tensor]
 
 
 class StreamingActor(WindowActor):
+    def __init__(self, checkpoint) -> None:
+        super().__init__(checkpoint)
+        self._state: State | None = None  # the windows in flight; None: the next frame begins an episode
+
     def reset(self, language: str = "") -> None:
         super().reset(language)
-        self._state: State | None = None
+        self._state = None
 
     def _padding(self, x: torch.Tensor) -> State:
         """Row ``j``: the LSTM state after ``history - 1 - j`` copies of the first frame ``x``, from zero."""
