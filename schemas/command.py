@@ -16,7 +16,6 @@ from typing import Any
 import numpy as np
 
 from . import codec
-from .builders import stamped
 from .errors import RoboreelError
 from .messages import MESSAGE_TYPES
 
@@ -54,7 +53,8 @@ class Command:
         msg = Action(space=self.space, values=[float(v) for v in self.values], gripper=float(self.gripper),
                      source=source)  # fmt: skip
         codec.set_ns(msg.obs_stamp, obs_stamp)
-        return stamped(msg, stamp)
+        codec.set_ns(msg.timestamp, stamp)
+        return msg
 
     @classmethod
     def from_action(cls, msg: Any) -> Command:
@@ -72,7 +72,8 @@ def hold(*, stamp: int, obs_stamp: int, source: str) -> Any:
     """The ``Action`` that answers an observation without a new target."""
     msg = Action(space=HOLD, source=source)
     codec.set_ns(msg.obs_stamp, obs_stamp)
-    return stamped(msg, stamp)
+    codec.set_ns(msg.timestamp, stamp)
+    return msg
 
 
 def is_hold(msg: Any) -> bool:
