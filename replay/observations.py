@@ -46,14 +46,22 @@ class _Observation(Mapping[str, Message]):
         return len(self._index)
 
 
+#: Streams that do not change in an episode (the robot's base in the world): before the first message a stamp falls,
+#: the first one stands in. Episodes recorded before transforms carried their stamps filed them at arrival.
+STATIC = ("tf",)
+
+
 def observations_at(
     reader: EpisodeReader, robot: str, streams: Iterable[str], stamps: np.ndarray
 ) -> Iterator[Mapping[str, Message]]:
     """For each stamp (ns), ``stream -> latest message`` of the streams the episode has (a stream with nothing at or
-    before the stamp is left out)."""
+    before the stamp is left out, but for the ``STATIC`` ones)."""
     topics = {t.topic for t in reader.topics()}
     recorded = {s: _Stream(reader, f"{robot}/{s}") for s in streams if f"{robot}/{s}" in topics}
     latest = {s: np.searchsorted(st.stamps, stamps, side="right") - 1 for s, st in recorded.items()}
+    for s in STATIC:
+        if s in latest and len(recorded[s].stamps):
+            latest[s] = np.maximum(latest[s], 0)
     for step in range(len(stamps)):
         yield _Observation(recorded, {s: int(i[step]) for s, i in latest.items() if i[step] >= 0})
 
