@@ -55,6 +55,7 @@ class PolicyNode:
         self._session = session
         self._prefix = f"{robot}/"
         self._latest: dict[str, Message] = {}
+        self._joined = True  # until the first observation: it may close a period the subscription joined midway
         self._language: dict[str, str] = {}  # task id -> language instruction
         self._lock = threading.Lock()
         self._publishers = Publishers(session)
@@ -69,6 +70,7 @@ class PolicyNode:
             self._latest[stream] = received.message
             if stream == "sim_state":
                 self._answer(received)
+                self._joined = False
 
     def _answer(self, received: Received) -> None:
         state = received.message
@@ -81,8 +83,8 @@ class PolicyNode:
             decision = self.policy.act(self._latest)
             self.stats.act_ns += time.perf_counter_ns() - began
         except Exception as exc:  # the robot misses this step (and says so); the node goes on with the next
-            self.stats.failures += 1
             self.stats.last_error = f"{type(exc).__name__}: {exc}"
+            self.stats.failures += not self._joined  # joined midway, the first may lack what came before it
             return
         # On the robot's clock, at the observation answered: a simulated robot's clock runs ahead of the wall's.
         action = decision.command.to_action(stamp=obs_stamp, obs_stamp=obs_stamp, source=self.source)

@@ -158,11 +158,12 @@ class Rollouts:
         """One rollout from the reset with ``seed`` (or from the exact state ``restore``), recorded into ``out``."""
         session = self._recording(Path(out))
         session.config = dataclasses.replace(session.config, max_steps=max_steps)
+        failures = self.policy_node.stats.failures
         result: EpisodeResult = session.record_episode(seed, restore=restore, metadata=metadata)
         stats = self.policy_node.stats
-        if stats.failures:  # the robot held still where the policy failed: not a rollout of this policy
-            raise PolicyError(f"the policy could not answer {stats.failures} observations of {result.path}: "
-                              f"{stats.last_error}")  # fmt: skip
+        if stats.failures > failures:  # the robot held still where the policy failed: not a rollout of this policy
+            raise PolicyError(f"the policy could not answer {stats.failures - failures} observations of "
+                              f"{result.path}: {stats.last_error}")  # fmt: skip
         return Rollout(Path(result.path or ""), result.steps, result.outcome == "success", result.reason)
 
     def close(self) -> None:
