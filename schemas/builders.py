@@ -18,7 +18,6 @@ from google.protobuf.message import Message
 from . import codec
 from .messages import MESSAGE_TYPES
 
-Action = MESSAGE_TYPES["roboreel.Action"]
 CameraCalibration = MESSAGE_TYPES["foxglove.CameraCalibration"]
 CompressedImage = MESSAGE_TYPES["foxglove.CompressedImage"]
 FrameTransforms = MESSAGE_TYPES["foxglove.FrameTransforms"]
