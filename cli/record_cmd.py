@@ -14,6 +14,7 @@ from roboreel.control.experts.operator import ExpertOperator
 from roboreel.control.robot_node import RobotNode
 from roboreel.recorder.devices import DEVICES, DeviceError, ReplayDevice
 from roboreel.recorder.operators import DeviceOperator
+from roboreel.recorder.perturbation import Perturbation
 from roboreel.recorder.recorder_node import RecorderNode
 from roboreel.recorder.session import EpisodeResult, RecordingSession, SessionConfig
 from roboreel.replay.actions import late_actions, missed_steps, recorded_actions
@@ -61,6 +62,18 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         metavar="SECONDS",
         help="how long a silent robot is waited for (a node restarting) before the recording stops (default 5)",
     )
+    perturb = record.add_argument_group(
+        "perturbation (DART)",
+        "Noise on the commands the robot executes while the operator corrects it; each episode keeps the "
+        "operator's own commands on teleop/action, which training takes as labels. A scripted expert never errs, "
+        "so without it a policy never sees a recovery. Off by default; see recorder/perturbation.py.",
+    )
+    perturb.add_argument("--perturb-position", type=float, default=0.0, metavar="M",
+                         help="standard deviation of the noise on an ee_delta's translation, metres")  # fmt: skip
+    perturb.add_argument("--perturb-rotation", type=float, default=0.0, metavar="RAD",
+                         help="standard deviation of the noise on an ee_delta's rotation, radians")  # fmt: skip
+    perturb.add_argument("--perturb-correlation", type=float, default=0.0, metavar="R",
+                         help="share of each step's noise kept the next step, in [0, 1) (0: white noise)")  # fmt: skip
     add_zenoh_arguments(record)
     record.set_defaults(run=run_record)
 
@@ -97,6 +110,7 @@ def _status(result: EpisodeResult, recorder: RecorderNode, started: float, total
 
 
 def run_record(args: argparse.Namespace) -> int:
+    perturbation = Perturbation(args.perturb_position, args.perturb_rotation, args.perturb_correlation)
     with ExitStack() as stack:
         if args.robot_remote:
             session = node_session(args.zenoh_config, args.router)
@@ -115,8 +129,9 @@ def run_record(args: argparse.Namespace) -> int:
         stack.callback(recorder.close)
         operator = _operator(args)
         config = SessionConfig(
-            args.task, args.episodes, args.seed, args.robot, args.max_steps, args.operator, args.robot_timeout
-        )
+            args.task, args.episodes, args.seed, args.robot, args.max_steps, args.operator, args.robot_timeout,
+            perturbation,
+        )  # fmt: skip
         results: list[EpisodeResult] = []
         with Live(console=console, transient=True, refresh_per_second=4) as live:
             started = [time.monotonic()]

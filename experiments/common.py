@@ -38,19 +38,26 @@ def add_arguments(parser: argparse.ArgumentParser, *, tasks: list[str], demos: i
     parser.add_argument("--episodes", type=int, default=50, help="rollouts per seed")
     parser.add_argument("--max-steps", type=int, default=400, help="control steps before a rollout fails")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="more training settings")
+    parser.add_argument("--perturb", default="", metavar="POS,ROT,CORR",
+                        help="record perturbed demonstrations (DART, `reel record --perturb-*`): noise std in m and "
+                             "rad, and its correlation; the demonstrations go to a folder of their own")  # fmt: skip
     parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / out)
 
 
 def run_task(task: str, config: str, args: argparse.Namespace, record: list[str] = (), name: str = "run") -> dict:
     """Record (what is missing), train ``config`` and evaluate it on ``task``; the row of the result table."""
-    demos = args.work / task / "demos"
+    demos = args.work / task / ("demos" + (f"-perturbed-{args.perturb.replace(',', '-')}" if args.perturb else ""))
+    if args.perturb:
+        position, rotation, correlation = args.perturb.split(",")
+        record = [*record, "--perturb-position", position, "--perturb-rotation", rotation,
+                  "--perturb-correlation", correlation]  # fmt: skip
     have = len(list(demos.glob("*.mcap"))) if demos.exists() else 0
     if have < args.demos:
         # at the default speed: the robot steps in lock-step with the expert, as fast as both go
         reel("record", "--task", task, "--device", "scripted", "--episodes", str(args.demos - have),
              "--seed", str(have), "--out", str(demos), *record)  # fmt: skip
-    run = args.work / task / f"{name}-{args.steps}"
+    run = args.work / task / f"{name}-{args.steps}{demos.name.removeprefix('demos')}"
     settings = [f"data={demos}", f"out={run}", f"optim.steps={args.steps}", f"optim.lr={args.lr}", *args.set]
     path = ROOT / "learn" / "configs" / config
     trained = _trained(run, TrainConfig.load(path, settings))

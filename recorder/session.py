@@ -35,10 +35,11 @@ import zenoh
 from google.protobuf.message import Message
 
 from ..schemas import codec
-from ..schemas.command import Command, commander_key, hold
+from ..schemas.command import LABEL_TOPIC, Command, commander_key, hold
 from ..schemas.episode_meta import EpisodeMetadata
 from ..schemas.operator import Observation, Operator
 from ..schemas.transport import Publishers, Received, Subscriber, TransportError, call
+from .perturbation import Perturbation, Perturber
 from .recorder_node import EpisodeCounts, RecorderNode
 
 #: Seconds a robot service (reset, info) may take: a node just started may still be importing and building its scene.
@@ -58,6 +59,7 @@ class SessionConfig:
     max_steps: int = 2000  # per episode; running out is a failure
     operator_name: str = ""
     observation_timeout: float = 5.0  # s without a new observation: the robot is gone
+    perturbation: Perturbation = field(default_factory=Perturbation)  # noise on executed commands; none by default
 
 
 @dataclass
@@ -106,6 +108,7 @@ class RecordingSession:
             session.liveliness().declare_token(commander_key(prefix, uuid.uuid4().hex)) if self.answers else None
         )
         self._attached = not self.answers
+        self._perturber: Perturber | None = None
 
     def _on_observation(self, received: Received) -> None:
         with self._fresh:
@@ -188,6 +191,8 @@ class RecordingSession:
             operator=self.config.operator_name or self.operator.name,
             seed=seed,
         )
+        if self.config.perturbation.active:
+            meta = dataclasses.replace(meta, extra={**meta.extra, "perturbation": self.config.perturbation.describe()})
         if metadata:
             meta = dataclasses.replace(meta, **metadata)
         # The task rebuilds the exact model (PandaEnv(load_task_file("task.yaml"))); the XML is MuJoCo's own
@@ -197,6 +202,7 @@ class RecordingSession:
             "model.xml": (info["model_xml"].encode(), "application/xml"),
         }
         self.operator.begin(seed, info)
+        self._perturber = Perturber(self.config.perturbation, seed) if self.config.perturbation.active else None
         request: dict = {"seed": seed}
         if not self.answers:  # a witness's robot stops at the episode's bound, so the episode ends exactly there
             request |= {"max_steps": self.config.max_steps, "stop_on_success": True}
@@ -259,10 +265,14 @@ class RecordingSession:
         self.saved.append(self.recorder.save_ring(meta))
 
     def _send(self, command: Command | None, obs_stamp: int) -> None:
-        """The answer to the observation at ``obs_stamp``: the operator's command, or a hold."""
+        """The answer to the observation at ``obs_stamp``: the operator's command, or a hold. Perturbed, the
+        robot gets the noisy command and ``teleop/action`` keeps the operator's (the label, perturbation.py)."""
         source, stamp = self.operator.source, time.time_ns()
         if command is None:
             msg = hold(stamp=stamp, obs_stamp=obs_stamp, source=source)
+        elif self._perturber is not None:
+            self._publishers.put(LABEL_TOPIC, command.to_action(stamp=stamp, obs_stamp=obs_stamp, source=source))
+            msg = self._perturber.apply(command).to_action(stamp=stamp, obs_stamp=obs_stamp, source=source)
         else:
             msg = command.to_action(stamp=stamp, obs_stamp=obs_stamp, source=source)
         self._publishers.put(f"{self.config.robot}/command", msg)

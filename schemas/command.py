@@ -25,6 +25,9 @@ Action = MESSAGE_TYPES["roboreel.Action"]
 SPACES = {"ee_delta": 6, "ee_pose": 7, "joint_position": 7}
 #: The space of an answer that changes nothing (see the module docstring).
 HOLD = "hold"
+#: Where a perturbed recording (recorder/perturbation.py) keeps the operator's own commands, beside the noisy ones
+#: the robot applied on ``<robot>/action``: the labels a learner takes.
+LABEL_TOPIC = "teleop/action"
 #: The ``name`` of the ``<robot>/log`` lines a robot writes for each lock-step it missed (no answer in time).
 MISSED_STEP = "lockstep/missed"
 

@@ -58,6 +58,7 @@ DEFAULT_TOPICS: tuple[TopicPattern, ...] = (
     TopicPattern("episode/info", "roboreel.EpisodeInfo", "what the episode is (first message)"),
     TopicPattern("episode/outcome", "roboreel.EpisodeOutcome", "how the episode ended (last message)"),
     TopicPattern("teleop/command", "roboreel.TeleopCommand", "raw operator device input"),
+    TopicPattern("teleop/action", "roboreel.Action", "the operator's own command where the robot's was perturbed"),
     TopicPattern("annotations/skills", "roboreel.SkillSegment", "skill segments"),
     TopicPattern("*/joint_states", "foxglove.JointStates", "arm joint positions/velocities/efforts"),
     TopicPattern("*/gripper", "foxglove.JointStates", "gripper finger state"),

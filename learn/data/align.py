@@ -6,6 +6,11 @@ stamp, whatever its own rate, and the step's observation is built from those mes
 ``observation.observation_frame``, the very function a policy node calls on the live
 robot's messages. Nothing is interpolated: a policy trained here sees what the robot saw
 when it acted.
+
+The label of a step is the action the robot applied, except in a perturbed recording
+(``recorder/perturbation.py``, DART): there the robot applied the operator's command plus
+noise, and the label is the operator's own command, kept on ``teleop/action`` with the same
+``obs_stamp``: what the operator did about the state the noise led to.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import numpy as np
 from roboreel.replay.episode_reader import EpisodeReader
 from roboreel.replay.observations import observations_at
 from roboreel.schemas.codec import to_ns
+from roboreel.schemas.command import LABEL_TOPIC
 from roboreel.schemas.errors import RoboreelError
 
 from .observation import ObservationError, camera_streams, observation_frame, streams_for
@@ -38,6 +44,16 @@ def _control_steps(stamps: np.ndarray, hz: float) -> np.ndarray:
     return np.asarray(keep, dtype=np.int64)
 
 
+def _labels(reader: EpisodeReader, topics: set[str], applied: list) -> np.ndarray:
+    """Each step's label (values + gripper): the operator's own command where the recording kept one, else the
+    action applied."""
+    intended = {}
+    if LABEL_TOPIC in topics:
+        intended = {to_ns(m.message.obs_stamp): m.message for m in reader.messages(LABEL_TOPIC)}
+    rows = [intended.get(to_ns(a.obs_stamp), a) for a in applied]
+    return np.array([[*a.values, a.gripper] for a in rows], dtype=np.float32)
+
+
 def align_episode(path: str | Path, spec: DatasetSpec) -> dict[str, np.ndarray]:
     """``stamps`` (obs stamps, ns), ``action`` (values + gripper), ``obs/<key>`` and ``image/<camera>`` rows."""
     path = Path(path)
@@ -54,6 +70,7 @@ def align_episode(path: str | Path, spec: DatasetSpec) -> dict[str, np.ndarray]:
         stamps = np.array([to_ns(a.timestamp) for a in actions], dtype=np.int64)
         keep = _control_steps(stamps, spec.control_hz)
         obs_stamps = np.array([to_ns(actions[i].obs_stamp) for i in keep], dtype=np.int64)
+        labels = _labels(reader, topics, [actions[i] for i in keep])
         streams = set(streams_for(spec))
         for camera in spec.cameras:  # one colour stream per camera, the compressed one when both were recorded
             compressed, raw = camera_streams(camera)
@@ -70,7 +87,7 @@ def align_episode(path: str | Path, spec: DatasetSpec) -> dict[str, np.ndarray]:
                 raise DatasetError(f"{path}: {exc.describe(f'{robot}/')}{late} (obs_stamp {stamp})") from exc
     out = {
         "stamps": obs_stamps,
-        "action": np.array([[*actions[i].values, actions[i].gripper] for i in keep], dtype=np.float32),
+        "action": labels,
     }
     for key in frames[0] if frames else ():
         rows = np.stack([f[key] for f in frames])
