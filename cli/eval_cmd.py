@@ -33,9 +33,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "them as CSV and Markdown in RUN/eval/. A suite (--task suite_goal) evaluates each of its tasks and "
         "writes the per-task table too.",
     )
-    cmd.add_argument(
-        "run_dir", type=Path, metavar="RUN", help="a training run directory (its latest checkpoint) or a checkpoint"
-    )
+    cmd.add_argument("run_dir", type=Path, metavar="RUN",
+                     help="a training run (the checkpoint its selection rollouts chose, else its latest) or a "
+                     "checkpoint")  # fmt: skip
     cmd.add_argument("--task", required=True, help=f"built-in task name, task file, or suite ({', '.join(SUITES)})")
     cmd.add_argument("--variant", choices=VARIANTS, help="evaluate under a task variant")
     cmd.add_argument("--episodes", type=int, default=50, help="rollouts per seed (default 50)")

@@ -12,7 +12,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from roboreel.learn.config import TrainConfig
 from roboreel.learn.curves import serve_web, spawn_viewer
-from roboreel.learn.train import train
+from roboreel.learn.train import TrainResult, train
 
 from .render import console, table
 
@@ -81,6 +81,16 @@ def _train(config: TrainConfig, resume: bool, live: str | None) -> None:
         ("train loss", f"{result.train_loss:.4f}"),
         ("validation loss", "-" if result.val_loss is None else f"{result.val_loss:.4f}"),
         ("checkpoint", str(result.checkpoint)),
+        *_selected(result),
         ("curves", f"{result.recording} (rerun), {result.out / 'loss.csv'}, {result.out / 'loss.png'}"),
     ]
     console.print(table(f"trained {result.out}", ["", ""], rows))
+
+
+def _selected(result: TrainResult) -> list[tuple[str, str]]:
+    """The summary's row for the checkpoint the selection rollouts chose, if the run rolled out."""
+    chosen = result.selected
+    if chosen is None:
+        return []
+    record = result.out / "selection.json"
+    return [("acts with", f"{chosen.checkpoint}: {chosen.success_rate:.0%} of {chosen.rollouts} rollouts ({record})")]

@@ -20,6 +20,7 @@ import numpy as np
 from .checkpoint import load_checkpoint
 from .data.spec import DatasetSpec
 from .registry import get_algorithm
+from .selection import BEST_FILE
 
 #: The action space of the recorded demonstrations the policies are trained on (the experts' and teleop's).
 ACTION_SPACE = "ee_delta"
@@ -45,16 +46,18 @@ class Actor(Protocol):
     def act(self, frame: dict[str, np.ndarray]) -> PolicyStep: ...
 
 
-def latest_checkpoint(run: str | Path) -> Path:
-    """The newest checkpoint of a training run, or ``run`` itself when it is a checkpoint directory."""
+def run_checkpoint(run: str | Path) -> Path:
+    """The checkpoint a training run acts with: the best of its selection rollouts (``learn.selection``) when it
+    rolled out, else its newest; or ``run`` itself when it is a checkpoint directory."""
     run = Path(run)
-    latest = run / "latest"
-    if latest.exists():
-        return run / "checkpoints" / latest.read_text().strip()
+    for name in (BEST_FILE, "latest"):
+        if (run / name).exists():
+            return run / "checkpoints" / (run / name).read_text().strip()
     return run
 
 
 def load_actor(path: str | Path) -> Actor:
-    """The actor of a training run (its latest checkpoint) or of one checkpoint directory, as its algorithm acts."""
-    checkpoint = load_checkpoint(latest_checkpoint(path))
+    """The actor of a training run (the checkpoint it acts with, ``run_checkpoint``) or of one checkpoint
+    directory, as its algorithm acts."""
+    checkpoint = load_checkpoint(run_checkpoint(path))
     return get_algorithm(checkpoint.algo).actor(checkpoint)

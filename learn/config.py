@@ -28,6 +28,7 @@ from .data.language import LanguageConfig
 from .data.spec import DatasetSpec
 from .errors import ConfigError
 from .registry import get_algorithm
+from .selection import RolloutConfig
 from .settings import Text, bounded, build
 
 
@@ -50,6 +51,7 @@ class TrainConfig:
     optim: OptimConfig = field(default_factory=OptimConfig)
     augment: AugmentConfig = field(default_factory=AugmentConfig)  # training batches only
     language: LanguageConfig = field(default_factory=LanguageConfig)
+    rollout: RolloutConfig = field(default_factory=RolloutConfig)  # checkpoints chosen by success (selection.py)
     seed: int = 0
     checkpoint_every: int = bounded(500, ge=1)
     log_every: int = bounded(10, ge=1)

@@ -41,6 +41,7 @@ class TrainingLog:
                 rrb.Vertical(
                     rrb.TimeSeriesView(origin="loss", name="loss"),
                     rrb.Horizontal(
+                        rrb.TimeSeriesView(origin="rollout", name="success rate (selection rollouts)"),
                         rrb.TimeSeriesView(origin="optim/lr", name="learning rate"),
                         rrb.TimeSeriesView(origin="optim/grad_norm", name="gradient norm"),
                     ),
@@ -66,6 +67,11 @@ class TrainingLog:
         with open(self.csv, "a", newline="") as f:
             csv.writer(f).writerow([step, f"{loss:.6g}", "" if val is None else f"{val:.6g}", f"{lr:.6g}",
                                     f"{grad_norm:.6g}"])  # fmt: skip
+
+    def success(self, step: int, rate: float) -> None:
+        """A checkpoint's success rate in the selection rollouts (``learn.selection``)."""
+        self.rec.set_time("step", sequence=step)
+        self.rec.log("rollout/success_rate", rr.Scalars(rate))
 
     def close(self, png: Path | None = None) -> list[str]:
         """Flush the recording; draw ``png`` from the CSV (the curves drawn, by label)."""

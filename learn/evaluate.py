@@ -26,7 +26,7 @@ from roboreel.control.tasks.spec import TaskSpecError
 from roboreel.schemas.episode_meta import new_episode_id
 from roboreel.schemas.transport import DEFAULT_ROUTER
 
-from .acting import latest_checkpoint, load_actor
+from .acting import load_actor, run_checkpoint
 from .robot_policy import ActorPolicy
 
 #: Reset seeds per evaluation seed: rollout ``i`` of seed ``s`` resets with ``s * RESETS_PER_SEED + i``.
@@ -134,10 +134,11 @@ def evaluate(
     zenoh_config: str | None = None,
     progress: Callable[[int], None] = lambda n: None,
 ) -> Evaluation:
-    """``episodes`` rollouts per seed of the run's latest checkpoint on ``task_name``; with ``remote`` against a
-    ``reel robot`` running that task (through ``router``), else on a robot node in this process."""
+    """``episodes`` rollouts per seed of the run's checkpoint (``run_checkpoint``: its best, else its latest) on
+    ``task_name``; with ``remote`` against a ``reel robot`` running that task (through ``router``), else on a
+    robot node in this process."""
     run = Path(run)
-    checkpoint = latest_checkpoint(run)
+    checkpoint = run_checkpoint(run)
     policy = ActorPolicy(load_actor(checkpoint))
     setup = RobotSetup(task_name, tuple(policy.spec.cameras), variant, policy.spec.robot, remote, router, zenoh_config)
     results = []

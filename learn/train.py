@@ -36,10 +36,11 @@ from .checkpoint import load_checkpoint, load_optimizer, save_checkpoint
 from .config import TrainConfig
 from .curves import TrainingLog
 from .data.augment import augment, observation_noise
-from .data.dataset import EpisodeDataset, batched, build_datasets
+from .data.dataset import EpisodeDataset, batched, build_datasets, episode_index
 from .data.language import text_encoder
 from .errors import CheckpointError, TrainingError
 from .registry import Shapes, get_algorithm
+from .selection import BEST_FILE, RECORD_FILE, Selected, Selection
 
 #: Validation batches averaged at each logging step.
 VAL_BATCHES = 4
@@ -53,6 +54,7 @@ class TrainResult:
     val_loss: float | None
     checkpoint: Path
     recording: Path | None  # the curves' rerun recording (process 0 writes it)
+    selected: Selected | None = None  # the checkpoint the selection rollouts chose, when the run rolled out
 
 
 def seed_everything(seed: int) -> None:
@@ -169,6 +171,7 @@ def train(
     with _run_folder(out, writer):
         if writer:
             (out / "config.json").write_text(config.to_json())
+        selection = _selection(config, out, resume) if writer and config.rollout.every else None
         stream = batches(train_set, config.optim.batch_size, config.seed + step, config.workers, rank, world)
         log = TrainingLog(out, start_step=step, live=live) if writer else None
         loss = val = None
@@ -197,17 +200,30 @@ def train(
                 val = validation_loss(policy, val_set, config)
                 log.row(step, loss, val, lr, grad_norm)
             progress(step, loss)
-            if writer and (step % config.checkpoint_every == 0 or step == config.optim.steps):
+            last = step == config.optim.steps
+            if writer and (step % config.checkpoint_every == 0 or last or config.rollout.due(step, config.optim.steps)):
                 checkpoint = save_checkpoint(
                     out / "checkpoints" / f"step-{step}", policy, config, stats, shapes, step, optimizer
                 )
                 (out / "latest").write_text(checkpoint.name + "\n")
+            if selection is not None and config.rollout.due(step, config.optim.steps):
+                log.success(step, selection.evaluate(checkpoint))
         if world > 1:
             _check_replicas(policy, out, rank, world)
         if writer:
             log.close(out / "loss.png")
         recording = log.rrd if writer else None
-        return TrainResult(out, step, loss if loss is not None else float("nan"), val, checkpoint, recording)
+        best = selection.best() if selection is not None else None
+        return TrainResult(out, step, loss if loss is not None else float("nan"), val, checkpoint, recording, best)
+
+
+def _selection(config: TrainConfig, out: Path, resume: bool) -> Selection:
+    """The run's checkpoint selection: on ``rollout.task``, else on every task of its training episodes."""
+    if not resume:  # a run trained afresh in an old folder chooses among its own checkpoints only
+        for name in (BEST_FILE, RECORD_FILE):
+            (out / name).unlink(missing_ok=True)
+    tasks = [config.rollout.task] if config.rollout.task else sorted(set(episode_index(config.data)["task_id"]))
+    return Selection(out, config.rollout, [t for t in tasks if t])
 
 
 @contextlib.contextmanager

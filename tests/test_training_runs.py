@@ -1,9 +1,11 @@
 """``reel train`` as a user meets it: bad settings are one line and leave no run folder; the curves are a rerun
-recording (verified by rerun itself), a CSV and a matplotlib PNG; the live web viewer listens on loopback only."""
+recording (verified by rerun itself), a CSV and a matplotlib PNG; the live web viewer listens on loopback only; a run
+that rolls out while training acts with the checkpoint that succeeded most."""
 
 from __future__ import annotations
 
 import csv
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -13,9 +15,12 @@ import numpy as np
 import pytest
 
 from roboreel.cli.main import main as reel
+from roboreel.learn.acting import run_checkpoint
+from roboreel.learn.checkpoint import load_checkpoint
 from roboreel.learn.config import TrainConfig
 from roboreel.learn.curves import COLUMNS, TrainingLog, plot_curves, serve_web
-from roboreel.learn.train import train
+from roboreel.learn.selection import best_of
+from roboreel.learn.train import train, weights_digest
 
 ROOT = Path(__file__).resolve().parents[1]
 LOWDIM = str(ROOT / "learn/configs/bc_rnn_lowdim.yaml")
@@ -135,3 +140,30 @@ def test_the_served_web_viewer_listens_on_loopback_only_and_takes_the_live_curve
     finally:
         process.terminate()
         process.wait(timeout=30)
+
+
+def test_selection_rollouts_choose_the_checkpoint_a_run_acts_with_and_leave_its_training_as_it_was(
+    dataset_dir, tmp_path
+):
+    common = [f"data={dataset_dir}", "data.obs_keys=[joint_pos, ee_pos]", "model.rnn_hidden=8", "optim.steps=4",
+              "checkpoint_every=4", "data.val_fraction=0"]  # fmt: skip
+    rollout = ["rollout.every=2", "rollout.episodes=2", "rollout.max_steps=5", "rollout.task=pick_place_cube"]
+    plain = train(TrainConfig.load(LOWDIM, [*common, f"out={tmp_path / 'plain'}"]))
+    rolled = train(TrainConfig.load(LOWDIM, [*common, f"out={tmp_path / 'rolled'}", *rollout]))
+    run = tmp_path / "rolled"
+    record = json.loads((run / "selection.json").read_text())
+    assert list(record["success_rate"]) == ["step-2", "step-4"], "every due step was checkpointed and rolled out"
+    assert record["seed"] == 1000 and record["tasks"] == ["pick_place_cube"]
+    assert (run / "best").read_text().strip() == record["best"] == best_of(record["success_rate"])
+    assert rolled.selected is not None and rolled.selected.checkpoint == record["best"]
+    assert run_checkpoint(run) == run / "checkpoints" / record["best"]
+    assert run_checkpoint(tmp_path / "plain") == tmp_path / "plain" / "checkpoints" / "step-4"
+    rollouts = run / "checkpoints" / "step-2" / "eval" / "pick_place_cube" / "seed-1000"
+    assert len(list(rollouts.glob("*.mcap"))) == 2, "the selection rollouts are recorded like any evaluation"
+    assert weights_digest(load_checkpoint(plain.checkpoint).model) == weights_digest(
+        load_checkpoint(run / "checkpoints" / "step-4").model
+    ), "rolling out between steps changed what the run learned"
+
+
+def test_the_best_checkpoint_is_the_first_of_those_that_succeed_most():
+    assert best_of({"step-1000": 0.5, "step-2000": 0.9, "step-3000": 0.9, "step-4000": 0.7}) == "step-2000"
