@@ -20,6 +20,10 @@ model:  # bc_rnn's settings (learn/algos/bc_rnn/config.py)
   hidden: []
   gmm_acting: mode
   sequence_loss: false
+rollout:  # the checkpoint it acts with is chosen by success in rollouts, not by loss (learn/selection.py)
+  every: 1000
+  start: 2000
+  episodes: 20
 optim:
   lr: 0.001
   weight_decay: 0.0
