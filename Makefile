@@ -26,13 +26,17 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 # The main job on the embedded default: record 50 scripted pick_place_cube demonstrations through the recorder (the
-# robot in lock-step with the expert, as fast as both go), index and check them, train the small-data BC-RNN recipe
-# (learn/configs/bc_rnn_lowdim_small.yaml: one 256-unit LSTM, GMM head, 6,000 steps) on them, evaluate it on 20
-# recorded rollouts, write rerun views of one demonstration and one rollout, re-simulate the demonstration.
+# robot in lock-step with the expert, as fast as both go; DART noise on what the robot executes, the expert's own
+# commands kept as labels, so the policy sees the expert recover), index and check them, train the small-data BC-RNN
+# recipe (learn/configs/bc_rnn_lowdim_small.yaml: one 256-unit LSTM, GMM head, 6,000 steps, the checkpoint chosen by
+# selection rollouts) on them, evaluate it on 20 recorded rollouts, write rerun views of one demonstration and one
+# rollout, re-simulate the demonstration.
 DEMO_EPISODES ?= 50
+DEMO_PERTURB ?= --perturb-position 0.003 --perturb-rotation 0.01 --perturb-correlation 0.5
 demo: $(STAMP)
 	rm -rf $(DEMO_DIR)
-	$(VENV)/bin/reel record --task pick_place_cube --device scripted --episodes $(DEMO_EPISODES) --out $(DEMO_DIR)/demos
+	$(VENV)/bin/reel record --task pick_place_cube --device scripted --episodes $(DEMO_EPISODES) $(DEMO_PERTURB) \
+		--out $(DEMO_DIR)/demos
 	$(VENV)/bin/reel ls $(DEMO_DIR)/demos
 	$(VENV)/bin/reel log check $(DEMO_DIR)/demos/*.mcap | tail -1
 	$(VENV)/bin/reel train --config learn/configs/bc_rnn_lowdim_small.yaml --set data=$(DEMO_DIR)/demos \
