@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import threading
 import time
+from collections.abc import Callable
 
-from roboreel.control.robot_node import RobotNode, RobotNodeConfig
+from rich.live import Live
+
+from roboreel.control.robot_node import COMMAND_OUTCOMES, REJECTIONS, RobotNode, RobotNodeConfig, RobotNodeStats
 from roboreel.schemas.transport import DEFAULT_ROUTER, node_session, open_router
 
-from .render import console, table
+from .render import console, errors, table
 
 
 def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
@@ -109,10 +113,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     policy.set_defaults(run=run_policy)
 
 
-def _wait(duration: float | None) -> None:
-    """Block for ``duration`` seconds, or until Ctrl-C (which the caller's finally clause turns into a clean stop)."""
+def _wait(duration: float | None, tick: Callable[[], bool] = lambda: True) -> None:
+    """Block for ``duration`` seconds, or until Ctrl-C (which the caller's finally clause turns into a clean stop),
+    or until ``tick`` (called five times a second) returns False."""
     end = None if duration is None else time.monotonic() + duration
-    while end is None or time.monotonic() < end:
+    while (end is None or time.monotonic() < end) and tick():
         time.sleep(0.2 if end is None else max(0.0, min(0.2, end - time.monotonic())))
 
 
@@ -130,23 +135,53 @@ def run_robot(args: argparse.Namespace) -> int:
     session = node_session(args.zenoh_config, args.router)
     node = RobotNode(session, robot_config(args, args.seed))
     stop = threading.Event()
-    thread = threading.Thread(target=node.run, args=(stop,), name="robot", daemon=True)
+
+    def serve() -> None:
+        with contextlib.suppress(Exception):  # kept in node.failure and reported below in one line, no traceback
+            node.run(stop)
+
+    thread = threading.Thread(target=serve, name="robot", daemon=True)
     thread.start()
     console.print(f"robot {args.robot} running {node.env.task.name} (connected to {args.router}); Ctrl-C stops it")
     try:
-        _wait(args.duration)
+        with Live(console=console, transient=True, refresh_per_second=4) as live:
+
+            def tick() -> bool:
+                live.update(_robot_status(node.stats))
+                return thread.is_alive()
+
+            _wait(args.duration, tick)
     finally:
         stop.set()
         thread.join(timeout=10)
         node.close()
         session.close()
-        s = node.stats
-        columns = ["control steps", "commands applied", "holds", "rejected", "malformed", "missed steps",
-                   "late steps", "resets"]  # fmt: skip
-        row = (s.control_steps, s.commands_applied, s.holds, s.commands_rejected, s.commands_malformed,
-               s.missed_steps, s.late_steps, s.resets)  # fmt: skip
-        console.print(table(f"robot {args.robot}", columns, [row]))
+        _robot_summary(args.robot, node.stats)
+    if node.failure is not None:
+        errors.print(f"reel: error: {node.stopped}", soft_wrap=True, markup=False)
+        return 1
     return 0
+
+
+def _robot_status(s: RobotNodeStats) -> str:
+    """The live line of `reel robot`: every command counted, rejections by cause."""
+    rejected = "  ".join(f"{cause} {s.commands[cause]}" for cause in REJECTIONS if s.commands[cause])
+    return (
+        f"step {s.control_steps}  applied {s.commands['applied']}  clamped {s.commands['clamped']}  "
+        f"unstamped {s.commands['unstamped']}  holds {s.commands['hold']}  superseded {s.commands['superseded']}  "
+        f"rejected {s.rejected}{f' ({rejected})' if rejected else ''}  missed {s.missed_steps}  late {s.late_steps}"
+    )
+
+
+def _robot_summary(robot: str, s: RobotNodeStats) -> None:
+    columns = ["control steps", "commands", "missed steps", "late steps", "resets"]
+    console.print(table(f"robot {robot}", columns, [(s.control_steps, s.counted, s.missed_steps, s.late_steps,
+                                                     s.resets)]))  # fmt: skip
+    outcomes = [(outcome, s.commands[outcome]) for outcome in COMMAND_OUTCOMES if s.commands[outcome]]
+    if outcomes:
+        console.print(table("what became of the commands", ["outcome", "commands"], outcomes, right=["commands"]))
+    if s.rejected:
+        console.print(f"[yellow]{s.rejected} commands rejected; the last: {s.last_rejection}[/yellow]")
 
 
 def run_policy(args: argparse.Namespace) -> int:

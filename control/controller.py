@@ -4,10 +4,13 @@ At the policy rate, a task-space command (``ee_delta`` or ``ee_pose``) becomes j
 targets through one PLACO IK solve from the measured joints; ``joint_position`` commands
 skip IK. At the physics rate, MuJoCo's impedance servos (deoxys' gains, gravity
 compensated, see ``world.robot``) track those targets. Everything passes the safety
-filter first.
+filter first, and a solve that fails anyway (PLACO raises, or returns NaN) rejects the
+command: the robot holds its target.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -15,7 +18,7 @@ from ..schemas.builders import quat_to_matrix
 from ..schemas.command import Command
 from . import panda
 from .panda import PandaKinematics
-from .safety import CommandRejected, SafetyFilter
+from .safety import SOLVER_FAILURE, TAKEN, CommandRejected, SafetyFilter, Verdict
 
 
 def rotvec_to_matrix(rotvec: np.ndarray) -> np.ndarray:
@@ -47,25 +50,37 @@ class JointImpedanceController:
         self.kinematics.set_joints(q)
         return self.kinematics.tcp_pose()
 
-    def command(self, cmd: Command, q: np.ndarray) -> bool:
-        """Set new targets from ``cmd`` at measured joints ``q``; False if the safety filter rejected it."""
+    def command(self, cmd: Command, q: np.ndarray) -> Verdict:
+        """Set new targets from ``cmd`` at measured joints ``q``; the verdict is false (and the targets are kept)
+        when the safety filter or the solver rejected it."""
         values = np.asarray(cmd.values, dtype=float)
+        clamped = self.safety.report.clamped
         try:
-            self.safety.check_finite(values, cmd.gripper)
-        except CommandRejected:
-            return False
-        if cmd.space == "joint_position":
-            target = self.safety.clamp_joint_step(values, q, self.kinematics.settings.dt)
-        else:
-            self.kinematics.set_joints(q)
-            target = self.kinematics.solve_from_current(self._tcp_target(cmd.space, values))
+            self.safety.check(cmd.space, values.tolist(), cmd.gripper)
+            if cmd.space == "joint_position":
+                target = self.safety.clamp_joint_step(values, q, self.kinematics.settings.dt)
+            else:
+                target = self._solve(cmd.space, values, q)
+        except CommandRejected as exc:
+            return self.safety.reject(exc)
         self.joint_target = self.safety.clamp_joints(target)
         grip = self.safety.gripper(cmd.gripper)
         if self.binary_gripper:
             grip = 1.0 if grip > 0 else -1.0
         closing = (grip + 1.0) / 2.0  # 0 open .. 1 closed
         self.finger_target = panda.FINGER_OPEN + closing * (panda.FINGER_SQUEEZE - panda.FINGER_OPEN)
-        return True
+        return TAKEN[self.safety.report.clamped > clamped]
+
+    def _solve(self, space: str, values: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """One IK solve toward the command's TCP target from ``q``; CommandRejected when PLACO fails."""
+        self.kinematics.set_joints(q)
+        try:
+            target = self.kinematics.solve_from_current(self._tcp_target(space, values))
+        except RuntimeError as exc:  # PLACO's QPError
+            raise CommandRejected(SOLVER_FAILURE, f"IK failed for {space} {values.tolist()}: {exc}") from exc
+        if not math.isfinite(sum(target.tolist())):
+            raise CommandRejected(SOLVER_FAILURE, f"IK returned {target.tolist()} for {space} {values.tolist()}")
+        return target
 
     def _tcp_target(self, space: str, values: np.ndarray) -> np.ndarray:
         """The 4x4 TCP target; the kinematics already hold the measured joints."""
@@ -77,6 +92,6 @@ class JointImpedanceController:
             target[:3, :3] = rotvec_to_matrix(rotation) @ current[:3, :3]
         else:  # ee_pose: x, y, z, qw, qx, qy, qz in the base frame
             target[:3, 3] = values[:3]
-            target[:3, :3] = quat_to_matrix(values[3:7])
+            target[:3, :3] = quat_to_matrix(self.safety.quaternion(values[3:7].tolist()))
         target[:3, 3] = self.safety.clamp_position(target[:3, 3])
         return target

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import panda
 from .controller import Command, JointImpedanceController
-from .safety import SafetyFilter, SafetyReport
+from .safety import SafetyFilter, SafetyReport, Verdict
 from .tasks.predicates import PredicateEvaluator
 from .tasks.sampling import LayoutSampler
 from .tasks.spec import TaskSpec
@@ -108,8 +108,8 @@ class PandaEnv:
         }
         return self.observe(), info
 
-    def apply(self, command: Command) -> bool:
-        """Turn ``command`` into new servo targets (IK, safety filter); False if the filter rejected it.
+    def apply(self, command: Command) -> Verdict:
+        """Turn ``command`` into new servo targets (IK, safety filter); the verdict is false if it was rejected.
 
         ``step`` is ``apply`` then ``advance`` over one control period; a node that publishes
         state between physics steps (the robot node, at 100 Hz) calls the two itself.

@@ -6,7 +6,8 @@ and recordings. So a rollout has the topics and types of a demonstration of the 
 with the same cameras, because the same code made both (ARCHITECTURE.md, "the robot loop").
 
 A period applies the command (if any), republishes it on ``<robot>/action`` stamped when it
-was applied, simulates the period publishing joint states and gripper at the state rate,
+was applied (only if the safety filter took it: a rejected command was never applied),
+simulates the period publishing joint states and gripper at the state rate,
 and ends with the observation: camera frames, ``tf`` (base and cameras), TCP pose, object
 states, task status and, last, the full simulator state. ``sim_state`` closes every
 observation, so a subscriber that reads the robot's topics in order (one subscription on
@@ -26,6 +27,7 @@ from google.protobuf.message import Message
 from ..schemas.command import Command
 from . import state_messages as msgs
 from .env import EnvState, PandaEnv
+from .safety import Verdict
 
 #: Where each message of a period goes: (topic, message).
 Emit = Callable[[str, Message], None]
@@ -80,21 +82,24 @@ class RobotLoop:
         self._publish_state()
         self._publish_observation()
 
-    def step(self, command: Command | None, *, obs_stamp: int | None = None, source: str = "policy") -> bool:
+    def step(self, command: Command | None, *, obs_stamp: int | None = None, source: str = "policy") -> Verdict | None:
         """One control period: apply ``command`` (None holds the last targets), simulate, publish what happened.
-        False when the safety filter rejected the command (the servos then hold too)."""
-        accepted = True
+        The safety filter's verdict on the command (false when rejected: the servos then hold too); None without
+        one."""
+        verdict = None
         if command is not None:
-            accepted = self.env.apply(command)
-            stamp = self.obs_stamp if obs_stamp is None else obs_stamp
-            self.emit(f"{self.robot}/action", command.to_action(stamp=self.clock_ns, obs_stamp=stamp, source=source))
+            verdict = self.env.apply(command)
+            if verdict:
+                stamp = self.obs_stamp if obs_stamp is None else obs_stamp
+                action = command.to_action(stamp=self.clock_ns, obs_stamp=stamp, source=source)
+                self.emit(f"{self.robot}/action", action)
         for _ in range(self.env.substeps // self._per_state):
             self.env.advance(self._per_state)
             self.clock_ns += self._per_state * self.dt_ns
             self._publish_state()
         self.step_index += 1
         self._publish_observation()
-        return accepted
+        return verdict
 
     def _put(self, stream: str, message: Message) -> None:
         self.emit(f"{self.robot}/{stream}", message)

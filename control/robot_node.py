@@ -18,6 +18,17 @@ alive, the node steps only once the command answering its latest observation has
 ``<robot>/log``, which a recording keeps. Without a commander it free-runs, applying the
 newest command whenever it comes, as a real robot's driver would. ``speed`` paces the
 simulation against the wall clock (1: real time); 0 runs as fast as the slowest participant.
+
+**Every command is counted.** Each sample on ``<robot>/command`` ends in exactly one of
+``COMMAND_OUTCOMES``: applied, clamped, unstamped (applied, but it came without roboreel's
+attachment: a plain Zenoh client), hold, superseded (a newer command, or a reset, replaced it
+before the robot stepped), or rejected with its cause. What the transport cannot decode and
+what the safety filter rejects outright is counted as it arrives, so it never displaces a
+good command; a failed IK solve is counted when the robot steps. Only what the robot took is
+republished on ``<robot>/action``. After each step with anything but applied commands and
+holds, a ``command/counts`` line on ``<robot>/log`` says what (an episode's counts are those
+lines plus its actions). If the loop dies anyway, a ``robot/stopped`` line says why, and the
+services answer with that reason.
 """
 
 from __future__ import annotations
@@ -30,18 +41,30 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import zenoh
 
 from ..schemas import builders
 from ..schemas.codec import to_ns
-from ..schemas.command import MISSED_STEP, Command, CommandError, commander_key, is_hold
+from ..schemas.command import COMMAND_COUNTS, MISSED_STEP, ROBOT_STOPPED, Command, CommandError, commander_key, is_hold
 from ..schemas.messages import MESSAGE_TYPES
-from ..schemas.transport import Publishers, Received, SchemaService, Service, Subscriber
+from ..schemas.transport import (
+    UNDECODABLE,
+    WRONG_ENCODING,
+    WRONG_TYPE,
+    Publishers,
+    Received,
+    SchemaService,
+    Service,
+    Subscriber,
+    Undelivered,
+)
 from . import state_messages as msgs
 from .env import EnvConfig, PandaEnv
 from .loop import RobotLoop
+from .safety import APPLIED, CLAMPED, NON_FINITE, OUT_OF_RANGE, SOLVER_FAILURE, CommandRejected
 from .tasks.loader import dump_yaml
 from .tasks.registry import get_task
 from .tasks.spec import TaskSpec
@@ -51,6 +74,14 @@ SimState = MESSAGE_TYPES["roboreel.SimState"]
 Log = MESSAGE_TYPES["foxglove.Log"]
 #: Seconds a service request waits for the loop (which answers between control steps, after its first reset).
 ANSWER_TIMEOUT = 120.0
+UNSTAMPED, HOLD, SUPERSEDED, MALFORMED = "unstamped", "hold", "superseded", "malformed"
+#: Why a command was rejected: the transport's causes, then the command's own (unknown space, wrong length), then
+#: the safety filter's.
+REJECTIONS = (UNDECODABLE, WRONG_TYPE, WRONG_ENCODING, MALFORMED, NON_FINITE, OUT_OF_RANGE, SOLVER_FAILURE)
+#: What became of a sample on ``<robot>/command``: each is counted in exactly one (see the module docstring).
+COMMAND_OUTCOMES = (APPLIED, CLAMPED, UNSTAMPED, HOLD, SUPERSEDED, *REJECTIONS)
+#: Outcomes that need no log line: what a commander's commands do when all is well.
+_ROUTINE = frozenset((APPLIED, HOLD))
 
 
 def clock_before(stamp: int, state_hz: float = 100.0) -> int:
@@ -78,14 +109,33 @@ class RobotNodeConfig:
 @dataclass
 class RobotNodeStats:
     control_steps: int = 0
-    commands_applied: int = 0
-    commands_rejected: int = 0  # by the safety filter (NaN, ...): counted, never applied
-    commands_malformed: int = 0  # wrong space or length: the message names the problem
-    holds: int = 0  # lock-step answers that changed nothing
+    #: How many samples on <robot>/command ended in each of COMMAND_OUTCOMES.
+    commands: collections.Counter[str] = field(default_factory=collections.Counter)
+    arrived: int = 0  # samples on <robot>/command that reached the node: ``counted`` once each has its outcome
     missed_steps: int = 0  # lock-step: no answer within the timeout, stepped holding the last targets
     late_steps: int = 0  # control periods the machine could not keep up with real time
-    last_error: str = ""
+    last_rejection: str = ""  # why the latest rejected command was rejected
+    last_error: str = ""  # why the control loop stopped, if it did
     resets: int = 0
+
+    @property
+    def rejected(self) -> int:
+        return sum(self.commands[cause] for cause in REJECTIONS)
+
+    @property
+    def counted(self) -> int:
+        return sum(self.commands.values())
+
+
+@dataclass(frozen=True, slots=True)
+class _Pending:
+    """A command that passed the checks made on arrival, waiting for the robot's next step."""
+
+    command: Command | None  # None: a hold
+    obs_stamp: int  # the observation it answers: its own, or (a plain client's) the latest when it arrived
+    answers: int  # the obs_stamp it carries itself (0 without): lock-step steps only on an answer
+    unstamped: bool  # no roboreel attachment (a plain Zenoh client)
+    source: str
 
 
 @dataclass
@@ -122,13 +172,15 @@ class RobotNode:
         self.halted = False  # the episode reached its bound: no stepping until the next reset
         self.stats = RobotNodeStats()
         self.failure: BaseException | None = None  # what stopped the loop, if it stopped on an error
-        self._latest: Received | None = None
+        self._pending: _Pending | None = None
+        self._unlogged: collections.Counter[str] = collections.Counter()  # outcomes no log line has told yet
         self.answer_latency_ns: collections.deque[int] = collections.deque(maxlen=100_000)
-        self._applied: tuple[bytes | None, int | None] = (None, None)
         self._commanders: set[str] = set()
         self._wake = threading.Condition()  # a command, a commander or a service request arrived
         self._requests: queue.Queue[_Request] = queue.Queue()
-        self._subscriber = Subscriber(session, f"{self.prefix}/command", self._on_command, queue_size=64)
+        self._subscriber = Subscriber(
+            session, f"{self.prefix}/command", self._on_command, queue_size=64, on_undelivered=self._on_undelivered
+        )
         self._liveliness = session.liveliness().declare_subscriber(
             commander_key(self.prefix), self._on_commander, history=True
         )
@@ -153,11 +205,47 @@ class RobotNode:
 
     # --- inputs ----------------------------------------------------------------------------
     def _on_command(self, received: Received) -> None:
+        """Check a command as it arrives (what no robot state can fix is rejected here, so it never displaces a
+        good one) and make it the one the next step applies."""
+        self.stats.arrived += 1  # only this subscriber's thread counts arrivals
+        message: Any = received.message
+        try:
+            command = None
+            if not is_hold(message):
+                command = Command.from_action(message)
+                self.env.controller.safety.check(command.space, list(message.values), command.gripper)
+        except CommandError as exc:
+            return self._count(MALFORMED, f"{received.topic}: {exc}")
+        except CommandRejected as exc:
+            return self._count(exc.cause, f"{received.topic}: {exc}")
+        answers = to_ns(message.obs_stamp)
+        if not 0 <= answers < 2**63:  # the robot stamps its action with it: it must be a time
+            return self._count(MALFORMED, f"{received.topic}: obs_stamp {answers} ns is not a time")
         with self._wake:
-            if self._commanders and self._answers_latest(received):
+            unstamped = received.publisher is None
+            pending = _Pending(command, answers or self.loop.obs_stamp, answers, unstamped, message.source or "teleop")
+            lockstep, latest = bool(self._commanders), self.loop.obs_stamp
+            if lockstep and answers == latest:
                 self.answer_latency_ns.append(time.perf_counter_ns() - self._observed_ns)
-            self._latest = received
+            if self._pending is not None:
+                if lockstep and self._pending.answers == latest and answers != latest:
+                    return self._count(SUPERSEDED)  # a stray command does not displace the awaited answer
+                self._count(SUPERSEDED)
+            self._pending = pending
             self._wake.notify_all()
+
+    def _on_undelivered(self, sample: Undelivered) -> None:
+        self.stats.arrived += 1
+        self._count(sample.cause, sample.why)
+
+    def _count(self, outcome: str, why: str = "") -> None:
+        """One sample's outcome (and, for a rejection, why); the next step's log line tells it."""
+        with self._wake:
+            self.stats.commands[outcome] += 1
+            if outcome not in _ROUTINE:
+                self._unlogged[outcome] += 1
+            if why:
+                self.stats.last_rejection = why
 
     def _on_commander(self, sample: zenoh.Sample) -> None:
         with self._wake:
@@ -170,7 +258,7 @@ class RobotNode:
     def _service(self, kind: str) -> Callable[[bytes], bytes]:
         def handle(payload: bytes) -> bytes:
             if self.failure is not None:
-                raise RuntimeError(f"the robot node stopped: {self.stats.last_error}")
+                raise RuntimeError(self.stopped)
             request = _Request(kind, payload)
             with self._wake:
                 self._requests.put(request)
@@ -219,6 +307,7 @@ class RobotNode:
             "command_timeout": self.config.command_timeout,
             "control_steps": self.stats.control_steps,
             "missed_steps": self.stats.missed_steps,
+            "commands": dict(self.stats.commands),
             "answer_latency_ms": self.answer_latency_ms(),
             "variant": self.config.variant or "",
         }
@@ -248,9 +337,16 @@ class RobotNode:
         self.halted = False
         self.loop.restore(msgs.env_state_from(state))
 
+    @property
+    def stopped(self) -> str:
+        """Why the control loop stopped, as the services and the log say it ("" while it runs)."""
+        return f"the robot node stopped: {self.stats.last_error}" if self.failure is not None else ""
+
     def _forget_command(self) -> None:
         with self._wake:
-            self._latest = None  # a command for the previous episode must not move the new one
+            if self._pending is not None:  # a command for the previous episode must not move the new one
+                self._pending = None
+                self._count(SUPERSEDED)
 
     def run(self, stop: threading.Event) -> None:
         """Reset with the configured seed, then step (paced by ``speed``, in lock-step while a commander is
@@ -261,12 +357,15 @@ class RobotNode:
             self.halted = self.config.wait_for_reset
             self._loop(stop)
         except BaseException as exc:
-            self.failure = exc
             self.stats.last_error = f"{type(exc).__name__}: {exc}"
+            self.failure = exc
             while not self._requests.empty():  # callers waiting on a service hear why instead of timing out
                 request = self._requests.get()
-                request.error = f"the robot node stopped: {self.stats.last_error}"
+                request.error = self.stopped
                 request.done.set()
+            self._log_counts()
+            log = Log(level=Log.ERROR, message=self.stopped, name=ROBOT_STOPPED)  # a recorder closes its episode
+            self._publishers.put(f"{self.prefix}/log", builders.stamped(log, self.loop.obs_stamp))
             raise
         finally:
             self.env.close()  # the renderer, from the thread that made its context
@@ -295,19 +394,19 @@ class RobotNode:
                 elif -wait > self.loop.period_ns:
                     self.stats.late_steps += 1
 
-    def _next_command(self, stop: threading.Event) -> tuple[bool, Received | None]:
+    def _next_command(self, stop: threading.Event) -> tuple[bool, _Pending | None]:
         """(ready to step, the command to apply). Free-running: the newest command not applied yet, if any. In
         lock-step: the command answering the latest observation, waited for up to the timeout (None then: a
         missed step); not ready when a service request or ``stop`` interrupts the wait."""
         deadline = time.monotonic() + self.config.command_timeout
         with self._wake:
             while True:
-                latest = self._latest
-                fresh = latest is not None and (latest.publisher, latest.seq) != self._applied
+                pending = self._pending
+                if pending is not None and (not self._commanders or pending.answers == self.loop.obs_stamp):
+                    self._pending = None
+                    return True, pending
                 if not self._commanders:
-                    return True, latest if fresh else None
-                if fresh and self._answers_latest(latest):
-                    return True, latest
+                    return True, None
                 if not self._requests.empty() or stop.is_set():
                     return False, None
                 left = deadline - time.monotonic()
@@ -316,9 +415,6 @@ class RobotNode:
                     return True, None
                 self._wake.wait(left)
 
-    def _answers_latest(self, received: Received) -> bool:
-        return to_ns(received.message.obs_stamp) == self.loop.obs_stamp  # type: ignore[union-attr]
-
     def _missed(self) -> None:
         self.stats.missed_steps += 1
         text = (f"missed step: no command answered the observation at {self.loop.obs_stamp} within "
@@ -326,35 +422,40 @@ class RobotNode:
         log = Log(level=Log.WARNING, message=text, name=MISSED_STEP)
         self._publishers.put(f"{self.prefix}/log", builders.stamped(log, self.loop.obs_stamp))
 
-    def _step(self, received: Received | None) -> None:
-        command, obs_stamp, source = None, None, "teleop"
-        if received is not None:
-            self._applied = (received.publisher, received.seq)
-            message = received.message
-            if is_hold(message):  # type: ignore[arg-type]
-                self.stats.holds += 1
+    def _step(self, pending: _Pending | None) -> None:
+        if pending is None or pending.command is None:
+            self.loop.step(None)
+            if pending is not None:
+                self._count(HOLD)
+        else:
+            verdict = self.loop.step(pending.command, obs_stamp=pending.obs_stamp, source=pending.source)
+            assert verdict is not None
+            if not verdict:
+                self._count(verdict.outcome, f"{self.prefix}/command: {verdict.why}")
             else:
-                try:
-                    command = Command.from_action(message)
-                except CommandError as exc:
-                    self.stats.commands_malformed += 1
-                    self.stats.last_error = f"{received.topic}: {exc}"
-                else:
-                    obs_stamp = to_ns(message.obs_stamp)  # type: ignore[union-attr]
-                    source = message.source or "teleop"  # type: ignore[union-attr]
-        accepted = self.loop.step(command, obs_stamp=obs_stamp, source=source)
+                self._count(UNSTAMPED if pending.unstamped else verdict.outcome)
         max_steps, stop_on_success = self._bound
         reached = max_steps is not None and self.loop.step_index >= max_steps
         self.halted = reached or (stop_on_success and self.loop.succeeded)
-        if command is not None:
-            if accepted:
-                self.stats.commands_applied += 1
-            else:
-                self.stats.commands_rejected += 1
         self.stats.control_steps += 1
+        if self._unlogged:
+            self._log_counts()
+
+    def _log_counts(self) -> None:
+        """The ``command/counts`` line of what the robot did not simply apply since the previous line."""
+        with self._wake:
+            counts, self._unlogged = dict(self._unlogged), collections.Counter()
+        if not counts:
+            return
+        rejected = any(outcome in REJECTIONS for outcome in counts)
+        text = json.dumps({"counts": counts, "why": self.stats.last_rejection if rejected else ""})
+        log = Log(level=Log.WARNING if rejected else Log.INFO, message=text, name=COMMAND_COUNTS)
+        self._publishers.put(f"{self.prefix}/log", builders.stamped(log, self.loop.obs_stamp))
 
     def close(self) -> None:
         self._subscriber.close()
+        self._forget_command()  # what never got a step is counted too
+        self._log_counts()
         self._liveliness.undeclare()
         for service in self._services:
             service.close()

@@ -1,9 +1,12 @@
 """The last check between any command and the robot (ARCHITECTURE.md section 5).
 
-Policies, teleop devices and replayed logs all reach the robot through here. A command
-with NaN or inf is rejected outright (and counted: it is never applied, the robot holds
-its last target); a finite one is clamped to per-step limits, to the workspace box and,
-after IK, to the joint limits. What was done is counted so the episode can report it.
+Policies, teleop devices, replayed logs and any Zenoh client reach the robot through here.
+``check`` rejects what no clamp can make sense of: NaN or inf anywhere, an ``ee_pose``
+quaternion whose norm is far from 1 (zero or huge: normalising it would divide by zero or
+overflow, and PLACO's QP returns NaN), a joint target far outside the joint's range (a unit
+mistake, degrees for radians). Everything finite that passes is clamped: per-step limits,
+the workspace box and, after IK, the joint limits. A rejected command is never applied (the
+robot holds its last target). What was done is counted so the episode can report it.
 """
 
 from __future__ import annotations
@@ -26,6 +29,32 @@ class SafetyLimits:
     workspace_min: tuple[float, float, float] = (0.15, -0.6, 0.0)
     workspace_max: tuple[float, float, float] = (0.95, 0.6, 0.75)
     joint_margin: float = 0.02  # radians kept from each joint limit
+    # Beyond these a command is rejected, not clamped: see the module docstring.
+    joint_reject: float = 0.5  # radians a joint_position target may lie outside its joint's range
+    quaternion_norm: tuple[float, float] = (0.5, 2.0)  # an ee_pose quaternion's norm; normalised within
+    quaternion_tolerance: float = 1e-3  # a norm this far from 1 is counted as clamped (float32 noise is not)
+
+
+#: A command's outcomes beside rejection (whose causes are below).
+APPLIED, CLAMPED = "applied", "clamped"
+#: Why the filter (or the solver behind it) rejected a command.
+NON_FINITE, OUT_OF_RANGE, SOLVER_FAILURE = "non-finite", "out of range", "solver failure"
+
+
+@dataclass(frozen=True, slots=True)
+class Verdict:
+    """What became of one command: ``outcome`` is APPLIED, CLAMPED or the cause of its rejection (``why`` says
+    more). True when the robot took it."""
+
+    outcome: str
+    why: str = ""
+
+    def __bool__(self) -> bool:
+        return self.outcome in (APPLIED, CLAMPED)
+
+
+#: The two verdicts of every accepted command, made once (the controller returns one per policy step).
+TAKEN = {False: Verdict(APPLIED), True: Verdict(CLAMPED)}
 
 
 @dataclass
@@ -43,7 +72,12 @@ class SafetyReport:
 
 
 class CommandRejected(RoboreelError, ValueError):
-    """A command that must not reach the robot; the robot holds its last target."""
+    """A command that must not reach the robot; the robot holds its last target. ``cause``: one of NON_FINITE,
+    OUT_OF_RANGE, SOLVER_FAILURE."""
+
+    def __init__(self, cause: str, why: str) -> None:
+        super().__init__(why)
+        self.cause = cause
 
 
 class SafetyFilter:
@@ -55,12 +89,45 @@ class SafetyFilter:
         self._box_max = [float(v) for v in self.limits.workspace_max]
         self._joint_min = (panda.LOWER + self.limits.joint_margin).tolist()
         self._joint_max = (panda.UPPER - self.limits.joint_margin).tolist()
+        reach = self.limits.joint_reject
+        self._joint_range = list(zip(panda.LOWER.tolist(), panda.UPPER.tolist(), strict=True))
+        self._joint_sane = [(lo - reach, hi + reach) for lo, hi in self._joint_range]
 
-    def check_finite(self, values: np.ndarray, gripper: float) -> None:
-        # A NaN or inf poisons the sum; Python's sum of a short list is cheaper than numpy's.
-        if not (math.isfinite(sum(values.tolist())) and math.isfinite(gripper)):
-            self.report.count("non-finite value", rejected=True)
-            raise CommandRejected(f"command has NaN or inf: values={values.tolist()} gripper={gripper}")
+    def check(self, space: str, values: list[float], gripper: float) -> None:
+        """Raise CommandRejected for a command no clamp can make safe (see the module docstring). Counts nothing
+        and reads only the limits, so any thread may ask (the robot node checks commands as they arrive)."""
+        # A NaN or inf poisons the sum, and so do huge finite values that overflow it (told apart inside); Python's
+        # sum of a short list is cheaper than numpy's.
+        if not math.isfinite(sum(values) + gripper) and not all(map(math.isfinite, (*values, gripper))):
+            raise CommandRejected(NON_FINITE, f"{space} has NaN or inf: values={values} gripper={gripper}")
+        if space == "ee_pose":
+            norm = math.hypot(*values[3:7])  # scaled inside: inf only past the largest float, out of range too
+            low, high = self.limits.quaternion_norm
+            if not low <= norm <= high:
+                raise CommandRejected(
+                    OUT_OF_RANGE,
+                    f"ee_pose quaternion (w, x, y, z) {values[3:7]} has norm {norm:.3g}; send a unit quaternion",
+                )
+        elif space == "joint_position":
+            for i, (v, (lo, hi)) in enumerate(zip(values, self._joint_sane, strict=True)):
+                if not lo <= v <= hi:
+                    low, high = self._joint_range[i]
+                    raise CommandRejected(
+                        OUT_OF_RANGE,
+                        f"joint_position target {v:.4g} rad for joint {i + 1} is far outside its range "
+                        f"[{low:.4g}, {high:.4g}]; joint targets are radians",
+                    )
+
+    def reject(self, exc: CommandRejected) -> Verdict:
+        """Count a rejection; the verdict the controller returns for it."""
+        self.report.count(exc.cause, rejected=True)
+        return Verdict(exc.cause, str(exc))
+
+    def quaternion(self, wxyz: list[float]) -> list[float]:
+        """A checked quaternion, counted as clamped when it was not unit (it is normalised where it is used)."""
+        if abs(math.hypot(*wxyz) - 1.0) > self.limits.quaternion_tolerance:
+            self.report.count("quaternion norm", rejected=False)
+        return wxyz
 
     def clamp_delta(self, translation: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Limit one step's translation (m) and rotation vector (rad) by their norms."""
@@ -69,10 +136,10 @@ class SafetyFilter:
             (translation, self.limits.max_translation, "translation step"),
             (rotation, self.limits.max_rotation, "rotation step"),
         ):
-            norm = float(np.linalg.norm(vec))
-            if norm > bound:
+            if math.hypot(*vec.tolist()) > bound:
                 self.report.count(reason, rejected=False)
-                vec = vec * (bound / norm)
+                unit = vec / np.max(np.abs(vec))  # scaled first: the norm of huge finite values overflows
+                vec = unit * (bound / math.hypot(*unit.tolist()))
             out.append(vec)
         return out[0], out[1]
 

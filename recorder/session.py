@@ -16,6 +16,10 @@ token the robot sees, and answers every observation, with the operator's command
 that only judges (``answers = False``: an evaluation, where a policy node commands the robot)
 makes the session a witness instead: it neither declares a token nor sends anything, and
 counts the robot's own steps.
+
+A robot whose control loop dies says why on ``<robot>/log`` (a ``robot/stopped`` line) and in
+its services' answers; the session then closes the episode as ``unknown`` with that reason
+and raises ``RobotStopped``, at once or, if the line never came, once the robot falls silent.
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ import zenoh
 from google.protobuf.message import Message
 
 from ..schemas import codec
-from ..schemas.command import LABEL_TOPIC, Command, commander_key, hold
+from ..schemas.command import LABEL_TOPIC, ROBOT_STOPPED, Command, commander_key, hold
 from ..schemas.episode_meta import EpisodeMetadata
 from ..schemas.operator import Observation, Operator
 from ..schemas.transport import Publishers, Received, Subscriber, TransportError, call
@@ -48,6 +52,12 @@ SERVICE_TIMEOUT = 120.0
 STATUS_GRACE = 0.1
 #: Seconds the session waits for the robot to see it as its commander (a liveliness token takes a moment to travel).
 ATTACH_TIMEOUT = 5.0
+#: Seconds a silent robot's info service is given to say whether its loop stopped.
+STOPPED_ASK_TIMEOUT = 2.0
+
+
+class RobotStopped(TransportError):
+    """The robot node's control loop died; the message is its reason. The episode was closed as ``unknown``."""
 
 
 @dataclass(frozen=True)
@@ -99,9 +109,13 @@ class RecordingSession:
         self._latest: dict[str, Received] = {}
         self._fresh = threading.Condition()
         prefix = config.robot
+        self._stopped = ""  # why the robot's loop died, once its log says so
         self._subscribers = [
-            Subscriber(session, f"{prefix}/{stream}", self._on_observation, queue_size=64)
-            for stream in ("sim_state", "task_status")
+            *(
+                Subscriber(session, f"{prefix}/{stream}", self._on_observation, queue_size=64)
+                for stream in ("sim_state", "task_status")
+            ),
+            Subscriber(session, f"{prefix}/log", self._on_log, queue_size=64),
         ]
         self.answers = getattr(operator, "answers", True)
         self._token = (
@@ -115,6 +129,12 @@ class RecordingSession:
             self._latest[received.topic.rsplit("/", 1)[-1]] = received
             self._fresh.notify_all()
 
+    def _on_log(self, received: Received) -> None:
+        if received.message.name == ROBOT_STOPPED:  # type: ignore[union-attr]
+            with self._fresh:
+                self._stopped = received.message.message  # type: ignore[union-attr]
+                self._fresh.notify_all()
+
     def _next_observation(self, reset_stamp: int, answered: tuple | None, step: int) -> Observation:
         """The first sim_state from the reset on, then each one not answered yet.
 
@@ -124,6 +144,8 @@ class RecordingSession:
         deadline = time.monotonic() + self.config.observation_timeout
         with self._fresh:
             while True:
+                if self._stopped:
+                    raise RobotStopped(self._stopped)
                 sim = self._latest.get("sim_state")
                 if sim is not None and sim.stamp_ns is not None:
                     fresh = (sim.publisher, sim.seq) != answered if answered else sim.stamp_ns >= reset_stamp
@@ -134,11 +156,22 @@ class RecordingSession:
                         return observation
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    raise TransportError(
-                        f"no observation from {self.config.robot} for {self.config.observation_timeout:.0f} s; "
-                        "is the robot node running (reel robot) and connected (reel router)?"
-                    )
+                    break
                 self._fresh.wait(left)
+        raise self._silent()
+
+    def _silent(self) -> TransportError:
+        """What a robot that stopped publishing says of itself: its loop's reason, or nothing (it is gone)."""
+        key = f"{self.config.robot}/service/info"
+        try:
+            call(self._session, key, b"{}", timeout=STOPPED_ASK_TIMEOUT)
+        except TransportError as exc:
+            if "the robot node stopped" in str(exc):
+                return RobotStopped(str(exc).removeprefix(f"{key}: RuntimeError: "))
+        return TransportError(
+            f"no observation from {self.config.robot} for {self.config.observation_timeout:.0f} s; "
+            "is the robot node running (reel robot) and connected (reel router)?"
+        )
 
     def _status_for(self, stamp: int):
         """The task status published with the observation at ``stamp``, if the robot publishes one.
@@ -210,11 +243,16 @@ class RecordingSession:
             reset = self._call("reset", request)
         else:
             reset = self._call("restore", request | {"state": base64.b64encode(restore.SerializeToString()).decode()})
+        self._stopped = ""  # the robot that answered is running (a restarted one, maybe)
         started = time.monotonic()
         self.recorder.start(meta, attachments, since=(self.config.robot, reset["stamp_ns"]))
         result = EpisodeResult(meta.episode_id, seed, "failure", 0, 0.0, None)
         try:
             event = self._drive(result, reset["stamp_ns"])
+        except RobotStopped as exc:
+            path, counts = self.recorder.finish("unknown", reason=str(exc))
+            result.outcome, result.reason, result.path, result.counts = "unknown", str(exc), str(path), counts
+            raise
         except BaseException:
             path, counts = self.recorder.finish("failure", reason="the recording was interrupted")
             result.path, result.counts = str(path), counts

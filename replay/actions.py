@@ -1,15 +1,16 @@
 """The actions an episode recorded: for replaying them (``reel record --device replay:EPISODE``), how late the
-robot applied them, and the lock-steps it missed."""
+robot applied them, the lock-steps it missed, and what became of the commands it received."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 from google.protobuf.message import Message
 
 from ..schemas.codec import to_ns
-from ..schemas.command import MISSED_STEP
+from ..schemas.command import COMMAND_COUNTS, MISSED_STEP
 from ..schemas.episode_meta import EpisodeMetadata
 from .episode_reader import EpisodeReader, MissingTopicError
 
@@ -56,3 +57,20 @@ def _actions(path: str | Path, topic: str) -> tuple[list[Message], EpisodeMetada
     """The ``roboreel.Action`` messages on ``topic`` in log-time order, and the episode's metadata."""
     with EpisodeReader(path) as reader:
         return [record.message for record in reader.messages([topic])], reader.metadata
+
+
+def command_counts(path: str | Path, robot: str = "panda") -> dict[str, int]:
+    """What became of the commands the robot received during the episode (control/robot_node.py,
+    ``COMMAND_OUTCOMES``): its ``command/counts`` log lines, plus as applied the actions it recorded that no line
+    counts as clamped or unstamped. Only outcomes that happened appear."""
+    counts: dict[str, int] = {}
+    log, action = f"{robot}/log", f"{robot}/action"
+    with EpisodeReader(path) as reader:
+        present = {t.topic: t.count for t in reader.topics()}
+        if log in present:
+            for record in reader.messages([log]):
+                if record.message.name == COMMAND_COUNTS:
+                    for outcome, n in json.loads(record.message.message)["counts"].items():
+                        counts[outcome] = counts.get(outcome, 0) + int(n)
+    applied = present.get(action, 0) - counts.get("clamped", 0) - counts.get("unstamped", 0)
+    return {"applied": applied, **counts} if applied else counts

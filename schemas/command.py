@@ -30,6 +30,12 @@ HOLD = "hold"
 LABEL_TOPIC = "teleop/action"
 #: The ``name`` of the ``<robot>/log`` lines a robot writes for each lock-step it missed (no answer in time).
 MISSED_STEP = "lockstep/missed"
+#: The ``name`` of the ``<robot>/log`` lines that count, since the previous one, the samples on ``<robot>/command``
+#: the robot did not simply apply (clamped, unstamped, superseded, rejected by cause): a JSON object
+#: ``{"counts": {outcome: n}, "why": "..."}`` (control/robot_node.py).
+COMMAND_COUNTS = "command/counts"
+#: The ``name`` of the ``<robot>/log`` line a robot writes when its control loop dies: the message is the reason.
+ROBOT_STOPPED = "robot/stopped"
 
 
 class CommandError(RoboreelError, ValueError):

@@ -16,7 +16,9 @@ Every node talks through this module, so every node gets the same guarantees:
   fetch the descriptors over Zenoh too.
 * A subscriber never blocks Zenoh's threads: samples wait in a bounded Zenoh ring channel
   (filled without Python's GIL) and a thread of its own decodes and delivers them,
-  counting drops, decode failures and sequence gaps per topic.
+  counting drops, decode failures and sequence gaps per topic. A node that must account
+  for every sample (the robot, for its commands) also hears of each one it could not
+  deliver, and why: ``on_undelivered``.
 """
 
 from __future__ import annotations
@@ -49,6 +51,12 @@ ROUTER_WAIT_S = 10.0
 ENCODING_PREFIX = "application/protobuf;"
 #: publisher id (16 bytes, a UUID), sequence number, message timestamp (ns; -1 when it has none)
 _ATTACHMENT = struct.Struct("<16sQq")
+
+
+#: Why a subscriber could not deliver a sample typed (``Undelivered.cause``).
+WRONG_ENCODING = "wrong encoding"  # not ``application/protobuf;<full type name>`` of a type we know
+WRONG_TYPE = "wrong type"  # a protobuf of a type we know, but not the one the registry says the topic carries
+UNDECODABLE = "undecodable"  # the payload does not parse as the type its encoding names
 
 
 class TransportError(RoboreelError, RuntimeError):
@@ -218,6 +226,15 @@ class Received:
     message: Message | None = None  # decoded, when the subscriber decodes
 
 
+@dataclass(frozen=True, slots=True)
+class Undelivered:
+    """A sample a subscriber did not deliver: ``cause`` is WRONG_ENCODING, WRONG_TYPE or UNDECODABLE."""
+
+    topic: str
+    cause: str
+    why: str
+
+
 @dataclass
 class TopicCounts:
     received: int = 0
@@ -235,6 +252,7 @@ class _Stream:
     counts: TopicCounts
     type_name: str | None
     decode: Callable[[bytes], Message] | None
+    cause: str = ""
     why: str = ""
 
 
@@ -243,7 +261,7 @@ class Subscriber:
 
     ``decode=False`` delivers the raw bytes only (a recorder writes them as they came).
     Samples whose type is not the registry's for their topic are counted as decode
-    failures and not delivered.
+    failures and not delivered; ``on_undelivered`` hears of each such sample, and why.
 
     Samples wait in a Zenoh ring channel of ``queue_size`` samples, which Zenoh fills
     without taking Python's GIL: a Python callback on Zenoh's thread took the GIL once per
@@ -267,9 +285,11 @@ class Subscriber:
         registry: TopicRegistry = REGISTRY,
         queue_size: int = 4096,
         decode: bool = True,
+        on_undelivered: Callable[[Undelivered], None] | None = None,
     ) -> None:
         self.key_expr = key_expr
         self._callback = callback
+        self._on_undelivered = on_undelivered
         self._registry = registry
         self._decode = decode
         self._capacity = queue_size
@@ -352,7 +372,8 @@ class Subscriber:
                 why = f"{topic}: encoding {encoding!r}"
                 if expected:
                     why += f", the registry says {expected.type_name}"
-                stream = _Stream(self._count(topic), None, None, why)
+                cause = WRONG_ENCODING if type_name is None else WRONG_TYPE
+                stream = _Stream(self._count(topic), None, None, cause, why)
             self._streams[key] = stream
         return stream
 
@@ -370,7 +391,7 @@ class Subscriber:
                 self._streams[(topic, publisher)] = stream
         counts, type_name = stream.counts, stream.type_name
         if type_name is None:
-            return self._failed(counts, stream.why)
+            return self._failed(topic, counts, stream.cause, stream.why)
         if publisher:
             self._track(counts, publisher, seq)
         counts.received += 1
@@ -380,13 +401,15 @@ class Subscriber:
             try:
                 received.message = stream.decode(payload)
             except DecodeError as exc:
-                return self._failed(counts, f"{topic}: {type_name} does not decode ({exc})")
+                return self._failed(topic, counts, UNDECODABLE, f"{topic}: {type_name} does not decode ({exc})")
         return received
 
-    def _failed(self, counts: TopicCounts, why: str) -> None:
+    def _failed(self, topic: str, counts: TopicCounts, cause: str, why: str) -> None:
         counts.decode_failures += 1
         if len(self.errors) < 10:
             self.errors.append(why)
+        if self._on_undelivered is not None:
+            self._on_undelivered(Undelivered(topic, cause, why))
         return None
 
     def _track(self, counts: TopicCounts, publisher: bytes, seq: int) -> None:

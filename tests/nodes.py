@@ -42,3 +42,42 @@ def running_router(tmp_path: Path) -> Iterator[str]:
     finally:
         proc.terminate()
         proc.wait(10)
+
+
+def free_endpoint() -> str:
+    """A loopback endpoint nobody listens on yet."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{sock.getsockname()[1]}"
+
+
+@contextmanager
+def live_robot(task: str = "pick_place_cube", **config) -> Iterator[tuple]:
+    """A robot node stepping in this process, on a session listening on an endpoint of its own (for clients that
+    connect with plain Zenoh), once it answers its services: (node, session, endpoint, thread)."""
+    import threading
+
+    from roboreel.control.robot_node import RobotNode, RobotNodeConfig
+    from roboreel.schemas.transport import call, open_session
+
+    endpoint = free_endpoint()
+    session = open_session(listen=[endpoint])
+    robot = RobotNode(session, RobotNodeConfig(task=task, **config))
+    stop = threading.Event()
+    thread = threading.Thread(target=robot.run, args=(stop,), daemon=True)
+    thread.start()
+    try:
+        call(session, f"{robot.prefix}/service/info", b"{}", timeout=120)
+        yield robot, session, endpoint, thread
+    finally:
+        stop.set()
+        thread.join(10)
+        robot.close()
+        session.close()
+
+
+def wait_until(condition, timeout: float = 30.0, what: str = "the condition") -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.002)

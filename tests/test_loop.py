@@ -95,7 +95,7 @@ def test_the_robot_waits_for_its_commander_and_counts_a_missed_step_after_the_ti
         stamp = states[-1].stamp_ns
         publishers.put("panda/command", hold(stamp=stamp, obs_stamp=stamp, source="test"))
         time.sleep(0.1)
-        assert robot.stats.control_steps == 6 and robot.stats.holds == 1
+        assert robot.stats.control_steps == 6 and robot.stats.commands["hold"] == 1
         time.sleep(0.8)  # silent: the robot steps on after each timeout, holding its targets
         assert 2 <= robot.stats.missed_steps <= 3 and robot.stats.control_steps == 6 + robot.stats.missed_steps
         assert [log.message.name for log in logs] == [MISSED_STEP] * robot.stats.missed_steps
