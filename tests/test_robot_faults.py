@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import threading
 import time
 
 import numpy as np
@@ -229,20 +228,25 @@ def test_every_sample_is_counted_once_and_only_what_the_robot_took_is_recorded()
                 command = command.to_action(stamp=0, obs_stamp=stamp, source="t")
             publishers.put("panda/command", command)
 
+        def plain_put(payload: bytes, encoding: str | None = action_encoding) -> None:
+            client.put("panda/command", payload, **({"encoding": encoding} if encoding else {}))
+
+        still = m.Action(space="ee_delta", values=[0.0] * 6).SerializeToString()
         sends = [
-            ("undecodable", lambda: client.put("panda/command", b"\xff\xff\xff", encoding=action_encoding)),
-            ("wrong type", lambda: client.put("panda/command", m.JointStates().SerializeToString(),
-                                              encoding="application/protobuf;foxglove.JointStates")),  # fmt: skip
-            ("wrong encoding", lambda: client.put("panda/command", b'{"space": "ee_delta"}', encoding="text/json")),
-            ("wrong encoding", lambda: client.put("panda/command", m.Action().SerializeToString())),  # no encoding
+            ("undecodable", lambda: plain_put(b"\xff\xff\xff")),
+            (
+                "wrong type",
+                lambda: plain_put(m.JointStates().SerializeToString(), str(encoding_for("foxglove.JointStates"))),
+            ),
+            ("wrong encoding", lambda: plain_put(b'{"space": "ee_delta"}', "text/json")),
+            ("wrong encoding", lambda: plain_put(still, None)),  # no encoding at all
             ("malformed", lambda: roboreel_put(m.Action(space="ee_delta", values=[0.0] * 3))),
             ("malformed", lambda: roboreel_put(m.Action(space="twist", values=[0.0] * 6))),
             ("non-finite", lambda: roboreel_put(_cmd("ee_delta", [math.nan, 0, 0, 0, 0, 0]))),
             ("out of range", lambda: roboreel_put(_cmd("ee_pose", HUGE_QUATERNION))),
             ("applied", lambda: roboreel_put(_cmd("ee_delta", [0, 0, 0.001, 0, 0, 0]))),
             ("clamped", lambda: roboreel_put(_cmd("ee_delta", [0, 0, 0.5, 0, 0, 0]))),
-            ("unstamped", lambda: client.put("panda/command", m.Action(space="ee_delta", values=[0.0] * 6)
-                                             .SerializeToString(), encoding=action_encoding)),  # fmt: skip
+            ("unstamped", lambda: plain_put(still)),
         ]
         try:
             for sent, (_, send) in enumerate(sends, start=1):
