@@ -59,9 +59,10 @@ def test_a_rollout_has_the_topics_and_types_of_a_demonstration_with_the_same_cam
     assert rollout.steps == 4 and not rollout.success
     demo_topics, rollout_topics = _topics(demo), _topics(rollout.path)
     demo_only = {"teleop/command"}  # the operator's device; a rollout has the policy's outputs instead
-    assert {t: v for t, v in demo_topics.items() if t not in demo_only} | {
+    occasional = {"panda/log"}  # lines only when something happened: a missed step, a clamped command
+    assert {t: v for t, v in demo_topics.items() if t not in demo_only | occasional} | {
         "panda/policy_output": "roboreel.PolicyOutput"
-    } == rollout_topics
+    } == {t: v for t, v in rollout_topics.items() if t not in occasional}
     assert "panda/cameras/agentview/rgb/compressed" in rollout_topics
 
 
