@@ -11,13 +11,13 @@ from pathlib import Path
 from rich.live import Live
 
 from roboreel.control.experts.operator import ExpertOperator
-from roboreel.control.robot_node import RobotNode
+from roboreel.control.robot_node import REJECTIONS, RobotNode
 from roboreel.recorder.devices import DEVICES, DeviceError, ReplayDevice
 from roboreel.recorder.operators import DeviceOperator
 from roboreel.recorder.perturbation import Perturbation
 from roboreel.recorder.recorder_node import RecorderNode
 from roboreel.recorder.session import EpisodeResult, RecordingSession, SessionConfig
-from roboreel.replay.actions import late_actions, missed_steps, recorded_actions
+from roboreel.replay.actions import command_counts, late_actions, missed_steps, recorded_actions
 from roboreel.schemas.operator import Operator
 from roboreel.schemas.transport import node_session, open_session
 
@@ -164,10 +164,12 @@ def _summary(results: list[EpisodeResult], saved: list[Path], robot: str) -> Non
     lateness = [late_actions(r.path, f"{robot}/action") for r in kept if r.path]
     late, actions = sum(n for n, _ in lateness), sum(total for _, total in lateness)
     missed = sum(missed_steps(r.path, robot) for r in kept if r.path)
+    commands = [command_counts(r.path, robot) for r in kept if r.path]
+    rejected = sum(n for counts in commands for outcome, n in counts.items() if outcome in REJECTIONS)
     columns = ["episodes", "kept", "success rate", "mean steps", "messages", "dropped", "gaps", "late actions",
-               "missed steps"]  # fmt: skip
+               "missed steps", "rejected commands"]  # fmt: skip
     row = (len(results), len(kept), f"{successes / max(1, len(results)):.0%}", f"{mean_steps:.0f}",
-           sum(r.counts.total for r in results), dropped, gaps, f"{late} of {actions}", missed)  # fmt: skip
+           sum(r.counts.total for r in results), dropped, gaps, f"{late} of {actions}", missed, rejected)  # fmt: skip
     console.print(table("recording", columns, [row], right=columns))
     if late > LATE_WARNING * max(1, actions):
         console.print(
@@ -180,6 +182,11 @@ def _summary(results: list[EpisodeResult], saved: list[Path], robot: str) -> Non
         console.print(
             f"[yellow]{missed} control steps went by without an answer from the operator within the robot's "
             "--command-timeout: the robot held its targets there (see <robot>/log in the episodes).[/yellow]"
+        )
+    if rejected:
+        console.print(
+            f"[yellow]{rejected} commands sent to the robot were rejected and never applied (see the "
+            "command/counts lines on <robot>/log in the episodes).[/yellow]"
         )
     for path in saved:
         console.print(f"ring buffer saved to {path}")
