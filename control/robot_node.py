@@ -109,8 +109,9 @@ class RobotNodeConfig:
 @dataclass
 class RobotNodeStats:
     control_steps: int = 0
-    #: How many samples on <robot>/command ended in each of COMMAND_OUTCOMES.
-    commands: collections.Counter[str] = field(default_factory=collections.Counter)
+    #: How many samples on <robot>/command ended in each of COMMAND_OUTCOMES: every key there from the start, so
+    #: other threads may read while the node counts (a dict that grew meanwhile would fail their iteration).
+    commands: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COMMAND_OUTCOMES, 0))
     arrived: int = 0  # samples on <robot>/command that reached the node: ``counted`` once each has its outcome
     missed_steps: int = 0  # lock-step: no answer within the timeout, stepped holding the last targets
     late_steps: int = 0  # control periods the machine could not keep up with real time

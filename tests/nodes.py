@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 import socket
@@ -64,7 +65,12 @@ def live_robot(task: str = "pick_place_cube", **config) -> Iterator[tuple]:
     session = open_session(listen=[endpoint])
     robot = RobotNode(session, RobotNodeConfig(task=task, **config))
     stop = threading.Event()
-    thread = threading.Thread(target=robot.run, args=(stop,), daemon=True)
+
+    def serve() -> None:
+        with contextlib.suppress(Exception):  # a loop that dies keeps its reason in robot.failure, for the test
+            robot.run(stop)
+
+    thread = threading.Thread(target=serve, daemon=True)
     thread.start()
     try:
         call(session, f"{robot.prefix}/service/info", b"{}", timeout=120)

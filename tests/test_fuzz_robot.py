@@ -31,9 +31,10 @@ from tests.test_robot_faults import _plain_session
 
 EXAMPLES = int(os.environ.get("ROBOREEL_FUZZ_EXAMPLES", "300"))
 
+EDGES = [0.0, -0.0, 1.0, -1.0, 1e308, -1e308, 1.7976931348623157e308, 5e-324, -5e-324, 1e-310, math.nan, math.inf]
 DOUBLES = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True),
-    st.sampled_from([0.0, -0.0, 1.0, -1.0, 1e308, -1e308, 1.7976931348623157e308, 5e-324, -5e-324, 1e-310]),
+    st.sampled_from([*EDGES, -math.inf]),
     st.floats(-3.0, 3.0),  # plausible values reach IK and the clamps
 )
 ACTION_ENCODING = str(encoding_for("roboreel.Action"))
@@ -144,7 +145,7 @@ def test_no_command_stops_the_robot_or_goes_uncounted():
             watch.drain(), log.drain()
             assert thread.is_alive() and robot.failure is None, robot.stats.last_error
             counts = robot.stats.commands
-            assert set(counts) <= set(COMMAND_OUTCOMES) and sum(counts.values()) == sent[0] == robot.stats.arrived
+            assert list(counts) == list(COMMAND_OUTCOMES) and sum(counts.values()) == sent[0] == robot.stats.arrived
             logged = {}
             for line in logs:
                 if line.message.name == COMMAND_COUNTS:
@@ -158,7 +159,8 @@ def test_no_command_stops_the_robot_or_goes_uncounted():
                 np.isfinite(robot.env.controller.joint_target)
             )
             assert counts["applied"] + counts["clamped"] > 0 and sum(counts[c] for c in REJECTIONS) > 0
-            print(f"\nfuzz: {sent[0]} samples in {fuzz_s:.1f} s; {dict(counts)}")
+            happened = {outcome: n for outcome, n in counts.items() if n}
+            print(f"\nfuzz: {sent[0]} samples in {fuzz_s:.1f} s; {happened}")
         finally:
             for sub in (watch, log):
                 sub.close()

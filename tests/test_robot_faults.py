@@ -259,7 +259,7 @@ def test_every_sample_is_counted_once_and_only_what_the_robot_took_is_recorded()
             expected: dict[str, int] = {}
             for outcome, _ in sends:
                 expected[outcome] = expected.get(outcome, 0) + 1
-            assert dict(robot.stats.commands) == expected
+            assert {k: v for k, v in robot.stats.commands.items() if v} == expected
             assert robot.stats.arrived == len(sends) and robot.failure is None
             values = [a.message.values for a in actions]
             assert len(values) == 3 and np.all(np.isfinite(np.concatenate(values))), "taken commands only"
