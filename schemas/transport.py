@@ -54,8 +54,8 @@ _ATTACHMENT = struct.Struct("<16sQq")
 
 
 #: Why a subscriber could not deliver a sample typed (``Undelivered.cause``).
-WRONG_ENCODING = "wrong encoding"  # not ``application/protobuf;<full type name>`` of a type we know
-WRONG_TYPE = "wrong type"  # a protobuf of a type we know, but not the one the registry says the topic carries
+WRONG_ENCODING = "wrong encoding"  # not ``application/protobuf;<full type name>`` (none, text, bare protobuf)
+WRONG_TYPE = "wrong type"  # a protobuf, but not of the type the registry says the topic carries
 UNDECODABLE = "undecodable"  # the payload does not parse as the type its encoding names
 
 

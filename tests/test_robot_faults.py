@@ -278,7 +278,8 @@ def test_every_sample_is_counted_once_and_only_what_the_robot_took_is_recorded()
 
 
 class _Bystanders:
-    """Holds still for ``steps`` observations while a stray client sends garbage to the robot, then ends."""
+    """Holds still for ``steps`` observations while a stray client sends the robot garbage and commands that answer
+    no observation, then ends."""
 
     name = source = "scripted"
 
@@ -290,8 +291,10 @@ class _Bystanders:
 
     def act(self, observation) -> Decision:
         if observation.step == 3:
+            stray = m.Action(space="ee_delta", values=[0.05, 0, 0, 0, 0, 0]).SerializeToString()
             for _ in range(self.garbage):
                 self.client.put("panda/command", b"\xff\xff", encoding="application/protobuf;roboreel.Action")
+                self.client.put("panda/command", stray, encoding="application/protobuf;roboreel.Action")
         if observation.step == self.steps:
             return Decision(event="failure", reason="enough")
         return Decision(command=_cmd("ee_delta", [0.0, 0, 0.0005, 0, 0, 0]))
@@ -309,5 +312,5 @@ def test_an_episode_keeps_the_counts_of_what_its_robot_rejected(tmp_path):
             recorder.close()
             client.close()
     counts = command_counts(result.path)
-    assert counts["undecodable"] == 10 and counts["applied"] == 12
+    assert counts == {"applied": 12, "undecodable": 10, "superseded": 10}, "strays never displace the answers"
     assert robot.stats.commands["undecodable"] == 10 and robot.stats.missed_steps == 0, "lock-step kept"
