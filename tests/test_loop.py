@@ -59,9 +59,10 @@ def test_a_rollout_has_the_topics_and_types_of_a_demonstration_with_the_same_cam
     assert rollout.steps == 4 and not rollout.success
     demo_topics, rollout_topics = _topics(demo), _topics(rollout.path)
     demo_only = {"teleop/command"}  # the operator's device; a rollout has the policy's outputs instead
-    assert {t: v for t, v in demo_topics.items() if t not in demo_only} | {
+    occasional = {"panda/log"}  # lines only when something happened: a missed step, a clamped command
+    assert {t: v for t, v in demo_topics.items() if t not in demo_only | occasional} | {
         "panda/policy_output": "roboreel.PolicyOutput"
-    } == rollout_topics
+    } == {t: v for t, v in rollout_topics.items() if t not in occasional}
     assert "panda/cameras/agentview/rgb/compressed" in rollout_topics
 
 
@@ -95,7 +96,7 @@ def test_the_robot_waits_for_its_commander_and_counts_a_missed_step_after_the_ti
         stamp = states[-1].stamp_ns
         publishers.put("panda/command", hold(stamp=stamp, obs_stamp=stamp, source="test"))
         time.sleep(0.1)
-        assert robot.stats.control_steps == 6 and robot.stats.holds == 1
+        assert robot.stats.control_steps == 6 and robot.stats.commands["hold"] == 1
         time.sleep(0.8)  # silent: the robot steps on after each timeout, holding its targets
         assert 2 <= robot.stats.missed_steps <= 3 and robot.stats.control_steps == 6 + robot.stats.missed_steps
         assert [log.message.name for log in logs] == [MISSED_STEP] * robot.stats.missed_steps
