@@ -147,7 +147,8 @@ def test_selection_rollouts_choose_the_checkpoint_a_run_acts_with_and_leave_its_
 ):
     common = [f"data={dataset_dir}", "data.obs_keys=[joint_pos, ee_pos]", "model.rnn_hidden=8", "optim.steps=4",
               "checkpoint_every=4", "data.val_fraction=0"]  # fmt: skip
-    rollout = ["rollout.every=2", "rollout.episodes=2", "rollout.max_steps=5", "rollout.task=pick_place_cube"]
+    rollout = ["rollout.every=2", "rollout.start=0", "rollout.episodes=2", "rollout.max_steps=5",
+               "rollout.task=pick_place_cube"]  # fmt: skip
     plain = train(TrainConfig.load(LOWDIM, [*common, f"out={tmp_path / 'plain'}"]))
     rolled = train(TrainConfig.load(LOWDIM, [*common, f"out={tmp_path / 'rolled'}", *rollout]))
     run = tmp_path / "rolled"
