@@ -48,13 +48,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="evaluate against a `reel robot --task TASK` node running elsewhere (through the router)",
     )
     add_zenoh_arguments(cmd)
-    cmd.set_defaults(run=run_eval)
+    cmd.set_defaults(run=run_eval, graceful=True)
 
 
 def run_eval(args: argparse.Namespace) -> int:
     tasks = len(SUITES.get(args.task, [args.task]))
     options = {"seeds": args.seeds, "episodes": args.episodes, "variant": args.variant, "max_steps": args.max_steps,
-               "remote": args.robot_remote, "router": args.router, "zenoh_config": args.zenoh_config}  # fmt: skip
+               "remote": args.robot_remote, "router": args.router, "zenoh_config": args.zenoh_config,
+               "stop": args.stop}  # fmt: skip
     with Progress(console=console, transient=True) as progress:
         bar = progress.add_task(f"evaluating on {args.task}", total=args.episodes * len(args.seeds) * tasks)
         options["progress"] = lambda n: progress.advance(bar, n)
@@ -77,4 +78,6 @@ def run_eval(args: argparse.Namespace) -> int:
         columns = ["seed", "success rate", "successes"]
         console.print(table(f"{args.run_dir}: {name}", columns, rows, right=["success rate"]))
     console.print(f"rollouts in {args.run_dir / 'eval' / args.task}; tables {csv_path}, {md_path}")
+    if args.stop.is_set():
+        console.print(f"{args.stop.reason}: the rates above count only the rollouts done before it")
     return 0

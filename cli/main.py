@@ -2,6 +2,8 @@
 
 A :class:`RoboreelError` is a problem the user can fix, and its message says which thing and how: it is
 printed as one line, exit status 2. Any other exception is a bug in roboreel and keeps its traceback.
+SIGTERM, SIGINT and SIGHUP ask a command to stop (``cli.stopping``): one that sets ``graceful`` in its
+defaults checks ``args.stop`` and exits 0 with its summary; any other unwinds as for Ctrl-C (128 + signal).
 """
 
 from __future__ import annotations
@@ -9,12 +11,14 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 from importlib import metadata
 
 from roboreel.schemas.errors import RoboreelError
 
 from .render import errors
+from .stopping import stop_on_signals
 
 #: Each subcommand and the module that defines it, in the order ``reel --help`` lists them. A command line
 #: naming one imports only its module: the others pull in MuJoCo, PLACO, polars, rerun... for nothing.
@@ -53,16 +57,18 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser(argv[0] if argv else None).parse_args(argv)
     try:
-        return args.run(args)
+        with stop_on_signals(graceful=getattr(args, "graceful", False)) as args.stop:
+            return args.run(args)
     except BrokenPipeError:  # output piped into `head` and the like
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except RoboreelError as exc:
         errors.print(f"reel: error: {' '.join(str(exc).split())}", soft_wrap=True, markup=False)
         return 2
-    except KeyboardInterrupt:
-        errors.print("reel: interrupted")
-        return 130
+    except KeyboardInterrupt as exc:
+        sig = getattr(exc, "signal", signal.SIGINT)
+        errors.print(f"reel: interrupted ({sig.name})")
+        return 128 + sig
 
 
 if __name__ == "__main__":

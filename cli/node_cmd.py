@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import threading
-import time
 
 from roboreel.control.robot_node import RobotNode, RobotNodeConfig
 from roboreel.schemas.transport import DEFAULT_ROUTER, node_session, open_router
@@ -77,7 +76,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     router.add_argument("--listen", default=DEFAULT_ROUTER, help=f"endpoint to listen on (default {DEFAULT_ROUTER})")
     router.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 config used as is")
     router.add_argument("--duration", type=float, help="stop after this many seconds (default: run until Ctrl-C)")
-    router.set_defaults(run=run_router)
+    router.set_defaults(run=run_router, graceful=True)
 
     robot = subparsers.add_parser(
         "robot",
@@ -90,7 +89,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     robot.add_argument("--seed", type=int, default=0, help="seed of the first reset")
     robot.add_argument("--duration", type=float, help="stop after this many seconds (default: run until Ctrl-C)")
     add_zenoh_arguments(robot)
-    robot.set_defaults(run=run_robot)
+    robot.set_defaults(run=run_robot, graceful=True)
 
     policy = subparsers.add_parser(
         "policy",
@@ -106,21 +105,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     policy.add_argument("--robot", default="panda", help="topic prefix of the robot (default panda)")
     policy.add_argument("--duration", type=float, help="stop after this many seconds (default: run until Ctrl-C)")
     add_zenoh_arguments(policy)
-    policy.set_defaults(run=run_policy)
-
-
-def _wait(duration: float | None) -> None:
-    """Block for ``duration`` seconds, or until Ctrl-C (which the caller's finally clause turns into a clean stop)."""
-    end = None if duration is None else time.monotonic() + duration
-    while end is None or time.monotonic() < end:
-        time.sleep(0.2 if end is None else max(0.0, min(0.2, end - time.monotonic())))
+    policy.set_defaults(run=run_policy, graceful=True)
 
 
 def run_router(args: argparse.Namespace) -> int:
     session = open_router(args.listen, args.zenoh_config)
     console.print(f"router listening on {args.listen}" if not args.zenoh_config else f"router up ({args.zenoh_config})")
     try:
-        _wait(args.duration)
+        args.stop.wait(args.duration)  # --duration, or until SIGTERM / SIGINT / SIGHUP
     finally:
         session.close()
     return 0
@@ -134,7 +126,7 @@ def run_robot(args: argparse.Namespace) -> int:
     thread.start()
     console.print(f"robot {args.robot} running {node.env.task.name} (connected to {args.router}); Ctrl-C stops it")
     try:
-        _wait(args.duration)
+        args.stop.wait(args.duration)  # --duration, or until SIGTERM / SIGINT / SIGHUP
     finally:
         stop.set()
         thread.join(timeout=10)
@@ -158,7 +150,7 @@ def run_policy(args: argparse.Namespace) -> int:
     node = PolicyNode(session, policy, robot=args.robot)
     console.print(f"policy {args.policy} commanding {args.robot} (connected to {args.router}); Ctrl-C stops it")
     try:
-        _wait(args.duration)
+        args.stop.wait(args.duration)  # --duration, or until SIGTERM / SIGINT / SIGHUP
     finally:
         node.close()
         session.close()

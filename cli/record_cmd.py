@@ -75,7 +75,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     perturb.add_argument("--perturb-correlation", type=float, default=0.0, metavar="R",
                          help="share of each step's noise kept the next step, in [0, 1) (0: white noise)")  # fmt: skip
     add_zenoh_arguments(record)
-    record.set_defaults(run=run_record)
+    record.set_defaults(run=run_record, graceful=True)
 
 
 #: Fraction of late actions (see ``late_actions``) above which the summary warns.
@@ -142,9 +142,11 @@ def run_record(args: argparse.Namespace) -> int:
                 if result.steps % 5 == 0:
                     live.update(_status(result, rec, started[0], args.episodes, len(results)))
 
-            recording = RecordingSession(session, recorder, operator, config, on_step=on_step)
+            recording = RecordingSession(session, recorder, operator, config, on_step=on_step, stop=args.stop)
             stack.callback(recording.close)
             for i in range(args.episodes):
+                if recording.stopped:  # SIGTERM and the like: the episode under way was closed, no other begins
+                    break
                 result = recording.record_episode(args.seed + i)
                 results.append(result)
                 console.print(

@@ -13,7 +13,7 @@ from roboreel.schemas.transport import node_session
 from .node_cmd import add_zenoh_arguments
 from .render import console, table
 
-#: ``--loop`` plays the episode this many times (Ctrl-C stops it sooner).
+#: ``--loop`` plays the episode this many times (SIGTERM or Ctrl-C stops it sooner, ``cli.stopping``).
 FOREVER = 1_000_000
 
 
@@ -41,7 +41,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     replay.add_argument("--from", dest="start", type=float, metavar="T", help="start T seconds into the episode")
     replay.add_argument("--to", dest="end", type=float, metavar="T", help="stop T seconds into the episode")
     add_zenoh_arguments(replay)
-    replay.set_defaults(run=run_replay)
+    replay.set_defaults(run=run_replay, graceful=True)
 
 
 def run_replay(args: argparse.Namespace) -> int:
@@ -57,16 +57,20 @@ def run_replay(args: argparse.Namespace) -> int:
     rows = []
     try:
         with Progress(console=console, transient=True) as progress:
-            for loop in range(FOREVER if args.loop else 1):
-                for path in args.episodes:
-                    with Replayer(session, path, options) as replayer:
-                        bar = progress.add_task(f"replaying {path.name}", total=replayer.message_count())
-                        stats = replayer.run(lambda n, bar=bar: progress.advance(bar, n))
-                        progress.remove_task(bar)
-                    rows.append((path.name, loop + 1, stats))
+            plays = ((loop, path) for loop in range(FOREVER if args.loop else 1) for path in args.episodes)
+            for loop, path in plays:
+                if args.stop.is_set():
+                    break
+                with Replayer(session, path, options) as replayer:
+                    bar = progress.add_task(f"replaying {path.name}", total=replayer.message_count())
+                    stats = replayer.run(lambda n, bar=bar: progress.advance(bar, n), stop=args.stop)
+                    progress.remove_task(bar)
+                rows.append((path.name, loop + 1, stats))
     finally:
         session.close()
     _summary(rows)
+    if args.stop.is_set():
+        console.print(f"replay {args.stop.reason}")
     return 0
 
 

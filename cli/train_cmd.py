@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import os
 import subprocess
-import time
 from pathlib import Path
 
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
@@ -15,6 +14,7 @@ from roboreel.learn.curves import serve_web, spawn_viewer
 from roboreel.learn.train import train
 
 from .render import console, table
+from .stopping import StopRequest
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -36,13 +36,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     live.add_argument("--spawn", action="store_true", help="show the curves live in a rerun viewer on this machine")
     live.add_argument("--serve", action="store_true", help="show the curves live in a web viewer on 127.0.0.1 "
                       "(from elsewhere: ssh -L) until Ctrl-C")  # fmt: skip
-    cmd.set_defaults(run=run_train)
+    cmd.set_defaults(run=run_train, graceful=True)
 
 
 def run_train(args: argparse.Namespace) -> int:
     config = TrainConfig.load(args.config, args.overrides)
     if int(os.environ.get("RANK", "0")) != 0:  # a torchrun replica: process 0 reports
-        train(config, resume=args.resume)
+        train(config, resume=args.resume, stop=args.stop)
         return 0
     server: subprocess.Popen | None = None
     live = None
@@ -52,18 +52,18 @@ def run_train(args: argparse.Namespace) -> int:
         server, live, page = serve_web()
         console.print(f"curves live at {page}")
     try:
-        _train(config, args.resume, live)
-        if server is not None:
+        _train(config, args.resume, live, args.stop)
+        if server is not None and not args.stop.is_set():
             console.print("serving the web viewer; Ctrl-C stops it")
-            while server.poll() is None:
-                time.sleep(1)
+            while server.poll() is None and not args.stop.wait(1):
+                pass
     finally:
         if server is not None:
             server.terminate()
     return 0
 
 
-def _train(config: TrainConfig, resume: bool, live: str | None) -> None:
+def _train(config: TrainConfig, resume: bool, live: str | None, stop: StopRequest) -> None:
     columns = (TextColumn("training"), BarColumn(), MofNCompleteColumn(), TextColumn("loss {task.fields[loss]}"),
                TimeRemainingColumn())  # fmt: skip
     with Progress(*columns, console=console, transient=True) as progress:
@@ -73,6 +73,7 @@ def _train(config: TrainConfig, resume: bool, live: str | None) -> None:
             resume=resume,
             progress=lambda step, loss: progress.update(bar, completed=step, loss=f"{loss:.4f}"),
             live=live,
+            stop=stop,
         )
     head = getattr(config.model, "head", None)
     rows = [
@@ -84,3 +85,6 @@ def _train(config: TrainConfig, resume: bool, live: str | None) -> None:
         ("curves", f"{result.recording} (rerun), {result.out / 'loss.csv'}, {result.out / 'loss.png'}"),
     ]
     console.print(table(f"trained {result.out}", ["", ""], rows))
+    if result.stopped:
+        console.print(f"{stop.reason} at step {result.steps} of {config.optim.steps}; the same command with --resume "
+                      "continues from its checkpoint")  # fmt: skip

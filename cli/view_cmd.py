@@ -55,9 +55,12 @@ def run_view(args: argparse.Namespace) -> int:
     if output is not None:
         console.print(f"wrote {output} (open it with `rerun {output}`)")
     if args.serve:
-        console.print("serving the web viewer; Ctrl-C stops it")
-        while True:
-            time.sleep(3600)
+        console.print("serving the web viewer; Ctrl-C (or SIGTERM) stops it")
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt as exc:  # the serving's end, asked for (cli.stopping.Interrupted for a signal)
+            console.print(f"stopped serving: {exc or 'interrupted'}")
     return 0
 
 

@@ -7,12 +7,15 @@ policy's outputs) under ``<run>/eval/<task>/seed-<S>/``, so a failure can be vie
 re-simulated like any demonstration. An evaluation seed fixes both the resets (``seed *
 10000 + i`` for rollout ``i``) and the policy's sampling; the result is the success rate
 per seed and their mean and standard deviation, written next to the run as CSV and
-Markdown. A suite evaluates each of its tasks and writes the per-task table as well.
+Markdown. A suite evaluates each of its tasks and writes the per-task table as well. A requested
+stop (``stop``: SIGTERM and the like, ``cli.stopping``) ends the evaluation after the rollout under
+way: the result holds the rollouts done, and says it was stopped.
 """
 
 from __future__ import annotations
 
 import json
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,6 +54,7 @@ class Evaluation:
     task: str
     variant: str | None
     per_seed: tuple[SeedResult, ...]
+    stopped: bool = False  # a stop was requested: ``per_seed`` holds the rollouts done before it
 
     @property
     def success_rate(self) -> float:
@@ -68,6 +72,7 @@ class Evaluation:
                 "run": str(self.run),
                 "success_rate": self.success_rate,
                 "std": self.std,
+                "stopped": self.stopped,
                 "per_seed": [
                     {"seed": s.seed, "success_rate": s.success_rate, "successes": s.successes, "episodes": s.episodes}
                     for s in self.per_seed
@@ -133,9 +138,11 @@ def evaluate(
     router: str = DEFAULT_ROUTER,
     zenoh_config: str | None = None,
     progress: Callable[[int], None] = lambda n: None,
+    stop: threading.Event | None = None,
 ) -> Evaluation:
     """``episodes`` rollouts per seed of the run's latest checkpoint on ``task_name``; with ``remote`` against a
-    ``reel robot`` running that task (through ``router``), else on a robot node in this process."""
+    ``reel robot`` running that task (through ``router``), else on a robot node in this process; until ``stop``."""
+    stop = stop or threading.Event()
     run = Path(run)
     checkpoint = latest_checkpoint(run)
     policy = ActorPolicy(load_actor(checkpoint))
@@ -147,6 +154,8 @@ def evaluate(
             out = run / "eval" / task_name / f"seed-{seed}"
             paths, successes = [], 0
             for i in range(episodes):
+                if stop.is_set():
+                    break
                 reset_seed = seed * RESETS_PER_SEED + i
                 extra = {"checkpoint": str(checkpoint), "eval_seed": str(seed), "variant": variant or ""}
                 metadata = {"episode_id": new_episode_id(f"{_safe(task_name)}-eval-s{seed}-{i:03d}"), "extra": extra}
@@ -154,8 +163,9 @@ def evaluate(
                 paths.append(rollout.path)
                 successes += rollout.success
                 progress(1)
-            results.append(SeedResult(seed, successes, episodes, tuple(paths)))
-    return Evaluation(run, task_name, variant, tuple(results))
+            if paths:
+                results.append(SeedResult(seed, successes, len(paths), tuple(paths)))
+    return Evaluation(run, task_name, variant, tuple(results), stop.is_set())
 
 
 def evaluate_suite(run: str | Path, suite: str, **options) -> SuiteEvaluation:
@@ -163,8 +173,13 @@ def evaluate_suite(run: str | Path, suite: str, **options) -> SuiteEvaluation:
     if options.get("remote"):
         fix = "leave out --robot-remote"
         raise TaskSpecError(f"{suite} is a suite: its tasks need a robot each, in this process ({fix})")
-    tasks = tuple(evaluate(run, task.name, **options) for task in suite_tasks(suite))
-    return SuiteEvaluation(Path(run), suite, tasks)
+    stop = options.get("stop") or threading.Event()
+    tasks = []
+    for task in suite_tasks(suite):
+        if stop.is_set():
+            break
+        tasks.append(evaluate(run, task.name, **options))
+    return SuiteEvaluation(Path(run), suite, tuple(tasks))
 
 
 def _safe(name: str) -> str:

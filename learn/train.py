@@ -6,6 +6,10 @@ holds ``config.json``, ``checkpoints/step-<N>/`` (see ``learn.checkpoint``), ``l
 name of the newest checkpoint, which ``--resume`` continues from) and the curves
 (``learn.curves``: ``train.rrd``, ``loss.csv``, ``loss.png``). The directory is made once the
 data is read and the model built; a run that fails before its first checkpoint removes it.
+A requested stop (``stop``: SIGTERM and the like, ``cli.stopping``) ends the run after the step
+under way, with a checkpoint of that step, so ``--resume`` goes on from exactly there: the
+optimizer's state (AdamW's moments and step counts) is in the checkpoint, and the learning-rate
+schedule is a function of the step, restored from it.
 
 Started by ``torchrun`` (``WORLD_SIZE`` > 1), it trains data-parallel: each process takes
 its share of every epoch, DistributedDataParallel averages the gradients (gloo on CPU,
@@ -22,6 +26,7 @@ import math
 import os
 import random
 import shutil
+import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,6 +58,7 @@ class TrainResult:
     val_loss: float | None
     checkpoint: Path
     recording: Path | None  # the curves' rerun recording (process 0 writes it)
+    stopped: bool = False  # a stop was requested before ``config.optim.steps``; ``checkpoint`` is where it stopped
 
 
 def seed_everything(seed: int) -> None:
@@ -145,8 +151,10 @@ def train(
     resume: bool = False,
     progress: Callable[[int, float], None] = lambda s, loss: None,
     live: str | None = None,
+    stop: threading.Event | None = None,
 ) -> TrainResult:
-    """Train ``config``; ``live`` is a rerun gRPC URL the curves also stream to (``learn.curves``)."""
+    """Train ``config``; ``live`` is a rerun gRPC URL the curves also stream to (``learn.curves``); a set ``stop``
+    ends the run early, checkpointed."""
     rank, world = distributed()
     seed_everything(config.seed)
     out = Path(config.out)
@@ -173,8 +181,21 @@ def train(
         log = TrainingLog(out, start_step=step, live=live) if writer else None
         loss = val = None
         checkpoint = out / "checkpoints" / f"step-{step}"
+        stopped = False
         policy.train()
+
+        def save() -> Path:
+            directory = out / "checkpoints" / f"step-{step}"
+            saved = save_checkpoint(directory, policy, config, stats, shapes, step, optimizer)
+            (out / "latest").write_text(saved.name + "\n")
+            return saved
+
         while step < config.optim.steps:
+            if stop is not None and _stop_requested(stop, world):
+                stopped = True
+                if writer and not (checkpoint.name == f"step-{step}" and checkpoint.exists()):
+                    checkpoint = save()
+                break
             batch = next(stream)
             for key in [k for k in batch if k.startswith("image/")]:
                 batch[key] = augment(batch[key], config.augment)
@@ -198,16 +219,14 @@ def train(
                 log.row(step, loss, val, lr, grad_norm)
             progress(step, loss)
             if writer and (step % config.checkpoint_every == 0 or step == config.optim.steps):
-                checkpoint = save_checkpoint(
-                    out / "checkpoints" / f"step-{step}", policy, config, stats, shapes, step, optimizer
-                )
-                (out / "latest").write_text(checkpoint.name + "\n")
+                checkpoint = save()
         if world > 1:
             _check_replicas(policy, out, rank, world)
         if writer:
             log.close(out / "loss.png")
         recording = log.rrd if writer else None
-        return TrainResult(out, step, loss if loss is not None else float("nan"), val, checkpoint, recording)
+        train_loss = loss if loss is not None else float("nan")
+        return TrainResult(out, step, train_loss, val, checkpoint, recording, stopped)
 
 
 @contextlib.contextmanager
@@ -223,6 +242,16 @@ def _run_folder(out: Path, writer: bool) -> Iterator[None]:
         if created and not (out / "latest").exists():
             shutil.rmtree(out, ignore_errors=True)
         raise
+
+
+def _stop_requested(stop: threading.Event, world: int) -> bool:
+    """Whether to stop before the next step: data-parallel, once any process was asked (each gets its own
+    signal, not at the same step, and a process that steps alone waits forever for the others' gradients)."""
+    if world == 1:
+        return stop.is_set()
+    flag = torch.tensor([float(stop.is_set())], device="cuda" if dist.get_backend() == "nccl" else "cpu")
+    dist.all_reduce(flag, op=dist.ReduceOp.MAX)
+    return bool(flag.item())
 
 
 def _check_replicas(policy: torch.nn.Module, out: Path, rank: int, world: int) -> None:

@@ -16,6 +16,10 @@ token the robot sees, and answers every observation, with the operator's command
 that only judges (``answers = False``: an evaluation, where a policy node commands the robot)
 makes the session a witness instead: it neither declares a token nor sends anything, and
 counts the robot's own steps.
+
+A requested stop (``stop``: SIGTERM and the like, ``cli.stopping``) ends the episode at the next
+step, closed as ``unknown`` with the stop's reason ("stopped by SIGTERM"): what was recorded is
+intact, only its outcome was never decided.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import zenoh
 from google.protobuf.message import Message
@@ -74,6 +79,18 @@ class EpisodeResult:
     reason: str = ""
 
 
+class StopRequest(Protocol):
+    """A requested stop, as ``cli.stopping.StopRequest`` is: set once asked for, with why."""
+
+    reason: str
+
+    def is_set(self) -> bool: ...
+
+
+#: Seconds between looks at a requested stop while the session waits for an observation.
+STOP_POLL = 0.1
+
+
 def episode_id_for(task: str, seed: int) -> str:
     safe = re.sub(r"[^A-Za-z0-9_.-]+", "__", task)
     return f"{safe}-s{seed:04d}-{uuid.uuid4().hex[:6]}"
@@ -88,8 +105,10 @@ class RecordingSession:
         config: SessionConfig,
         *,
         on_step: Callable[[EpisodeResult, RecorderNode], None] | None = None,
+        stop: StopRequest | None = None,
     ) -> None:
         self.config = config
+        self._stop = stop
         self.recorder = recorder
         self.operator = operator
         self._session = session
@@ -115,8 +134,8 @@ class RecordingSession:
             self._latest[received.topic.rsplit("/", 1)[-1]] = received
             self._fresh.notify_all()
 
-    def _next_observation(self, reset_stamp: int, answered: tuple | None, step: int) -> Observation:
-        """The first sim_state from the reset on, then each one not answered yet.
+    def _next_observation(self, reset_stamp: int, answered: tuple | None, step: int) -> Observation | None:
+        """The first sim_state from the reset on, then each one not answered yet (None: a stop was requested).
 
         "Not answered" is told by the publisher and its sequence number, not by the stamp: a robot
         node that restarts starts a clock of its own, which may read earlier than the old one's.
@@ -132,13 +151,15 @@ class RecordingSession:
                         observation = Observation(sim.stamp_ns, sim.message, status, step)
                         observation.key = (sim.publisher, sim.seq)
                         return observation
+                if self.stopped:
+                    return None
                 left = deadline - time.monotonic()
                 if left <= 0:
                     raise TransportError(
                         f"no observation from {self.config.robot} for {self.config.observation_timeout:.0f} s; "
                         "is the robot node running (reel robot) and connected (reel router)?"
                     )
-                self._fresh.wait(left)
+                self._fresh.wait(min(left, STOP_POLL))
 
     def _status_for(self, stamp: int):
         """The task status published with the observation at ``stamp``, if the robot publishes one.
@@ -162,8 +183,18 @@ class RecordingSession:
         key = f"{self.config.robot}/service/{service}"
         return json.loads(call(self._session, key, json.dumps(payload or {}).encode(), timeout=SERVICE_TIMEOUT))
 
+    @property
+    def stopped(self) -> bool:
+        """Whether a stop was requested (the episode being recorded ends, and no other begins)."""
+        return self._stop is not None and self._stop.is_set()
+
     def run(self) -> list[EpisodeResult]:
-        return [self.record_episode(self.config.seed + i) for i in range(self.config.episodes)]
+        results = []
+        for i in range(self.config.episodes):
+            if self.stopped:
+                break
+            results.append(self.record_episode(self.config.seed + i))
+        return results
 
     def _attach(self) -> dict:
         """The robot's description, once it counts this session among its commanders (a robot that does not
@@ -223,7 +254,7 @@ class RecordingSession:
         if event == "discard":
             result.outcome, result.counts = "discarded", self.recorder.discard()
             return result
-        result.outcome = event if event in ("success", "failure") else "failure"
+        result.outcome = {"success": "success", "stopped": "unknown"}.get(event, "failure")
         path, counts = self.recorder.finish(result.outcome, reason=result.reason)
         result.path, result.counts = str(path), counts
         return result
@@ -232,7 +263,10 @@ class RecordingSession:
         """Observation, decision, command, until the operator ends the episode; returns the ending event."""
         answered, step = None, 0
         while step < self.config.max_steps:
-            observation = self._next_observation(reset_stamp, answered, step)
+            observation = None if self.stopped else self._next_observation(reset_stamp, answered, step)
+            if observation is None:
+                result.reason = self._stop.reason  # type: ignore[union-attr]
+                return "stopped"
             answered, stamp = observation.key, observation.stamp
             decision = self.operator.act(observation)
             if decision.teleop is not None:

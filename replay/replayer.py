@@ -7,11 +7,13 @@ end receives every message. Each sample carries the bytes that were recorded and
 message's own timestamp (the recorded ``publish_time``), through the same typed
 publishers every node uses, so a subscriber cannot tell a replay from the robot.
 The episode's own bookkeeping (``episode/*``, ``recorder/*``) is not republished: a
-recorder listening writes its own.
+recorder listening writes its own. A set ``stop`` (SIGTERM and the like) ends the replay after the
+message being published.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -100,8 +102,8 @@ class Replayer:
         end = None if self.options.end_s is None else self._first + int(self.options.end_s * 1e9)
         return start, end
 
-    def run(self, on_message: Callable[[int], None] | None = None) -> ReplayStats:
-        """Play the episode once; ``on_message(n)`` after every message (progress)."""
+    def run(self, on_message: Callable[[int], None] | None = None, stop: threading.Event | None = None) -> ReplayStats:
+        """Play the episode once, or until ``stop`` is set; ``on_message(n)`` after every message (progress)."""
         registry = TopicRegistry(())
         for topic, type_name in self._topics.items():
             registry.register(self.out_topic(topic), type_name)
@@ -112,28 +114,32 @@ class Replayer:
         }  # fmt: skip
         began = time.monotonic()
         try:
-            self._play(publishers, on_message)
+            self._play(publishers, on_message, stop or threading.Event())
         finally:
             for publisher in publishers.values():
                 publisher.close()
         self.stats.seconds = time.monotonic() - began
         return self.stats
 
-    def _play(self, publishers: dict[str, Publisher], on_message: Callable[[int], None] | None) -> None:
+    def _play(
+        self, publishers: dict[str, Publisher], on_message: Callable[[int], None] | None, stop: threading.Event
+    ) -> None:
         start, end = self._window()
         paced = not self.options.as_fast_as_possible
         origin = wall = None
         published = self.stats.published
         for raw in self._reader.iter_raw(list(self._topics), start, end):
+            if stop.is_set():
+                return
             if origin is None:
                 origin, wall = raw.log_time, time.monotonic_ns()
             if paced:
                 due = wall + int((raw.log_time - origin) / self.options.speed)
                 wait = due - time.monotonic_ns()
-                if wait > 0:
-                    time.sleep(wait / 1e9)
-                else:
+                if wait <= 0:
                     self.stats.late_ns = max(self.stats.late_ns, -wait)
+                elif stop.wait(wait / 1e9):
+                    return
             publishers[raw.topic].put_serialized(raw.data, raw.publish_time)
             published[raw.topic] = published.get(raw.topic, 0) + 1
             if on_message is not None:
