@@ -115,6 +115,7 @@ def run_router(args: argparse.Namespace) -> int:
         args.stop.wait(args.duration)  # --duration, or until SIGTERM / SIGINT / SIGHUP
     finally:
         session.close()
+    console.print(f"router {args.listen} stopped" + (f" ({args.stop.reason})" if args.stop.is_set() else ""))
     return 0
 
 
