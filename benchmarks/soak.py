@@ -367,6 +367,9 @@ def report(soak: Soak, console: Console) -> None:
         cells = ("-", "-", "too short") if g is None else (f"{g[0] / 2**20:.1f}", f"{g[1] / 2**20:.1f}", f"{g[2]:+.1%}")
         rss.add_row(f"{life.role} (pid {life.proc.pid})", str(len(life.rss)), *cells)
     console.print(rss)
+    for life in (x for x in soak.lives if x.role != "router"):
+        timeline = " ".join(f"{t:.0f}s:{b / 2**20:.0f}" for t, b in life.rss)
+        console.print(f"{life.role} (pid {life.proc.pid}) RSS MiB by age: {timeline}", highlight=False)
     late_steps = [_summary_cell(soak._log(life), "late steps") for life in soak.lives if life.role == "robot"]
     console.print("robot late steps (control periods behind real time), per robot process: "
                   + ", ".join("-" if n is None else str(n) for n in late_steps), highlight=False)  # fmt: skip
