@@ -9,7 +9,7 @@ steps, rollouts or messages; it then closes what it has open (an episode as ``un
 checkpoint), prints its summary and exits 0. A second signal while it does so exits at
 once, with 128 + the signal's number, as an unhandled signal would.
 
-Every other command (they finish in moments) turns the signal into :class:`Interrupted`, a
+Every other command (they finish in moments) turns the signal into :class:`_Interrupted`, a
 ``KeyboardInterrupt``, so its ``finally`` clauses run as they do for Ctrl-C.
 
 The signal is read on a thread of its own, from the wake-up file descriptor Python's C-level
@@ -44,7 +44,7 @@ class StopRequest(threading.Event):
         self.set()
 
 
-class Interrupted(KeyboardInterrupt):
+class _Interrupted(KeyboardInterrupt):
     """A signal that stops a command with no graceful stop of its own: it unwinds as Ctrl-C does."""
 
     def __init__(self, sig: signal.Signals) -> None:
@@ -55,7 +55,7 @@ class Interrupted(KeyboardInterrupt):
 @contextmanager
 def stop_on_signals(*, graceful: bool) -> Iterator[StopRequest]:
     """Within the block, the :data:`SIGNALS` set the :class:`StopRequest` yielded (``graceful``) or raise
-    :class:`Interrupted` in the main thread (not ``graceful``). Off the main thread signals cannot be
+    :class:`_Interrupted` in the main thread (not ``graceful``). Off the main thread signals cannot be
     handled, and the request is never set."""
     stop = StopRequest()
     if threading.current_thread() is not threading.main_thread():
@@ -101,7 +101,7 @@ os.register_at_fork(after_in_child=_restore)
 
 
 def _interrupt(signum: int, _frame: object) -> None:
-    raise Interrupted(signal.Signals(signum))
+    raise _Interrupted(signal.Signals(signum))
 
 
 def _noted(_signum: int, _frame: object) -> None:

@@ -59,7 +59,7 @@ def run_view(args: argparse.Namespace) -> int:
         try:
             while True:
                 time.sleep(3600)
-        except KeyboardInterrupt as exc:  # the serving's end, asked for (cli.stopping.Interrupted for a signal)
+        except KeyboardInterrupt as exc:  # the serving's end, asked for (a signal, cli.stopping)
             console.print(f"stopped serving: {exc or 'interrupted'}")
     return 0
 

@@ -20,7 +20,7 @@ import pytest
 from safetensors.torch import load_file
 
 from roboreel.cli.main import main as reel
-from roboreel.cli.stopping import Interrupted, stop_on_signals
+from roboreel.cli.stopping import stop_on_signals
 from roboreel.learn.config import TrainConfig
 from roboreel.learn.train import train
 from roboreel.replay.check import check_episode
@@ -237,10 +237,10 @@ def test_a_second_signal_during_the_shutdown_exits_at_once(tmp_path):
 
 def test_a_command_without_a_graceful_stop_unwinds_as_for_ctrl_c_and_the_handlers_are_restored():
     before = signal.getsignal(signal.SIGTERM)
-    with pytest.raises(Interrupted) as raised, stop_on_signals(graceful=False):
+    with pytest.raises(KeyboardInterrupt) as raised, stop_on_signals(graceful=False):
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(5)
-    assert raised.value.signal == signal.SIGTERM and isinstance(raised.value, KeyboardInterrupt)
+    assert raised.value.signal == signal.SIGTERM and str(raised.value) == "stopped by SIGTERM"
     assert signal.getsignal(signal.SIGTERM) is before
 
 
