@@ -20,6 +20,10 @@ counts the robot's own steps.
 A robot whose control loop dies says why on ``<robot>/log`` (a ``robot/stopped`` line) and in
 its services' answers; the session then closes the episode as ``unknown`` with that reason
 and raises ``RobotStopped``, at once or, if the line never came, once the robot falls silent.
+
+A requested stop (``stop``: SIGTERM and the like, ``cli.stopping``) ends the episode at the next
+step, closed as ``unknown`` with the stop's reason ("stopped by SIGTERM"): what was recorded is
+intact, only its outcome was never decided.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import zenoh
 from google.protobuf.message import Message
@@ -84,6 +89,18 @@ class EpisodeResult:
     reason: str = ""
 
 
+class StopRequest(Protocol):
+    """A requested stop, as ``cli.stopping.StopRequest`` is: set once asked for, with why."""
+
+    reason: str
+
+    def is_set(self) -> bool: ...
+
+
+#: Seconds between looks at a requested stop while the session waits for an observation.
+STOP_POLL = 0.1
+
+
 def episode_id_for(task: str, seed: int) -> str:
     safe = re.sub(r"[^A-Za-z0-9_.-]+", "__", task)
     return f"{safe}-s{seed:04d}-{uuid.uuid4().hex[:6]}"
@@ -98,8 +115,10 @@ class RecordingSession:
         config: SessionConfig,
         *,
         on_step: Callable[[EpisodeResult, RecorderNode], None] | None = None,
+        stop: StopRequest | None = None,
     ) -> None:
         self.config = config
+        self._stop = stop
         self.recorder = recorder
         self.operator = operator
         self._session = session
@@ -109,7 +128,7 @@ class RecordingSession:
         self._latest: dict[str, Received] = {}
         self._fresh = threading.Condition()
         prefix = config.robot
-        self._stopped = ""  # why the robot's loop died, once its log says so
+        self._robot_stopped = ""  # why the robot's loop died, once its log says so
         self._subscribers = [
             *(
                 Subscriber(session, f"{prefix}/{stream}", self._on_observation, queue_size=64)
@@ -132,11 +151,11 @@ class RecordingSession:
     def _on_log(self, received: Received) -> None:
         if received.message.name == ROBOT_STOPPED:  # type: ignore[union-attr]
             with self._fresh:
-                self._stopped = received.message.message  # type: ignore[union-attr]
+                self._robot_stopped = received.message.message  # type: ignore[union-attr]
                 self._fresh.notify_all()
 
-    def _next_observation(self, reset_stamp: int, answered: tuple | None, step: int) -> Observation:
-        """The first sim_state from the reset on, then each one not answered yet.
+    def _next_observation(self, reset_stamp: int, answered: tuple | None, step: int) -> Observation | None:
+        """The first sim_state from the reset on, then each one not answered yet (None: a stop was requested).
 
         "Not answered" is told by the publisher and its sequence number, not by the stamp: a robot
         node that restarts starts a clock of its own, which may read earlier than the old one's.
@@ -144,8 +163,8 @@ class RecordingSession:
         deadline = time.monotonic() + self.config.observation_timeout
         with self._fresh:
             while True:
-                if self._stopped:
-                    raise RobotStopped(self._stopped)
+                if self._robot_stopped:
+                    raise RobotStopped(self._robot_stopped)
                 sim = self._latest.get("sim_state")
                 if sim is not None and sim.stamp_ns is not None:
                     fresh = (sim.publisher, sim.seq) != answered if answered else sim.stamp_ns >= reset_stamp
@@ -154,10 +173,12 @@ class RecordingSession:
                         observation = Observation(sim.stamp_ns, sim.message, status, step)
                         observation.key = (sim.publisher, sim.seq)
                         return observation
+                if self.stopped:
+                    return None
                 left = deadline - time.monotonic()
                 if left <= 0:
                     break
-                self._fresh.wait(left)
+                self._fresh.wait(min(left, STOP_POLL))
         raise self._silent()
 
     def _silent(self) -> TransportError:
@@ -195,8 +216,18 @@ class RecordingSession:
         key = f"{self.config.robot}/service/{service}"
         return json.loads(call(self._session, key, json.dumps(payload or {}).encode(), timeout=SERVICE_TIMEOUT))
 
+    @property
+    def stopped(self) -> bool:
+        """Whether a stop was requested (the episode being recorded ends, and no other begins)."""
+        return self._stop is not None and self._stop.is_set()
+
     def run(self) -> list[EpisodeResult]:
-        return [self.record_episode(self.config.seed + i) for i in range(self.config.episodes)]
+        results = []
+        for i in range(self.config.episodes):
+            if self.stopped:
+                break
+            results.append(self.record_episode(self.config.seed + i))
+        return results
 
     def _attach(self) -> dict:
         """The robot's description, once it counts this session among its commanders (a robot that does not
@@ -243,7 +274,7 @@ class RecordingSession:
             reset = self._call("reset", request)
         else:
             reset = self._call("restore", request | {"state": base64.b64encode(restore.SerializeToString()).decode()})
-        self._stopped = ""  # the robot that answered is running (a restarted one, maybe)
+        self._robot_stopped = ""  # the robot that answered is running (a restarted one, maybe)
         started = time.monotonic()
         self.recorder.start(meta, attachments, since=(self.config.robot, reset["stamp_ns"]))
         result = EpisodeResult(meta.episode_id, seed, "failure", 0, 0.0, None)
@@ -261,7 +292,7 @@ class RecordingSession:
         if event == "discard":
             result.outcome, result.counts = "discarded", self.recorder.discard()
             return result
-        result.outcome = event if event in ("success", "failure") else "failure"
+        result.outcome = {"success": "success", "stopped": "unknown"}.get(event, "failure")
         path, counts = self.recorder.finish(result.outcome, reason=result.reason)
         result.path, result.counts = str(path), counts
         return result
@@ -270,7 +301,10 @@ class RecordingSession:
         """Observation, decision, command, until the operator ends the episode; returns the ending event."""
         answered, step = None, 0
         while step < self.config.max_steps:
-            observation = self._next_observation(reset_stamp, answered, step)
+            observation = None if self.stopped else self._next_observation(reset_stamp, answered, step)
+            if observation is None:
+                result.reason = self._stop.reason  # type: ignore[union-attr]
+                return "stopped"
             answered, stamp = observation.key, observation.stamp
             decision = self.operator.act(observation)
             if decision.teleop is not None:
