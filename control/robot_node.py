@@ -173,6 +173,7 @@ class RobotNode:
         self.halted = False  # the episode reached its bound: no stepping until the next reset
         self.stats = RobotNodeStats()
         self.failure: BaseException | None = None  # what stopped the loop, if it stopped on an error
+        self._serving = True  # until ``run`` returns: requests queued after it would wait for nobody
         self._pending: _Pending | None = None
         self._unlogged: collections.Counter[str] = collections.Counter()  # outcomes no log line has told yet
         self.answer_latency_ns: collections.deque[int] = collections.deque(maxlen=100_000)
@@ -262,6 +263,8 @@ class RobotNode:
                 raise RuntimeError(self.stopped)
             request = _Request(kind, payload)
             with self._wake:
+                if not self._serving:
+                    raise RuntimeError("the robot node stopped: it was asked to stop")
                 self._requests.put(request)
                 self._wake.notify_all()
             if not request.done.wait(timeout=ANSWER_TIMEOUT):
@@ -360,15 +363,19 @@ class RobotNode:
         except BaseException as exc:
             self.stats.last_error = f"{type(exc).__name__}: {exc}"
             self.failure = exc
-            while not self._requests.empty():  # callers waiting on a service hear why instead of timing out
-                request = self._requests.get()
-                request.error = self.stopped
-                request.done.set()
             self._log_counts()
             log = Log(level=Log.ERROR, message=self.stopped, name=ROBOT_STOPPED)  # a recorder closes its episode
             self._publishers.put(f"{self.prefix}/log", builders.stamped(log, self.loop.obs_stamp))
             raise
         finally:
+            # Stopped or dead, nothing serves requests any more: callers waiting on one (a reset at an episode's
+            # boundary) hear why now instead of timing out, and so do those who ask later.
+            with self._wake:
+                self._serving = False
+            while not self._requests.empty():
+                request = self._requests.get()
+                request.error = self.stopped or "the robot node stopped: it was asked to stop"
+                request.done.set()
             self.env.close()  # the renderer, from the thread that made its context
 
     def _loop(self, stop: threading.Event) -> None:

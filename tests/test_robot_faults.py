@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import threading
 import time
 
 import numpy as np
@@ -19,6 +20,7 @@ from roboreel.cli.main import main as reel
 from roboreel.control import panda
 from roboreel.control.controller import JointImpedanceController
 from roboreel.control.loop import RobotLoop
+from roboreel.control.robot_node import RobotNode, RobotNodeConfig
 from roboreel.control.safety import SafetyFilter, SafetyLimits
 from roboreel.recorder.recorder_node import RecorderNode
 from roboreel.recorder.session import RecordingSession, RobotStopped, SessionConfig
@@ -28,7 +30,7 @@ from roboreel.schemas import codec
 from roboreel.schemas import messages as m
 from roboreel.schemas.command import COMMAND_COUNTS, ROBOT_STOPPED, Command
 from roboreel.schemas.operator import Decision
-from roboreel.schemas.transport import Publishers, Subscriber, TransportError, call, encoding_for
+from roboreel.schemas.transport import Publishers, Subscriber, TransportError, call, encoding_for, open_session
 from tests.nodes import live_robot, running_router, wait_until
 
 TASK = "pick_place_cube"
@@ -314,3 +316,24 @@ def test_an_episode_keeps_the_counts_of_what_its_robot_rejected(tmp_path):
     counts = command_counts(result.path)
     assert counts == {"applied": 12, "undecodable": 10, "superseded": 10}, "strays never displace the answers"
     assert robot.stats.commands["undecodable"] == 10 and robot.stats.missed_steps == 0, "lock-step kept"
+
+
+def test_a_request_to_a_stopped_robot_node_is_answered_at_once():
+    """A stop between two episodes (SIGTERM at a reset) must not leave the caller waiting for ANSWER_TIMEOUT."""
+    session = open_session()
+    node = RobotNode(session, RobotNodeConfig(task="pick_place_cube"))
+    stop = threading.Event()
+    thread = threading.Thread(target=node.run, args=(stop,), daemon=True)
+    thread.start()
+    try:
+        assert json.loads(call(session, "panda/service/info", b"{}", timeout=60))["task"] == "pick_place_cube"
+        stop.set()
+        thread.join(10)
+        began = time.monotonic()
+        with pytest.raises(TransportError, match="asked to stop"):
+            call(session, "panda/service/reset", b"{}", timeout=30)
+        assert time.monotonic() - began < 5
+    finally:
+        stop.set()
+        node.close()
+        session.close()
