@@ -7,7 +7,7 @@ from pathlib import Path
 
 import polars as pl
 
-from roboreel.replay.index import scan, where
+from roboreel.replay.index import duplicate_ids, scan, where
 
 from .render import console, human_bytes, print_json, table
 
@@ -36,6 +36,7 @@ def run_ls(args: argparse.Namespace) -> int:
     rows = [
         (
             r["episode_id"],
+            Path(r["path"]).name,
             r["task_id"],
             r["source"],
             r["outcome"],
@@ -49,7 +50,7 @@ def run_ls(args: argparse.Namespace) -> int:
     console.print(
         table(
             f"{args.directory}: {len(frame)} episode file(s)",
-            ["episode", "task", "source", "outcome", "duration (s)", "messages", "size", "status"],
+            ["episode", "file", "task", "source", "outcome", "duration (s)", "messages", "size", "status"],
             rows,
             right=["duration (s)", "messages", "size"],
         )
@@ -57,6 +58,14 @@ def run_ls(args: argparse.Namespace) -> int:
     for r in frame.filter(pl.col("status") != "ok").iter_rows(named=True):
         note = r["error"] or "no roboreel.episode metadata"
         console.print(f"[yellow]{r['status']}[/] {r['path']}: {note}", soft_wrap=True)
+    for episode_id, paths in duplicate_ids(frame).items():
+        for path in paths:
+            others = ", ".join(Path(p).name for p in paths if p != path)
+            console.print(
+                f"[yellow]duplicate[/] {path}: episode id {episode_id!r} is also claimed by {others}; "
+                "keep one, or give the copies ids of their own",
+                soft_wrap=True,
+            )
     if len(frame):
         by_outcome = frame.group_by("outcome").len().sort("outcome")
         summary = ", ".join(f"{o or 'none'}: {n}" for o, n in by_outcome.iter_rows())

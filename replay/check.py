@@ -1,6 +1,7 @@
 """Structural and semantic checks of one episode file (``reel log check``).
 
-Structure: MCAP magic, a summary section, every chunk's CRC, every message decodable
+Structure: MCAP magic, a summary section, every chunk's CRC (each damaged chunk is one
+problem, with its byte range and what it held), the summary's CRC, every message decodable
 with its own schema. Ours: the ``roboreel.episode`` record is present and valid, agrees
 with ``episode/info`` and the file name, and every topic carries the type the topic
 registry gives it. Each problem says where it is and how to fix it.
@@ -8,21 +9,15 @@ registry gives it. Each problem says where it is and how to fix it.
 
 from __future__ import annotations
 
-import struct
-import zlib
 from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
-
-from mcap.opcode import Opcode
 
 from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, EpisodeMetadata, EpisodeMetadataError
 from roboreel.schemas.registry import REGISTRY, TopicRegistry
 
 from .episode_reader import EpisodeReader, EpisodeReadError
-from .salvage import SalvageEnd, iter_salvaged
-
-_FOOTER_RECORD = 1 + 8 + 8 + 8 + 4  # opcode, length, summary start, summary offset start, CRC
+from .salvage import FileDamage, check_file
 
 
 @dataclass(frozen=True)
@@ -37,24 +32,32 @@ class Problem:
 
 
 def check_episode(path: str | Path, *, registry: TopicRegistry = REGISTRY) -> list[Problem]:
-    """Every problem found in ``path``; an empty list means the episode is sound."""
+    """Every problem found in ``path``; an empty list means the episode is sound.
+
+    A damaged chunk is one problem, named by its byte offset: the stages that read messages
+    would only fail again on it, so their errors are not repeated as problems of their own.
+    """
     path = Path(path)
-    problems: list[Problem] = []
     try:
         reader = EpisodeReader(path)
     except (EpisodeReadError, OSError) as exc:
-        return [Problem("error", str(path), str(exc), "the file is not an MCAP episode")]
+        return [_unopenable(path, exc)]
+    with open(path, "rb") as f:
+        damage = check_file(f)
     stages = (
-        ("structure", lambda: _check_structure(path, reader)),
-        ("messages", lambda: _check_messages(reader)),
         ("metadata", lambda: _check_metadata(path, reader)),
         ("topics", lambda: _check_topics(reader, registry)),
     )
+    if not damage.end.bad_chunks:  # every message of a damaged file is read again after recovery
+        stages = (("messages", lambda: _check_messages(reader)), *stages)
+    problems = _check_structure(path, reader, damage)
     with reader:
         for stage, run in stages:
             try:
                 problems += run()
             except Exception as exc:  # a damaged file must produce findings, not a traceback
+                if damage.damaged:
+                    continue  # the damage found above is the cause, and its fix is given there
                 problems.append(
                     Problem(
                         "error",
@@ -66,23 +69,47 @@ def check_episode(path: str | Path, *, registry: TopicRegistry = REGISTRY) -> li
     return problems
 
 
-def _check_structure(path: Path, reader: EpisodeReader) -> list[Problem]:
-    problems = []
-    if not reader.indexed:
+def _unopenable(path: Path, exc: OSError) -> Problem:
+    cause = exc.__cause__ if isinstance(exc.__cause__, OSError) else exc
+    if isinstance(cause, PermissionError):
+        return Problem("error", str(path), "permission denied: you may not read this file", f"chmod a+r {path}")
+    if isinstance(cause, FileNotFoundError):
+        return Problem("error", str(path), "no such file", "check the path")
+    return Problem("error", str(path), str(exc), "the file is not an MCAP episode")
+
+
+def _check_structure(path: Path, reader: EpisodeReader, damage: FileDamage) -> list[Problem]:
+    keep = f"reel log recover {path} -o FIXED.mcap keeps every intact chunk"
+    problems = [
+        Problem(
+            "error",
+            f"bytes {bad.offset}..{bad.offset + bad.length}",
+            f"corrupt chunk, skipped when reading: {bad.why}"
+            + (f"; it held {bad.messages} messages" if bad.messages is not None else ""),
+            keep,
+        )
+        for bad in damage.end.bad_chunks
+    ]
+    end = damage.end
+    if end.cut:
+        problems.append(
+            Problem(
+                "error",
+                f"byte {end.good_bytes}",
+                f"truncated: {end.error}; the last {end.lost_bytes} bytes are an unfinished record",
+                f"reel log recover {path} keeps every whole chunk before the cut",
+            )
+        )
+    elif not end.complete:
+        what = end.error or "no footer: the writer never closed this file (it stopped between two records)"
+        problems.append(Problem("error", f"byte {end.good_bytes}", what, f"reel log recover {path}"))
+    elif not reader.indexed:
         problems.append(
             Problem(
                 "error", str(path), "no summary section: the writer never closed this file", f"reel log recover {path}"
             )
         )
-    end = SalvageEnd(0, 0, False)
-    with open(path, "rb") as f:
-        for _ in iter_salvaged(f, end):
-            pass
-    if not end.complete:
-        problems.append(
-            Problem("error", f"byte {end.good_bytes}", end.error or "data ends early", f"reel log recover {path}")
-        )
-    elif reader.indexed and not _summary_crc_matches(path):
+    if not damage.summary_ok:
         problems.append(
             Problem(
                 "error",
@@ -92,23 +119,6 @@ def _check_structure(path: Path, reader: EpisodeReader) -> list[Problem]:
             )
         )
     return problems
-
-
-def _summary_crc_matches(path: Path) -> bool:
-    """Check the footer's CRC over the summary section (the mcap reader does not)."""
-    with open(path, "rb") as f:
-        f.seek(-(_FOOTER_RECORD + 8), 2)
-        footer_start = f.tell()
-        record = f.read(_FOOTER_RECORD)
-        opcode, _length, summary_start, summary_offset_start, crc = struct.unpack("<BQQQI", record)
-        if opcode != Opcode.FOOTER or crc == 0 or summary_start == 0:
-            return True  # no summary, or written without a CRC: nothing to check
-        f.seek(summary_start)
-        summary = f.read(footer_start - summary_start)
-    computed = zlib.crc32(
-        struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), zlib.crc32(summary)
-    )
-    return computed == crc
 
 
 def _check_messages(reader: EpisodeReader) -> list[Problem]:

@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import bisect
 import io
+import struct
 from collections import OrderedDict, defaultdict
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
@@ -37,6 +39,23 @@ from .salvage import SalvageEnd, iter_salvaged
 
 class EpisodeReadError(RoboreelError, OSError):
     """The file cannot be read as an episode; the message says why and what to do."""
+
+
+def cannot_open(path: Path, exc: OSError) -> str:
+    """Why ``path`` cannot be opened, and what to do: a permission problem is not a damaged file."""
+    if isinstance(exc, PermissionError):
+        return f"permission denied: you may not read {path}; `chmod a+r {path}` (or ask its owner) to read it"
+    if isinstance(exc, FileNotFoundError):
+        return f"{path} does not exist"
+    return f"cannot open {path}: {exc.strerror or exc}"
+
+
+def corrupt(path: Path, exc: Exception) -> str:
+    """The message for data that fails its check while being read."""
+    return (
+        f"{path} is corrupt ({type(exc).__name__}: {exc}); `reel log check {path}` names the damaged chunks, "
+        f"`reel log recover {path} -o FIXED.mcap` keeps the intact ones"
+    )
 
 
 class MissingTopicError(RoboreelError, KeyError):
@@ -77,6 +96,8 @@ class _LinearContent:
 
 
 Decoder = Callable[[bytes], Any]
+#: What reading a damaged chunk raises: a CRC mismatch, a failed decompression, records that do not parse.
+_DAMAGE = (McapError, ValueError, EOFError, RuntimeError, struct.error, zstandard.ZstdError)
 
 
 class EpisodeReader:
@@ -87,10 +108,10 @@ class EpisodeReader:
         try:
             self._file = open(self.path, "rb")  # noqa: SIM115 - lives as long as the reader
         except OSError as exc:
-            raise EpisodeReadError(exc.errno, f"cannot open {self.path}: {exc.strerror}") from exc
+            raise EpisodeReadError(exc.errno, cannot_open(self.path, exc)) from exc
         self._linear: _LinearContent | None = None
         try:
-            self._seeking = SeekingReader(self._file)
+            self._seeking = SeekingReader(self._file, validate_crcs=True)
             self.summary = self._seeking.get_summary() or self._scan_linearly()
         except McapError as exc:
             if "magic" in str(exc).lower() or "Magic" in type(exc).__name__:
@@ -338,10 +359,14 @@ class EpisodeReader:
                     continue
                 yield channel, message
             return
-        for _schema, channel, message in self._seeking.iter_messages(
+        messages = self._seeking.iter_messages(
             topics=list(topics) if topics is not None else None, starting_at=start, ending_before=end
-        ):
-            yield channel, message
+        )
+        try:
+            for _schema, channel, message in messages:
+                yield channel, message
+        except _DAMAGE as exc:  # a damaged chunk
+            raise EpisodeReadError(corrupt(self.path, exc)) from exc
 
     # --- random access ---------------------------------------------------------------------
     def latest_at(self, topic: str, t: int) -> EpisodeMessage | None:
@@ -394,8 +419,11 @@ class EpisodeReader:
         data = self._chunk_cache.get(offset)
         if data is None:
             self._file.seek(offset + 1 + 8)
-            chunk = Chunk.read(ReadDataStream(self._file))
-            stream, _length = get_chunk_data_stream(chunk)
+            try:
+                chunk = Chunk.read(ReadDataStream(self._file))
+                stream, _length = get_chunk_data_stream(chunk, validate_crc=True)
+            except _DAMAGE as exc:
+                raise EpisodeReadError(corrupt(self.path, exc)) from exc
             data = stream.read(chunk.uncompressed_size) if chunk.uncompressed_size else b""
             self._chunk_cache[offset] = data
             while len(self._chunk_cache) > self._chunk_cache_size:

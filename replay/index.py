@@ -3,8 +3,11 @@
 The files are the truth and the index is a cache (ARCHITECTURE.md section 4): ``index.parquet``
 holds, for every file, its size and modification time; a scan re-reads only the files
 that are new or changed and drops those that are gone, so indexing a large dataset
-again is cheap. An unreadable file or a ``.part`` left by a crash becomes a row with a
-``status`` saying so, never an exception that hides the other episodes.
+again is cheap. Indexing a file reads all of it once, checking every chunk's CRC and the
+summary's: a damaged file is ``corrupt`` (and stays so in the cache until it changes), so no
+query over the index selects it unseen. An unreadable file or a ``.part`` left by a crash
+becomes a row with a ``status`` saying so, never an exception that hides the other episodes.
+Two files claiming one episode id are named by ``duplicate_ids``.
 """
 
 from __future__ import annotations
@@ -19,7 +22,8 @@ import polars as pl
 from roboreel.schemas.episode_meta import INFO_TOPIC, OUTCOME_TOPIC, EpisodeMetadata
 from roboreel.schemas.errors import RoboreelError
 
-from .episode_reader import EpisodeReader
+from .episode_reader import EpisodeReader, cannot_open
+from .salvage import check_file
 
 
 class DatasetIndexError(RoboreelError, ValueError):
@@ -27,7 +31,7 @@ class DatasetIndexError(RoboreelError, ValueError):
 
 
 INDEX_FILE = "index.parquet"
-INDEX_VERSION = 1
+INDEX_VERSION = 2  # 2: chunk CRCs are checked (a cache of version 1 may call a corrupt file ok)
 _EPISODE_TOPICS = (INFO_TOPIC, OUTCOME_TOPIC)
 
 TOPIC_STRUCT = pl.Struct({"topic": pl.String, "type": pl.String, "count": pl.Int64})
@@ -44,7 +48,7 @@ SCHEMA = {
     "duration_s": pl.Float64,
     "messages": pl.Int64,
     "topics": pl.List(TOPIC_STRUCT),
-    "status": pl.String,  # ok | incomplete | foreign | unreadable
+    "status": pl.String,  # ok | corrupt | incomplete | foreign | unreadable
     "error": pl.String,
     "size_bytes": pl.Int64,
     "mtime_ns": pl.Int64,
@@ -75,6 +79,15 @@ def describe_file(path: Path) -> dict:
         messages=0,
         error="",
     )
+    if stat.st_size == 0:
+        row.update(status="unreadable", error="empty file (0 bytes): nothing was ever written to it; delete it")
+        return row
+    try:
+        with open(path, "rb") as f:
+            damage = check_file(f)
+    except OSError as exc:
+        row.update(status="unreadable", error=cannot_open(path, exc))
+        return row
     try:
         with EpisodeReader(path) as reader:
             topics = reader.topics()
@@ -87,15 +100,27 @@ def describe_file(path: Path) -> dict:
                 messages=sum(t.count for t in topics),
                 duration_s=(end - start) / 1e9,
             )
-            if not reader.indexed:
-                row.update(status="incomplete", error=f"not closed; run `reel log recover {path}`")
+            if damage.end.bad_chunks or not damage.summary_ok:
+                row.update(status="corrupt", error=f"{damage.describe()}; run `reel log check {path}`")
+            elif not reader.indexed or not damage.end.complete:
+                why = damage.end.error or "no footer: the writer never closed it"
+                row.update(status="incomplete", error=f"not closed ({why}); run `reel log recover {path}`")
             else:
                 row["status"] = "ok" if meta is not None else "foreign"
             if meta is not None:
                 row.update({name: getattr(meta, name) for name in _METADATA_COLUMNS})
+    except RoboreelError as exc:
+        row.update(status="unreadable", error=str(exc))
     except Exception as exc:
         row.update(status="unreadable", error=f"{type(exc).__name__}: {exc}")
     return row
+
+
+def duplicate_ids(frame: pl.DataFrame) -> dict[str, list[str]]:
+    """Episode ids that more than one closed episode file (ok or corrupt) claims, with those files' paths."""
+    closed = frame.filter(pl.col("status").is_in(["ok", "corrupt"]) & pl.col("episode_id").is_not_null())
+    groups = closed.group_by("episode_id").agg(pl.col("path").sort()).filter(pl.col("path").list.len() > 1)
+    return dict(sorted(zip(groups["episode_id"], groups["path"].to_list(), strict=True)))
 
 
 def _load_cache(cache: Path) -> pl.DataFrame | None:

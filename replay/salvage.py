@@ -1,44 +1,83 @@
-"""Reading MCAP records from a file that may end anywhere.
+"""Reading MCAP records from a file that may be cut short or damaged anywhere.
 
 A recorder killed mid-episode leaves a ``.part`` file with no summary or footer, and
-possibly a last record cut in half. mcap's StreamReader reads such a file record by
-record until it runs out; this module adds the two things the callers need on top:
-where the readable part ends and why, so the reader, the recovery and the checker
-all treat a damaged file the same way.
+possibly a last record cut in half; a bad disk or a bad copy flips bytes inside a chunk.
+mcap's StreamReader reads a file record by record; this module adds what the callers need
+on top, so the reader, the recovery, the checker and the index all treat damage the same way:
+
+- a chunk whose CRC (or decompression) fails is skipped whole, named with its byte offset
+  and, from the message indexes written after it, the exact number of messages it held;
+  reading goes on with the next record, so one bad chunk costs exactly that chunk;
+- a record whose framing is broken (a flipped length) is skipped up to the next record that
+  reads whole and checks out (a chunk whose CRC matches, or one of the records that close
+  an episode), found by scanning forward: the one place where bytes are read by hand,
+  because no reader can go past damage it cannot frame;
+- where the readable part ends, and whether the file ends inside a record (cut) or after
+  a whole one (the writer never wrote its footer).
 """
 
 from __future__ import annotations
 
+import mmap
+import re
+import struct
+import zlib
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import BinaryIO
 
 from mcap.exceptions import EndOfFile
-from mcap.records import Chunk, DataEnd, Footer, McapRecord
+from mcap.opcode import Opcode
+from mcap.records import Chunk, DataEnd, Footer, McapRecord, MessageIndex
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 _MAGIC = b"\x89MCAP0\r\n"
+_FOOTER_RECORD = 1 + 8 + 8 + 8 + 4  # opcode, length, summary start, summary offset start, CRC
+#: Records a forward scan may resume at: those that carry a CRC, or that close an episode.
+_RESUME_AT_PATTERN = re.compile(b"[" + bytes([Opcode.CHUNK, Opcode.ATTACHMENT, Opcode.METADATA, Opcode.DATA_END]) + b"]")
+
+
+@dataclass(frozen=True)
+class BadChunk:
+    """A run of bytes that was skipped: one chunk that fails its check, or damage up to the next good record."""
+
+    offset: int  # where the skipped bytes start
+    length: int
+    why: str
+    messages: int | None  # exactly how many messages it held, when its message indexes say; None if unknown
+
+    def describe(self) -> str:
+        held = f"{self.messages} messages" if self.messages is not None else "an unknown number of messages"
+        return f"bytes {self.offset}..{self.offset + self.length} ({held}): {self.why}"
 
 
 @dataclass
 class SalvageEnd:
-    """Where and why reading stopped."""
+    """Where and why reading stopped, and what was skipped on the way."""
 
-    good_bytes: int  # bytes from the start of the file that were read as whole records
+    good_bytes: int  # bytes from the start of the file up to the end of the last record read
     total_bytes: int
-    complete: bool  # a footer was reached: nothing is missing
-    error: str = ""
+    complete: bool  # the data section's end (or the footer) was reached: nothing is missing at the end
+    error: str = ""  # why reading stopped early ("" when it did not)
+    bad_chunks: list[BadChunk] = field(default_factory=list)
+    cut: bool = False  # the file ends inside a record
 
     @property
     def lost_bytes(self) -> int:
+        """Bytes after the last readable record."""
         return self.total_bytes - self.good_bytes
+
+    @property
+    def damaged(self) -> bool:
+        return bool(self.bad_chunks) or not self.complete
 
 
 def iter_salvaged(file: BinaryIO, end: SalvageEnd) -> Iterator[tuple[McapRecord, Chunk | None]]:
     """Yield ``(record, chunk it came from or None)`` for every readable data-section record.
 
-    ``end`` is filled in as reading stops. Chunks are checked against their CRC before
-    any of their records is yielded, so a chunk is either kept whole or not at all.
+    ``end`` is filled in as reading goes. Chunks are checked against their CRC before any of
+    their records is yielded, so a chunk is either kept whole or skipped whole; message
+    index records are consumed here (they count what a skipped chunk held).
     """
     file.seek(0, 2)
     end.total_bytes = file.tell()
@@ -48,25 +87,163 @@ def iter_salvaged(file: BinaryIO, end: SalvageEnd) -> Iterator[tuple[McapRecord,
         return
     end.good_bytes = len(_MAGIC)
     records = StreamReader(file, skip_magic=True, emit_chunks=True).records
+    skipped: BadChunk | None = None  # the last bad chunk, whose message indexes may follow
     while True:
+        start = end.good_bytes
         try:
             record = next(records)
-            inner = breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) else None
         except StopIteration:
             end.complete = True
             return
         except EndOfFile:
-            end.error = f"the file ends inside a record after byte {end.good_bytes} (cut while writing)"
-            return
-        except Exception as exc:  # any parse failure marks the end of the readable data
-            end.error = f"unreadable record after byte {end.good_bytes}: {type(exc).__name__}: {exc}".rstrip(": ")
-            return
-        end.good_bytes = file.tell()
-        if inner is None:
-            if isinstance(record, (DataEnd, Footer)):  # the summary after it repeats the data's index
-                end.complete = True
+            resume = _resume_offset(file, start)
+            if resume is None:
+                end.cut = True
+                end.error = f"the file ends inside a record after byte {start} (cut while writing)"
                 return
-            yield record, None
-        else:
+            records, skipped = _skip_to(file, resume, start, end, "a record cut short"), None
+            continue
+        except Exception as exc:  # the record's framing is damaged: look for the next good record
+            resume = _resume_offset(file, start)
+            why = f"unreadable record: {type(exc).__name__}: {exc}".rstrip(": ")
+            if resume is None:
+                end.error = f"{why} after byte {start}, and no readable record after it"
+                return
+            records, skipped = _skip_to(file, resume, start, end, why), None
+            continue
+        end.good_bytes = file.tell()
+        if isinstance(record, MessageIndex):
+            if skipped is not None:  # the bad chunk's own index: what it held
+                skipped = _count(end, skipped, len(record.records))
+            continue
+        skipped = None
+        if isinstance(record, Chunk):
+            try:
+                inner = breakup_chunk(record, validate_crc=True)
+            except Exception as exc:
+                skipped = BadChunk(start, end.good_bytes - start, _chunk_failure(exc), None)
+                end.bad_chunks.append(skipped)
+                continue
             for item in inner:
                 yield item, record
+        elif isinstance(record, (DataEnd, Footer)):  # the summary after it repeats the data's index
+            end.complete = True
+            return
+        else:
+            yield record, None
+
+
+def _chunk_failure(exc: Exception) -> str:
+    if "crc" in str(exc).lower():
+        return "damaged bytes: the chunk's CRC does not match"
+    return f"damaged bytes: the chunk does not decompress ({type(exc).__name__}: {exc})"
+
+
+def _count(end: SalvageEnd, chunk: BadChunk, more: int) -> BadChunk:
+    counted = BadChunk(chunk.offset, chunk.length, chunk.why, (chunk.messages or 0) + more)
+    end.bad_chunks[-1] = counted
+    return counted
+
+
+def _skip_to(file: BinaryIO, resume: int, start: int, end: SalvageEnd, why: str) -> Iterator[McapRecord]:
+    end.bad_chunks.append(BadChunk(start, resume - start, why, None))
+    end.good_bytes = resume
+    file.seek(resume)
+    return StreamReader(file, skip_magic=True, emit_chunks=True).records
+
+
+def _resume_offset(file: BinaryIO, damaged_at: int) -> int | None:
+    """The offset of the first record after ``damaged_at`` that reads whole and checks out, or None."""
+    size = file.seek(0, 2)
+    if size <= damaged_at + 1:
+        return None
+    with mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ) as data:
+        for candidate in _RESUME_AT_PATTERN.finditer(data, damaged_at + 1, size - 9):  # type: ignore[call-overload]
+            if _record_checks_out(data, candidate.start(), size):
+                return candidate.start()
+    return None
+
+
+def _record_checks_out(data: mmap.mmap, at: int, size: int) -> bool:
+    """Whether a record starting at ``at`` parses whole (chunks: its CRC matches) and is followed by a record
+    header that fits in the file."""
+    length = struct.unpack_from("<Q", data, at + 1)[0]
+    after = at + 9 + length
+    if after + 9 > size or length > 1 << 34:
+        return False
+    if after < size - 8 and (data[after] == 0 or struct.unpack_from("<Q", data, after + 1)[0] > size - after):
+        return False
+    file = _View(data, at)
+    try:
+        record = next(StreamReader(file, skip_magic=True, emit_chunks=True).records)  # type: ignore[arg-type]
+        if file.tell() != after:
+            return False
+        if isinstance(record, Chunk):
+            breakup_chunk(record, validate_crc=True)
+        return True
+    except Exception:
+        return False
+
+
+class _View:
+    """A read-only file over an mmap from an offset, for trying a record at a candidate position."""
+
+    def __init__(self, data: mmap.mmap, start: int) -> None:
+        self._data, self._pos = data, start
+
+    def read(self, n: int = -1) -> bytes:
+        stop = len(self._data) if n < 0 else min(len(self._data), self._pos + n)
+        out = self._data[self._pos : stop]
+        self._pos = stop
+        return out
+
+    def tell(self) -> int:
+        return self._pos
+
+
+def summary_crc_matches(file: BinaryIO) -> bool:
+    """Whether the footer's CRC over the summary section holds (the mcap reader does not check it); True when the
+    file has no summary or was written without the CRC."""
+    size = file.seek(0, 2)
+    if size < _FOOTER_RECORD + 8 + len(_MAGIC):
+        return True
+    file.seek(-(_FOOTER_RECORD + 8), 2)
+    footer_start = file.tell()
+    opcode, _length, summary_start, summary_offset_start, crc = struct.unpack("<BQQQI", file.read(_FOOTER_RECORD))
+    if opcode != Opcode.FOOTER or crc == 0 or summary_start == 0 or summary_start > footer_start:
+        return True
+    file.seek(summary_start)
+    summary = file.read(footer_start - summary_start)
+    computed = zlib.crc32(
+        struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), zlib.crc32(summary)
+    )
+    return computed == crc
+
+
+@dataclass(frozen=True)
+class FileDamage:
+    """What one read of a whole file found: the data section's damage and whether the summary is intact."""
+
+    end: SalvageEnd
+    summary_ok: bool
+
+    @property
+    def damaged(self) -> bool:
+        return self.end.damaged or not self.summary_ok
+
+    def describe(self) -> str:
+        """One sentence: what is wrong, most serious first."""
+        parts = [f"corrupt chunk at {bad.describe()}" for bad in self.end.bad_chunks]
+        if not self.end.complete:
+            parts.append(self.end.error or "no footer: the writer never closed it")
+        if not self.summary_ok:
+            parts.append("the summary section fails its CRC (the index of the file is damaged)")
+        return "; ".join(parts)
+
+
+def check_file(file: BinaryIO) -> FileDamage:
+    """Read every record of ``file``, checking every chunk's CRC and the summary's."""
+    end = SalvageEnd(0, 0, False)
+    for _ in iter_salvaged(file, end):
+        pass
+    return FileDamage(end, summary_crc_matches(file))

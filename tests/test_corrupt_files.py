@@ -1,0 +1,229 @@
+"""Corrupt, truncated, foreign and duplicate files are named, never hidden (issue 14, faults 3 to 5).
+
+Every test here damages real episodes the way a bad disk or a bad copy does: eight bytes flipped
+inside one chunk (its CRC no longer matches), a file cut short, a zero-byte file, a file that is not
+an MCAP at all, and two files with the same episode id.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.records import Chunk
+from mcap.stream_reader import StreamReader
+
+from roboreel.cli.main import main as reel
+from roboreel.learn.data.align import DatasetError, align_episode
+from roboreel.learn.data.dataset import build_datasets
+from roboreel.learn.data.spec import DatasetSpec
+from roboreel.recorder.episode_writer import EpisodeWriter
+from roboreel.replay import index
+from roboreel.replay.check import check_episode
+from roboreel.replay.episode_reader import EpisodeReader, EpisodeReadError
+from roboreel.schemas import builders
+from roboreel.schemas.command import Command
+from roboreel.schemas.episode_meta import EpisodeMetadata
+from roboreel.schemas.messages import JointStates, PoseInFrame
+from tests.conftest import T0
+
+MS = 1_000_000
+STEPS = 40  # control steps of an episode (20 Hz), joint states at 100 Hz
+SPEC = dict(obs_keys=("joint_pos", "ee_pos"), where="", val_fraction=0.0)
+
+
+def write_episode(directory: Path, stem: str, episode_id: str | None = None) -> Path:
+    """A small closed episode in many chunks (4 KiB each), so that one can be damaged in the middle."""
+    meta = EpisodeMetadata(episode_id=episode_id or stem, task_id="known", robot="panda")
+    writer = EpisodeWriter(directory, meta, chunk_size=4096)
+    arm = [f"panda_joint{i}" for i in range(1, 8)]
+    for i in range(STEPS * 5):
+        stamp = T0 + i * 10 * MS
+        joints = JointStates()
+        for name in arm:
+            joints.joints.add(name=name, position=float(i))
+        writer.write("panda/joint_states", builders.stamped(joints, stamp), log_time=stamp)
+        if i % 5 == 0:
+            pose = PoseInFrame(frame_id="panda_link0")
+            pose.pose.position.x, pose.pose.orientation.w = float(i), 1.0
+            writer.write("panda/ee_pose", builders.stamped(pose, stamp), log_time=stamp)
+            action = Command("ee_delta", np.array([i, 0, 0, 0, 0, 0.0]), 1.0).to_action(
+                stamp=stamp + MS, obs_stamp=stamp, source="test"
+            )
+            writer.write("panda/action", action, log_time=stamp + MS)
+    path = writer.close("success")
+    if path.name != f"{stem}.mcap":
+        path = path.rename(directory / f"{stem}.mcap")
+    return path
+
+
+def chunk_offsets(path: Path) -> list[tuple[int, int]]:
+    """(start, end) byte offsets of every chunk record, in file order."""
+    spans = []
+    with open(path, "rb") as f:
+        f.seek(8)
+        start = 8
+        for record in StreamReader(f, skip_magic=True, emit_chunks=True).records:
+            if isinstance(record, Chunk):
+                spans.append((start, f.tell()))
+            start = f.tell()
+    return spans
+
+
+def flip(path: Path, at: int, n: int = 8) -> None:
+    data = bytearray(path.read_bytes())
+    for i in range(at, at + n):
+        data[i] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+def corrupt_middle_chunk(path: Path) -> tuple[int, int]:
+    """Flip 8 bytes inside the compressed data of the middle chunk; its (start, end)."""
+    spans = chunk_offsets(path)
+    start, end = spans[len(spans) // 2]
+    flip(path, end - (end - start) // 3)
+    return start, end
+
+
+@pytest.fixture
+def episodes(tmp_path) -> Path:
+    directory = tmp_path / "episodes"
+    directory.mkdir()
+    for i in range(3):
+        write_episode(directory, f"ep{i}")
+    return directory
+
+
+# --- fault 3: a corrupt episode passes the dataset tools ------------------------------------------
+
+
+def test_ls_marks_a_file_with_a_bad_chunk_corrupt_and_caches_it(episodes, monkeypatch, capsys):
+    assert len(chunk_offsets(episodes / "ep1.mcap")) >= 5
+    start, _end = corrupt_middle_chunk(episodes / "ep1.mcap")
+    frame = index.scan(episodes)
+    row = frame.filter(frame["episode_id"] == "ep1").row(0, named=True)
+    assert row["status"] == "corrupt"
+    assert f"bytes {start}.." in row["error"] and "reel log check" in row["error"]
+    assert set(frame.filter(frame["episode_id"] != "ep1")["status"]) == {"ok"}
+    described = []
+    real = index.describe_file
+    monkeypatch.setattr(index, "describe_file", lambda p: described.append(p) or real(p))
+    assert index.scan(episodes)["status"].to_list() == ["ok", "corrupt", "ok"]
+    assert described == [], "the CRC verdict is cached by size and mtime"
+    assert reel(["ls", str(episodes), "--where", "outcome = 'success'"]) == 0
+    out = capsys.readouterr().out
+    assert "corrupt" in out and "ep1.mcap" in out
+
+
+def test_reading_a_corrupt_chunk_is_an_error_naming_the_file(episodes):
+    path = episodes / "ep1.mcap"
+    corrupt_middle_chunk(path)
+    with pytest.raises(EpisodeReadError, match=r"ep1\.mcap.*reel log check"):
+        align_episode(path, DatasetSpec(str(episodes), **SPEC))
+
+
+def test_dataset_refuses_corrupt_files_and_skip_corrupt_builds_from_the_rest(episodes, tmp_path, caplog):
+    corrupt_middle_chunk(episodes / "ep1.mcap")
+    with pytest.raises(DatasetError, match=r"ep1\.mcap.*reel log check .*ep1\.mcap.*--skip-corrupt"):
+        build_datasets(DatasetSpec(str(episodes), **SPEC), tmp_path / "cache")
+    with caplog.at_level(logging.WARNING):
+        train, _val, _stats = build_datasets(DatasetSpec(str(episodes), skip_corrupt=True, **SPEC), tmp_path / "cache")
+    assert len(train.episodes) == 2
+    skipped = [r.getMessage() for r in caplog.records if "ep1.mcap" in r.getMessage()]
+    assert len(skipped) == 1 and "skipped" in skipped[0] and "corrupt" in skipped[0]
+
+
+def test_reel_train_takes_skip_corrupt(episodes):
+    from roboreel.cli.train_cmd import add_parser
+
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    add_parser(parser.add_subparsers())
+    args = parser.parse_args(["train", "--config", "c.yaml", "--skip-corrupt"])
+    assert args.skip_corrupt
+
+
+def test_view_shows_what_is_readable_names_the_bad_chunk_and_exits_1(episodes, tmp_path, capsys):
+    path = episodes / "ep1.mcap"
+    start, _end = corrupt_middle_chunk(path)
+    out = tmp_path / "ep1.rrd"
+    assert reel(["view", str(path), "-o", str(out)]) == 1
+    printed = capsys.readouterr().out
+    assert f"bytes {start}.." in " ".join(printed.split()), printed
+    assert out.exists() and out.stat().st_size > 0
+
+
+def test_a_failing_view_leaves_no_output_file(tmp_path, capsys):
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"this is not an mcap file")
+    out = tmp_path / "junk.rrd"
+    assert reel(["view", str(junk), "-o", str(out)]) == 2
+    assert "not an MCAP file" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_duplicate_episode_ids_are_flagged_by_ls_and_refused_by_the_dataset(episodes, tmp_path, capsys):
+    write_episode(episodes, "copy-a", episode_id="ep0")
+    write_episode(episodes, "copy-b", episode_id="ep0")
+    assert reel(["ls", str(episodes)]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    for name in ("ep0.mcap", "copy-a.mcap", "copy-b.mcap"):
+        assert name in out
+    assert out.count("duplicate") >= 3
+    with pytest.raises(DatasetError, match=r"ep0.*copy-a\.mcap.*copy-b\.mcap.*ep0\.mcap|ep0.*ep0\.mcap.*copy"):
+        build_datasets(DatasetSpec(str(episodes), **SPEC), tmp_path / "cache")
+
+
+# --- fault 5: hints say what happened ------------------------------------------------------------
+
+
+def test_a_crc_failure_is_one_row_not_a_row_per_topic(episodes):
+    path = episodes / "ep1.mcap"
+    start, _end = corrupt_middle_chunk(path)
+    problems = [p for p in check_episode(path) if p.severity == "error"]
+    assert len(problems) == 1, problems
+    assert "damaged bytes" in problems[0].what and f"bytes {start}.." in problems[0].where
+    assert "reel log recover" in problems[0].fix
+    assert not any("writer and the schema" in p.fix for p in check_episode(path))
+
+
+def test_a_truncated_file_says_it_was_cut(episodes):
+    path = episodes / "ep1.mcap"
+    data = path.read_bytes()
+    cut = episodes / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    problems = [p for p in check_episode(cut) if p.severity == "error"]
+    assert any("cut" in p.what or "ends inside" in p.what for p in problems), problems
+    assert not any("CRC" in p.what for p in problems)
+    assert all("recover" in p.fix for p in problems)
+
+
+def _without_read_permission(command: list[str]) -> list[str]:
+    """``command`` run without the right to read others' files: as root, dropping the capabilities that bypass
+    file modes (a real EACCES, as a user who may not read the dataset gets)."""
+    if os.geteuid() != 0:
+        return command
+    caps = "-dac_override,-dac_read_search"
+    return ["setpriv", f"--inh-caps={caps}", f"--bounding-set={caps}", *command]
+
+
+@pytest.mark.skipif(shutil.which("setpriv") is None and os.geteuid() == 0, reason="needs setpriv to drop root's rights")
+def test_permission_denied_is_not_called_a_non_mcap_file(episodes):
+    path = episodes / "ep1.mcap"
+    path.chmod(0o000)
+    result = subprocess.run(
+        _without_read_permission([sys.executable, "-m", "roboreel.cli.main", "log", "check", str(path)]),
+        capture_output=True,
+        text=True,
+    )
+    text = " ".join((result.stdout + result.stderr).split())
+    assert result.returncode == 1, text
+    assert "permission denied" in text.lower() and "not an MCAP" not in text
+    assert "chmod" in text
