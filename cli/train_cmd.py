@@ -32,6 +32,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     cmd.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                      help="override a setting, e.g. algo=bc or data.history=5 (repeatable)")  # fmt: skip
     cmd.add_argument("--resume", action="store_true", help="continue the run in `out` from its latest checkpoint")
+    cmd.add_argument("--skip-corrupt", action="store_true", help="build the dataset from the rest when some episode "
+                     "files are corrupt or unreadable (each skipped file is named); same as --set data.skip_corrupt=true")  # fmt: skip
     live = cmd.add_mutually_exclusive_group()
     live.add_argument("--spawn", action="store_true", help="show the curves live in a rerun viewer on this machine")
     live.add_argument("--serve", action="store_true", help="show the curves live in a web viewer on 127.0.0.1 "
@@ -40,7 +42,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_train(args: argparse.Namespace) -> int:
-    config = TrainConfig.load(args.config, args.overrides)
+    config = TrainConfig.load(args.config, args.overrides + ["data.skip_corrupt=true"] * args.skip_corrupt)
     if int(os.environ.get("RANK", "0")) != 0:  # a torchrun replica: process 0 reports
         train(config, resume=args.resume)
         return 0

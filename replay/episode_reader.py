@@ -27,6 +27,7 @@ from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, ChunkIndex, Message, MessageIndex, Metadata, Schema
 from mcap.stream_reader import get_chunk_data_stream
 from mcap.summary import Summary
+from google.protobuf.message import DecodeError
 from mcap_protobuf.decoder import DecoderFactory
 
 from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, OUTCOME_TOPIC, EpisodeMetadata
@@ -343,7 +344,13 @@ class EpisodeReader:
         selected = set(self._select(topics))
         decoders = self._decoders
         for channel, message in self._iter_records(selected, start, end):
-            decoded = decoders[channel.id](message.data)  # type: ignore[misc]
+            try:
+                decoded = decoders[channel.id](message.data)  # type: ignore[misc]
+            except DecodeError as exc:
+                raise EpisodeReadError(
+                    f"{self.path}: a {channel.topic} message (log_time {message.log_time}) does not decode as "
+                    f"{self.type_name(channel.topic)} ({exc}); `reel log check {self.path}` finds every such message"
+                ) from exc
             yield EpisodeMessage(channel.topic, message.log_time, message.publish_time, decoded)
 
     def _iter_records(

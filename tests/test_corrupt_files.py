@@ -41,7 +41,9 @@ SPEC = dict(obs_keys=("joint_pos", "ee_pos"), where="", val_fraction=0.0)
 def write_episode(directory: Path, stem: str, episode_id: str | None = None) -> Path:
     """A small closed episode in many chunks (4 KiB each), so that one can be damaged in the middle."""
     meta = EpisodeMetadata(episode_id=episode_id or stem, task_id="known", robot="panda")
-    writer = EpisodeWriter(directory, meta, chunk_size=4096)
+    staging = directory / f".{stem}"  # a copy under another name: written aside, then moved in
+    staging.mkdir()
+    writer = EpisodeWriter(staging, meta, chunk_size=4096)
     arm = [f"panda_joint{i}" for i in range(1, 8)]
     for i in range(STEPS * 5):
         stamp = T0 + i * 10 * MS
@@ -57,9 +59,8 @@ def write_episode(directory: Path, stem: str, episode_id: str | None = None) -> 
                 stamp=stamp + MS, obs_stamp=stamp, source="test"
             )
             writer.write("panda/action", action, log_time=stamp + MS)
-    path = writer.close("success")
-    if path.name != f"{stem}.mcap":
-        path = path.rename(directory / f"{stem}.mcap")
+    path = writer.close("success").rename(directory / f"{stem}.mcap")
+    staging.rmdir()
     return path
 
 
@@ -132,6 +133,7 @@ def test_dataset_refuses_corrupt_files_and_skip_corrupt_builds_from_the_rest(epi
     corrupt_middle_chunk(episodes / "ep1.mcap")
     with pytest.raises(DatasetError, match=r"ep1\.mcap.*reel log check .*ep1\.mcap.*--skip-corrupt"):
         build_datasets(DatasetSpec(str(episodes), **SPEC), tmp_path / "cache")
+    caplog.clear()
     with caplog.at_level(logging.WARNING):
         train, _val, _stats = build_datasets(DatasetSpec(str(episodes), skip_corrupt=True, **SPEC), tmp_path / "cache")
     assert len(train.episodes) == 2

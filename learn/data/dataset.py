@@ -13,6 +13,7 @@ actions are standardised by statistics of the training episodes, kept with the c
 from __future__ import annotations
 
 import json
+import logging
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,12 +23,14 @@ import polars as pl
 import torch
 from torch.utils.data import Dataset
 
-from roboreel.replay.index import scan
+from roboreel.replay.index import duplicate_ids, scan
 
 from .align import DatasetError
 from .cache import EpisodeCache
 from .language import TextEncoder
 from .spec import DatasetSpec
+
+log = logging.getLogger(__name__)
 
 #: Standard deviations below this are treated as this (a constant dimension is not blown up).
 STD_FLOOR = 1e-6
@@ -191,23 +194,67 @@ class FrameFile:
 
 def episode_index(spec: DatasetSpec) -> pl.DataFrame:
     """The index rows (``reel ls`` columns) of the closed, readable episodes of the spec's directories that its
-    ``where`` selects."""
-    tables = []
+    ``where`` selects.
+
+    Files are named, never hidden: each file that is not used says why in one warning line (a ``.part``
+    still being written, a foreign MCAP), and a corrupt or unreadable file, or two files claiming one episode
+    id, refuse the dataset with the files named (``skip_corrupt`` builds from the rest of a dataset with
+    corrupt files, saying what it skipped; duplicates are always refused: which copy is right is not ours to
+    guess).
+    """
+    tables, refused = [], []
     for directory in spec.directories:
         if not directory.is_dir():
             raise DatasetError(f"dataset directory {directory} does not exist")
-        index = scan(directory).filter(pl.col("status") == "ok")
-        if spec.where:
-            try:
-                index = index.sql(f"SELECT * FROM self WHERE {spec.where}")
-            except Exception as exc:  # polars names the column or the syntax
-                raise DatasetError(f"where {spec.where!r} does not apply to the index of {directory}: {exc}") from exc
-        tables.append(index)
+        index = scan(directory)
+        selected = _where(index, spec.where, directory)
+        bad = pl.concat([index.filter(pl.col("status") == "unreadable"), selected.filter(pl.col("status") == "corrupt")])
+        for row in bad.iter_rows(named=True):
+            line = f"{row['path']} is {row['status']}: {row['error']}"
+            if "reel log check" not in line:
+                line += f"; check it with `reel log check {row['path']}`"
+            if spec.skip_corrupt:
+                log.warning("skipped %s", line)
+            else:
+                refused.append(line)
+        for row in _not_episodes(index).iter_rows(named=True):
+            log.warning("not used: %s: %s (%s)", row["path"], row["status"], row["error"] or "no roboreel metadata")
+        tables.append(selected.filter(pl.col("status") == "ok"))
     index = pl.concat(tables)
+    for episode_id, paths in duplicate_ids(index).items():
+        refused.append(f"episode id {episode_id!r} is claimed by {len(paths)} files: {', '.join(paths)}; keep one")
+    if refused:
+        for line in refused:
+            log.warning("refused: %s", line)
+        shown = " ".join(str(d) for d in spec.directories)
+        hint = "" if spec.skip_corrupt else "; --skip-corrupt (data.skip_corrupt=true) builds from the rest"
+        raise DatasetError(f"cannot build a dataset from {shown}: " + "; ".join(refused) + hint)
     if index.is_empty():
         shown = " ".join(str(d) for d in spec.directories)
         raise DatasetError(f"no episode of {shown} matches {spec.where!r} (see `reel ls {shown}`)")
     return index
+
+
+def _where(index: pl.DataFrame, condition: str, directory: Path) -> pl.DataFrame:
+    if not condition:
+        return index
+    try:
+        return index.sql(f"SELECT * FROM self WHERE {condition}")
+    except Exception as exc:  # polars names the column or the syntax
+        raise DatasetError(f"where {condition!r} does not apply to the index of {directory}: {exc}") from exc
+
+
+def _not_episodes(index: pl.DataFrame) -> pl.DataFrame:
+    """Files that are not closed episodes (a ``.part``, a cut file, a foreign MCAP), less the sidecar files of an
+    episode (``<episode>.<what>.mcap``), which are annotations, not strays."""
+    names = set(index["path"].map_elements(lambda p: Path(p).name, return_dtype=pl.String))
+
+    def sidecar(path: str) -> bool:
+        parts = Path(path).name.split(".")
+        return len(parts) > 2 and f"{parts[0]}.mcap" in names
+
+    strays = index.filter(pl.col("status").is_in(["incomplete", "foreign"]))
+    return strays.filter(~pl.col("path").map_elements(sidecar, return_dtype=pl.Boolean))
 
 
 def episode_paths(spec: DatasetSpec) -> list[Path]:

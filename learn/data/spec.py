@@ -4,6 +4,8 @@ A typed dataclass, loadable from YAML (the ``data:`` section of a training confi
 overridable key by key, so a run names its data exactly and the cache knows what to decode.
 ``episodes`` is one directory or a list of them: a multi-task dataset may be one folder
 holding episodes of several tasks or one folder per task (``where`` selects in each).
+A dataset holding a corrupt or unreadable file is refused unless ``skip_corrupt`` says to build
+from the rest (``learn.data.dataset.episode_index``).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ class DatasetSpec:
     control_hz: float = bounded(20.0, gt=0)
     val_fraction: float = bounded(0.1, ge=0, lt=1)
     seed: int = 0
+    skip_corrupt: bool = False  # build from the rest of a dataset holding corrupt or unreadable files (`--skip-corrupt`)
     extra: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
