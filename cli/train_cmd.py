@@ -32,8 +32,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     cmd.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                      help="override a setting, e.g. algo=bc or data.history=5 (repeatable)")  # fmt: skip
     cmd.add_argument("--resume", action="store_true", help="continue the run in `out` from its latest checkpoint")
-    cmd.add_argument("--skip-corrupt", action="store_true", help="build the dataset from the rest when some episode "
-                     "files are corrupt or unreadable (each skipped file is named); same as --set data.skip_corrupt=true")  # fmt: skip
+    cmd.add_argument("--skip-corrupt", action="store_true", help="build the dataset from the rest when some "
+                     "episode files are corrupt or unreadable, naming each (--set data.skip_corrupt=true)")  # fmt: skip
     live = cmd.add_mutually_exclusive_group()
     live.add_argument("--spawn", action="store_true", help="show the curves live in a rerun viewer on this machine")
     live.add_argument("--serve", action="store_true", help="show the curves live in a web viewer on 127.0.0.1 "

@@ -21,13 +21,13 @@ from pathlib import Path
 from typing import Any
 
 import zstandard
+from google.protobuf.message import DecodeError
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, ChunkIndex, Message, MessageIndex, Metadata, Schema
 from mcap.stream_reader import get_chunk_data_stream
 from mcap.summary import Summary
-from google.protobuf.message import DecodeError
 from mcap_protobuf.decoder import DecoderFactory
 
 from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, OUTCOME_TOPIC, EpisodeMetadata

@@ -34,7 +34,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 _MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_RECORD = 1 + 8 + 8 + 8 + 4  # opcode, length, summary start, summary offset start, CRC
 #: Records a forward scan may resume at: those that carry a CRC, or that close an episode.
-_RESUME_AT_PATTERN = re.compile(b"[" + bytes([Opcode.CHUNK, Opcode.ATTACHMENT, Opcode.METADATA, Opcode.DATA_END]) + b"]")
+_RESUME_AT_PATTERN = re.compile(b"[%b]" % bytes([Opcode.CHUNK, Opcode.ATTACHMENT, Opcode.METADATA, Opcode.DATA_END]))
 
 
 @dataclass(frozen=True)

@@ -26,13 +26,14 @@ from roboreel.learn.data.spec import DatasetSpec
 from roboreel.recorder.episode_writer import EpisodeWriter
 from roboreel.replay import index
 from roboreel.replay.check import check_episode
-from roboreel.replay.episode_reader import EpisodeReader, EpisodeReadError
+from roboreel.replay.episode_reader import EpisodeReadError
 from roboreel.schemas import builders
 from roboreel.schemas.command import Command
 from roboreel.schemas.episode_meta import EpisodeMetadata
 from roboreel.schemas.messages import JointStates, PoseInFrame
 from tests.conftest import T0
 
+ROOT = Path(__file__).resolve().parents[1]
 MS = 1_000_000
 STEPS = 40  # control steps of an episode (20 Hz), joint states at 100 Hz
 SPEC = dict(obs_keys=("joint_pos", "ee_pos"), where="", val_fraction=0.0)
@@ -141,15 +142,23 @@ def test_dataset_refuses_corrupt_files_and_skip_corrupt_builds_from_the_rest(epi
     assert len(skipped) == 1 and "skipped" in skipped[0] and "corrupt" in skipped[0]
 
 
-def test_reel_train_takes_skip_corrupt(episodes):
-    from roboreel.cli.train_cmd import add_parser
-
-    import argparse
-
-    parser = argparse.ArgumentParser()
-    add_parser(parser.add_subparsers())
-    args = parser.parse_args(["train", "--config", "c.yaml", "--skip-corrupt"])
-    assert args.skip_corrupt
+def test_reel_train_names_the_corrupt_file_and_skip_corrupt_trains_on_the_rest(episodes, tmp_path, capsys, caplog):
+    corrupt_middle_chunk(episodes / "ep1.mcap")
+    out = tmp_path / "run"
+    train = ["train", "--config", str(ROOT / "learn/configs/bc_rnn_lowdim.yaml"), "--set", f"data={episodes}",
+             "--set", "data.where=", "--set", "data.obs_keys=[joint_pos, ee_pos]", "--set", "data.val_fraction=0",
+             "--set", "model.rnn_hidden=8", "--set", "model.head=deterministic", "--set", "optim.steps=2",
+             "--set", "optim.batch_size=8", "--set", "data.history=2", "--set", f"cache={tmp_path / 'cache'}",
+             "--set", f"out={out}", "--set", "checkpoint_every=2"]  # fmt: skip
+    assert reel(train) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "DecodeError" not in err
+    assert "ep1.mcap" in err and "reel log check" in err and "--skip-corrupt" in err
+    caplog.clear()
+    assert reel([*train, "--skip-corrupt"]) == 0
+    (skipped,) = [r.getMessage() for r in caplog.records if "ep1.mcap" in r.getMessage()]  # on stderr, unconfigured
+    assert skipped.startswith("skipped ") and "corrupt" in skipped
+    assert (out / "config.json").exists()
 
 
 def test_view_shows_what_is_readable_names_the_bad_chunk_and_exits_1(episodes, tmp_path, capsys):

@@ -208,7 +208,8 @@ def episode_index(spec: DatasetSpec) -> pl.DataFrame:
             raise DatasetError(f"dataset directory {directory} does not exist")
         index = scan(directory)
         selected = _where(index, spec.where, directory)
-        bad = pl.concat([index.filter(pl.col("status") == "unreadable"), selected.filter(pl.col("status") == "corrupt")])
+        unreadable = index.filter(pl.col("status") == "unreadable")  # no metadata for `where` to judge
+        bad = pl.concat([unreadable, selected.filter(pl.col("status") == "corrupt")])
         for row in bad.iter_rows(named=True):
             line = f"{row['path']} is {row['status']}: {row['error']}"
             if "reel log check" not in line:

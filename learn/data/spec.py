@@ -42,7 +42,7 @@ class DatasetSpec:
     control_hz: float = bounded(20.0, gt=0)
     val_fraction: float = bounded(0.1, ge=0, lt=1)
     seed: int = 0
-    skip_corrupt: bool = False  # build from the rest of a dataset holding corrupt or unreadable files (`--skip-corrupt`)
+    skip_corrupt: bool = False  # build from the rest of a dataset with corrupt or unreadable files (`--skip-corrupt`)
     extra: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
