@@ -43,9 +43,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
     rec = sub.add_parser(
         "recover",
-        help="turn a .part file left by a killed recorder into a valid episode",
-        description="Recover every message of the complete chunks of a .part file into a valid "
-        "episode. The .part file is left untouched.",
+        help="turn a .part file left by a killed recorder, or a damaged episode, into a valid episode",
+        description="Recover every message of the intact chunks of a .part file (or of a damaged episode) into a "
+        "valid episode, wherever the damage is, and say exactly what was lost. The source file is left untouched.",
     )
     rec.add_argument("file", type=Path, help="the .mcap.part file")
     rec.add_argument("-o", "--output", type=Path, help="output path (default: the name without .part)")
@@ -168,9 +168,14 @@ def run_recover(args: argparse.Namespace) -> int:
                 "source": str(report.source),
                 "output": str(report.output),
                 "kept_messages": report.kept_messages,
-                "lost_messages_estimate": report.lost_messages_estimate,
+                "lost_messages": report.lost_messages,
+                "lost_messages_exact": report.lost_exact,
                 "lost_bytes": report.lost_bytes,
                 "chunks": report.chunks,
+                "skipped": [
+                    {"offset": b.offset, "length": b.length, "messages": b.messages, "why": b.why}
+                    for b in report.skipped
+                ],
                 "was_complete": report.was_complete,
             }
         )

@@ -178,8 +178,9 @@ def _check_metadata(path: Path, reader: EpisodeReader) -> list[Problem]:
                 f"rename the file to {meta.episode_id}.mcap",
             )
         )
-    if has_info:
-        info = next(reader.messages([INFO_TOPIC])).message
+    info = next(reader.messages([INFO_TOPIC]), None) if has_info else None
+    if info is not None:
+        info = info.message
         if info.episode_id != meta.episode_id:
             problems.append(
                 Problem(
@@ -189,7 +190,7 @@ def _check_metadata(path: Path, reader: EpisodeReader) -> list[Problem]:
                     "the file mixes two episodes",
                 )
             )
-    else:
+    else:  # never written, or lost with a damaged chunk
         problems.append(Problem("warning", INFO_TOPIC, "missing: a crash would leave no description of this episode"))
     return problems
 

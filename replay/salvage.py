@@ -96,6 +96,8 @@ def iter_salvaged(file: BinaryIO, end: SalvageEnd) -> Iterator[tuple[McapRecord,
             end.complete = True
             return
         except EndOfFile:
+            if start >= end.total_bytes:
+                return  # the file ends after a whole record: the writer stopped before its footer, nothing was cut
             resume = _resume_offset(file, start)
             if resume is None:
                 end.cut = True
