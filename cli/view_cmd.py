@@ -9,6 +9,7 @@ from pathlib import Path
 import rerun as rr
 from rich.progress import Progress
 
+from roboreel.replay.episode_reader import EpisodeReadError
 from roboreel.replay.view.blueprint import default_blueprint
 from roboreel.replay.view.viewer import EpisodeReport, log_episodes
 
@@ -45,20 +46,39 @@ def run_view(args: argparse.Namespace) -> int:
     else:
         output = args.output or Path(f"{first}.rrd")
         rec.save(output)
-    with Progress(console=console, transient=True) as progress:
-        bar = progress.add_task("logging episodes", total=len(args.episodes))
-        reports = log_episodes(rec, args.episodes, lambda _path: progress.advance(bar))
-    rec.send_blueprint(default_blueprint(reports))
+    try:
+        with Progress(console=console, transient=True) as progress:
+            bar = progress.add_task("logging episodes", total=len(args.episodes))
+            reports = log_episodes(rec, args.episodes, lambda _path: progress.advance(bar))
+        shown = [r for r in reports if not r.error]
+        if not shown:  # nothing to show: an error, and no output file left behind
+            raise EpisodeReadError("; ".join(r.error for r in reports))
+    except BaseException:
+        _discard(rec, output)
+        raise
+    rec.send_blueprint(default_blueprint(shown))
     rec.flush()
-    for report in reports:
+    for report in shown:
         _summary(report)
+    for report in reports:  # one line per file that is not shown whole
+        if report.error or report.damage:
+            what = f"not shown: {report.error}" if report.error else f"damaged, shown in part: {report.damage}"
+            console.print(f"[red]{report.path}[/]: {what}", soft_wrap=True)
     if output is not None:
         console.print(f"wrote {output} (open it with `rerun {output}`)")
+    status = 1 if len(shown) < len(reports) or any(r.damage for r in shown) else 0
     if args.serve:
         console.print("serving the web viewer; Ctrl-C stops it")
         while True:
             time.sleep(3600)
-    return 0
+    return status
+
+
+def _discard(rec: rr.RecordingStream, output: Path | None) -> None:
+    """Close the recording and remove the file it was writing: a failed view leaves no stub .rrd behind."""
+    rec.disconnect()
+    if output is not None:
+        output.unlink(missing_ok=True)
 
 
 def _summary(report: EpisodeReport) -> None:
@@ -66,6 +86,6 @@ def _summary(report: EpisodeReport) -> None:
     title = f"{report.name}: {len(report.topics) - len(report.skipped)} topics shown, {len(report.skipped)} skipped"
     console.print(table(title, ["topic", "type", "messages", "shown as", "skipped"], rows, right=["messages"]))
     for note in report.notes:
-        console.print(f"note: {note}")
+        console.print(f"note: {note}", soft_wrap=True)
     for sidecar in report.sidecars:
         console.print(f"annotations: {sidecar}")

@@ -6,17 +6,28 @@ depth as metric depth; the rest of this package adds, on the same timelines, wha
 know: the robot drawn from its URDF and posed by the joint states, the TCP path, objects, the
 low-dimensional series, annotations from sidecar files. Every topic ends up in the report
 with how it is shown, or why it is not.
+
+A damaged file (a chunk that fails its CRC, a cut record, a broken summary) is checked before
+it is imported: what is readable is shown, from a recovered copy of its intact chunks (rerun's
+importer may stop at, or loop on, damage), and the report names what was skipped. A file that
+cannot be shown at all is a report with its ``error``, so the others are still shown.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import rerun as rr
 
-from ..episode_reader import EpisodeReader
+from roboreel.schemas.errors import RoboreelError
+
+from ..episode_reader import EpisodeReader, EpisodeReadError, cannot_open
+from ..recover import recover
+from ..salvage import FileDamage, check_file
 from . import scene, series
 from .annotations import sidecars, skill_segments
 from .importer import Importer, topic_entity
@@ -61,6 +72,8 @@ class EpisodeReport:
     topics: list[TopicReport] = field(default_factory=list)
     sidecars: list[Path] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    damage: str = ""  # what of the file could not be shown (skipped chunks, a cut end, a broken summary)
+    error: str = ""  # why the file could not be shown at all
 
     @property
     def skipped(self) -> list[TopicReport]:
@@ -82,16 +95,23 @@ class EpisodeLogger:
         return "/".join((self.base, *parts))
 
     def log(self) -> EpisodeReport:
-        with EpisodeReader(self.path) as reader:  # the summary only: metadata and the topic table
-            metadata = reader.metadata
-            name = metadata.episode_id if metadata else self.path.name.removesuffix(".mcap")
-            report = EpisodeReport(self.path, name, self.base, metadata.robot if metadata else None)
-            if metadata is None:
-                report.notes.append("no roboreel metadata: shown as a plain MCAP file")
-            planned = self._plan(reader, report)
-        importer = self._start(self.path, planned)
-        self.robot = self._robot(report)  # while the file is being imported
-        self._finish(importer, planned, report.topics)
+        with self._readable() as (readable, damage):
+            with EpisodeReader(readable) as reader:  # the summary only: metadata and the topic table
+                metadata = reader.metadata
+                name = metadata.episode_id if metadata else self.path.name.removesuffix(".mcap")
+                report = EpisodeReport(self.path, name, self.base, metadata.robot if metadata else None)
+                if metadata is None:
+                    report.notes.append("no roboreel metadata: shown as a plain MCAP file")
+                planned = self._plan(reader, report)
+            if damage is not None:
+                report.damage = damage.describe()
+                report.notes.append(
+                    f"damaged, shown without what is unreadable: {report.damage}; "
+                    f"`reel log recover {self.path} -o FIXED.mcap` keeps the rest"
+                )
+            importer = self._start(readable, planned)
+            self.robot = self._robot(report)  # while the file is being imported
+            self._finish(importer, planned, report.topics)
         if metadata is not None:
             self._describe(metadata)
         for sidecar in sidecars(self.path):
@@ -100,6 +120,24 @@ class EpisodeLogger:
             self._finish(self._start(sidecar, planned), planned, [t for t in report.topics if t.source == sidecar.name])
             report.sidecars.append(sidecar)
         return report
+
+    @contextmanager
+    def _readable(self) -> Iterator[tuple[Path, FileDamage | None]]:
+        """The file to import: the episode itself, or a recovered copy of its intact chunks when it is damaged."""
+        try:
+            with open(self.path, "rb") as f:
+                damage = check_file(f)
+        except OSError as exc:
+            raise EpisodeReadError(exc.errno, cannot_open(self.path, exc)) from exc
+        end = damage.end
+        if end.error and end.good_bytes <= 8:  # not an MCAP file at all
+            raise EpisodeReadError(f"{self.path}: {end.error}")
+        if not (end.bad_chunks or end.cut or not damage.summary_ok):
+            yield self.path, None
+            return
+        with tempfile.TemporaryDirectory(prefix="reel-view-") as tmp:
+            copy = recover(self.path, Path(tmp) / self.path.name).output
+            yield copy, damage
 
     def _robot(self, report: EpisodeReport) -> scene.RobotModel | None:
         if report.robot is None:
@@ -189,12 +227,16 @@ HANDLERS: dict[str, Handler] = {
 
 
 def log_episodes(rec: rr.RecordingStream, paths: list[Path], progress: Callable[[Path], None] = lambda p: None):
-    """Log every episode into ``rec``, one entity subtree each when there are several; returns their reports."""
+    """Log every episode into ``rec``, one entity subtree each when there are several; returns their reports (a file
+    that cannot be shown is a report with its ``error``)."""
     robots: dict[str, scene.RobotModel | None] = {}
     scene.link_world(rec)
     reports = []
     for path in paths:
         base = "" if len(paths) == 1 else f"/{path.name.removesuffix('.mcap')}"
-        reports.append(EpisodeLogger(rec, path, base, robots).log())
+        try:
+            reports.append(EpisodeLogger(rec, path, base, robots).log())
+        except RoboreelError as exc:  # named in the report; the other files are still shown
+            reports.append(EpisodeReport(path, path.name, base, None, error=" ".join(str(exc).split())))
         progress(path)
     return reports
