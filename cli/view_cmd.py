@@ -62,7 +62,8 @@ def run_view(args: argparse.Namespace) -> int:
         _summary(report)
     for report in reports:  # one line per file that is not shown whole
         if report.error or report.damage:
-            what = f"not shown: {report.error}" if report.error else f"damaged, shown in part: {report.damage}"
+            fix = f"; `reel log recover {report.path} -o FIXED.mcap` keeps the rest"
+            what = f"not shown: {report.error}" if report.error else f"damaged, shown in part: {report.damage}{fix}"
             console.print(f"[red]{report.path}[/]: {what}", soft_wrap=True)
     if output is not None:
         console.print(f"wrote {output} (open it with `rerun {output}`)")

@@ -110,7 +110,7 @@ def describe_file(path: Path) -> dict:
             if meta is not None:
                 row.update({name: getattr(meta, name) for name in _METADATA_COLUMNS})
     except RoboreelError as exc:
-        row.update(status="unreadable", error=str(exc))
+        row.update(status="unreadable", error=str(exc).removeprefix(f"{path}: "))
     except Exception as exc:
         row.update(status="unreadable", error=f"{type(exc).__name__}: {exc}")
     return row

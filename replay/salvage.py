@@ -83,7 +83,7 @@ def iter_salvaged(file: BinaryIO, end: SalvageEnd) -> Iterator[tuple[McapRecord,
     end.total_bytes = file.tell()
     file.seek(0)
     if file.read(len(_MAGIC)) != _MAGIC:
-        end.error = "not an MCAP file (bad magic bytes)"
+        end.error = "not an MCAP file (bad magic bytes)" if end.total_bytes else "an empty file (0 bytes)"
         return
     end.good_bytes = len(_MAGIC)
     records = StreamReader(file, skip_magic=True, emit_chunks=True).records

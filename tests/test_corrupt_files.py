@@ -238,3 +238,64 @@ def test_permission_denied_is_not_called_a_non_mcap_file(episodes):
     assert result.returncode == 1, text
     assert "permission denied" in text.lower() and "not an MCAP" not in text
     assert "chmod" in text
+
+
+# --- acceptance 4: a folder of every kind of bad file --------------------------------------------------------------
+
+
+@pytest.fixture
+def hostile_dir(tmp_path) -> tuple[Path, dict[str, Path]]:
+    """Good episodes beside a truncated, a corrupt, an empty, a foreign MCAP, a non-MCAP and a duplicate-id file."""
+    from mcap.writer import Writer
+
+    directory = tmp_path / "hostile"
+    directory.mkdir()
+    for name in ("good0", "good1", "truncated", "corrupt"):
+        write_episode(directory, name)
+    write_episode(directory, "copy", episode_id="good0")
+    data = (directory / "truncated.mcap").read_bytes()
+    (directory / "truncated.mcap").write_bytes(data[: len(data) * 2 // 3])
+    corrupt_middle_chunk(directory / "corrupt.mcap")
+    (directory / "empty.mcap").write_bytes(b"")
+    (directory / "notes.mcap").write_text("meeting notes, saved with the wrong extension\n")
+    with open(directory / "foreign.mcap", "wb") as f:
+        writer = Writer(f)
+        writer.start()
+        channel = writer.register_channel("/odom", "json", writer.register_schema("Odometry", "jsonschema", b"{}"))
+        writer.add_message(channel, T0, b'{"x": 1}', T0)
+        writer.finish()
+    names = ("truncated", "corrupt", "empty", "notes", "foreign", "copy", "good0")
+    return directory, {name: directory / f"{name}.mcap" for name in names}
+
+
+def _lines_naming(text: str, path: Path) -> list[str]:
+    return [line for line in text.splitlines() if str(path) in line]
+
+
+def test_every_bad_file_of_a_folder_gets_one_line_from_ls_the_dataset_and_view(hostile_dir, tmp_path, capsys, caplog):
+    directory, bad = hostile_dir
+    assert reel(["ls", str(directory)]) == 0
+    out = capsys.readouterr()
+    assert "Traceback" not in out.out + out.err
+    for name, path in bad.items():
+        assert len(_lines_naming(out.out, path)) == 1, (name, out.out)
+    status = dict(zip(index.scan(directory)["episode_id"], index.scan(directory)["status"], strict=True))
+    assert status["corrupt"] == "corrupt" and status["truncated"] == "incomplete" and status["good1"] == "ok"
+
+    caplog.clear()
+    with caplog.at_level(logging.WARNING), pytest.raises(DatasetError) as refused:
+        build_datasets(DatasetSpec(str(directory), **SPEC), tmp_path / "cache")
+    logged = "\n".join(r.getMessage() for r in caplog.records)
+    for name, path in bad.items():
+        assert len(_lines_naming(logged, path)) == 1, (name, logged)
+    assert "good1.mcap" not in logged
+    for name in ("corrupt", "empty", "notes", "copy", "good0"):
+        assert str(bad[name]) in str(refused.value)
+
+    rrd = tmp_path / "all.rrd"
+    assert reel(["view", *map(str, sorted(directory.glob("*.mcap"))), "-o", str(rrd)]) == 1
+    out = capsys.readouterr()
+    assert "Traceback" not in out.out + out.err
+    for name in ("truncated", "corrupt", "empty", "notes"):  # what view cannot show whole; the rest it shows
+        assert len(_lines_naming(out.out, bad[name])) == 1, (name, out.out)
+    assert rrd.exists()

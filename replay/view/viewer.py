@@ -105,10 +105,6 @@ class EpisodeLogger:
                 planned = self._plan(reader, report)
             if damage is not None:
                 report.damage = damage.describe()
-                report.notes.append(
-                    f"damaged, shown without what is unreadable: {report.damage}; "
-                    f"`reel log recover {self.path} -o FIXED.mcap` keeps the rest"
-                )
             importer = self._start(readable, planned)
             self.robot = self._robot(report)  # while the file is being imported
             self._finish(importer, planned, report.topics)
