@@ -24,6 +24,7 @@ from roboreel.learn.data.align import DatasetError, align_episode
 from roboreel.learn.data.dataset import build_datasets
 from roboreel.learn.data.spec import DatasetSpec
 from roboreel.recorder.episode_writer import EpisodeWriter
+from roboreel.recorder.synthetic import SyntheticSpec, write_synthetic_episode
 from roboreel.replay import index
 from roboreel.replay.check import check_episode
 from roboreel.replay.episode_reader import EpisodeReadError
@@ -195,12 +196,23 @@ def test_duplicate_episode_ids_are_flagged_by_ls_and_refused_by_the_dataset(epis
 # --- fault 5: hints say what happened ------------------------------------------------------------
 
 
-def test_a_crc_failure_is_one_row_not_a_row_per_topic(episodes):
+@pytest.mark.parametrize("lane", ["zstd", "uncompressed"])
+def test_a_crc_failure_is_one_row_not_a_row_per_topic(episodes, lane):
     path = episodes / "ep1.mcap"
-    start, _end = corrupt_middle_chunk(path)
+    if lane == "zstd":
+        start, _end = corrupt_middle_chunk(path)
+    else:  # JPEG frames are stored uncompressed: flipped bytes there still parse, and only the CRC tells
+        path = write_synthetic_episode(episodes, "camera", SyntheticSpec(duration_s=1.0, image_size=32), start_ns=T0)
+        with open(path, "rb") as f:
+            f.seek(8)
+            chunks = [r for r in StreamReader(f, skip_magic=True, emit_chunks=True).records if isinstance(r, Chunk)]
+        (uncompressed,) = [i for i, c in enumerate(chunks) if not c.compression]
+        start, end = chunk_offsets(path)[uncompressed]
+        flip(path, (start + end) // 2)
     problems = [p for p in check_episode(path) if p.severity == "error"]
     assert len(problems) == 1, problems
     assert "damaged bytes" in problems[0].what and f"bytes {start}.." in problems[0].where
+    assert lane == "zstd" or "CRC" in problems[0].what
     assert "reel log recover" in problems[0].fix
     assert not any("writer and the schema" in p.fix for p in check_episode(path))
 
