@@ -6,7 +6,11 @@ lists in ``undecodable`` instead of failing. A file without a summary (a ``.part
 a killed recorder, or an unindexed file) is read linearly up to where it is damaged.
 
 ``latest_at`` answers from the MCAP chunk and message indexes: it reads one message
-index and decompresses one chunk, whatever the file's size.
+index and decompresses one chunk, whatever the file's size. Chunk CRCs are not checked on
+these reads (that would cost reading a camera stream at half the bare library's speed):
+``replay.index`` and ``replay.check`` check every chunk of a file once; a damaged chunk met
+here (it does not decompress, or its records or messages do not parse) is an error naming
+the file and the commands that say more.
 """
 
 from __future__ import annotations
@@ -97,7 +101,7 @@ class _LinearContent:
 
 
 Decoder = Callable[[bytes], Any]
-#: What reading a damaged chunk raises: a CRC mismatch, a failed decompression, records that do not parse.
+#: What reading a damaged chunk raises: a failed decompression, records that do not parse.
 _DAMAGE = (McapError, ValueError, EOFError, RuntimeError, struct.error, zstandard.ZstdError)
 
 
@@ -112,7 +116,7 @@ class EpisodeReader:
             raise EpisodeReadError(exc.errno, cannot_open(self.path, exc)) from exc
         self._linear: _LinearContent | None = None
         try:
-            self._seeking = SeekingReader(self._file, validate_crcs=True)
+            self._seeking = SeekingReader(self._file)
             self.summary = self._seeking.get_summary() or self._scan_linearly()
         except McapError as exc:
             if "magic" in str(exc).lower() or "Magic" in type(exc).__name__:
@@ -428,7 +432,7 @@ class EpisodeReader:
             self._file.seek(offset + 1 + 8)
             try:
                 chunk = Chunk.read(ReadDataStream(self._file))
-                stream, _length = get_chunk_data_stream(chunk, validate_crc=True)
+                stream, _length = get_chunk_data_stream(chunk)
             except _DAMAGE as exc:
                 raise EpisodeReadError(corrupt(self.path, exc)) from exc
             data = stream.read(chunk.uncompressed_size) if chunk.uncompressed_size else b""
