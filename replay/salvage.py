@@ -29,7 +29,7 @@ from typing import BinaryIO
 from mcap.exceptions import EndOfFile
 from mcap.opcode import Opcode
 from mcap.records import Chunk, DataEnd, Footer, McapRecord, MessageIndex
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.stream_reader import StreamReader, breakup_chunk, get_chunk_data_stream
 
 _MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_RECORD = 1 + 8 + 8 + 8 + 4  # opcode, length, summary start, summary offset start, CRC
@@ -72,12 +72,17 @@ class SalvageEnd:
         return bool(self.bad_chunks) or not self.complete
 
 
-def iter_salvaged(file: BinaryIO, end: SalvageEnd) -> Iterator[tuple[McapRecord, Chunk | None]]:
+def iter_salvaged(
+    file: BinaryIO, end: SalvageEnd, *, open_chunks: bool = True
+) -> Iterator[tuple[McapRecord, Chunk | None]]:
     """Yield ``(record, chunk it came from or None)`` for every readable data-section record.
 
     ``end`` is filled in as reading goes. Chunks are checked against their CRC before any of
     their records is yielded, so a chunk is either kept whole or skipped whole; message
-    index records are consumed here (they count what a skipped chunk held).
+    index records are consumed here (they count what a skipped chunk held). Without
+    ``open_chunks``, chunks are only checked (decompressed and their CRC computed), and
+    their records are neither parsed nor yielded: a check of the whole file at a fraction
+    of the cost.
     """
     file.seek(0, 2)
     end.total_bytes = file.tell()
@@ -121,7 +126,7 @@ def iter_salvaged(file: BinaryIO, end: SalvageEnd) -> Iterator[tuple[McapRecord,
         skipped = None
         if isinstance(record, Chunk):
             try:
-                inner = breakup_chunk(record, validate_crc=True)
+                inner = breakup_chunk(record, validate_crc=True) if open_chunks else _checked(record)
             except Exception as exc:
                 skipped = BadChunk(start, end.good_bytes - start, _chunk_failure(exc), None)
                 end.bad_chunks.append(skipped)
@@ -133,6 +138,12 @@ def iter_salvaged(file: BinaryIO, end: SalvageEnd) -> Iterator[tuple[McapRecord,
             return
         else:
             yield record, None
+
+
+def _checked(chunk: Chunk) -> list[McapRecord]:
+    """Decompress ``chunk`` and check its CRC (raising as ``breakup_chunk`` does), without parsing its records."""
+    get_chunk_data_stream(chunk, validate_crc=True)
+    return []
 
 
 def _chunk_failure(exc: Exception) -> str:
@@ -246,6 +257,6 @@ class FileDamage:
 def check_file(file: BinaryIO) -> FileDamage:
     """Read every record of ``file``, checking every chunk's CRC and the summary's."""
     end = SalvageEnd(0, 0, False)
-    for _ in iter_salvaged(file, end):
+    for _ in iter_salvaged(file, end, open_chunks=False):
         pass
     return FileDamage(end, summary_crc_matches(file))
