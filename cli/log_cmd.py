@@ -127,6 +127,8 @@ def run_info(args: argparse.Namespace) -> int:
         )
     for topic, why in reader.undecodable.items():
         console.print(f"[yellow]skipped[/] {topic}: {why}")
+    for bad in damage.bad_chunks if damage is not None else ():
+        console.print(f"[red]skipped a damaged chunk[/] at {bad.describe()}", soft_wrap=True)
     if damage is not None and not damage.complete:
         console.print(f"[red]incomplete file[/]: {damage.error}; run `reel log recover {args.file}`")
     elif not reader.indexed:
