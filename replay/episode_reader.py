@@ -51,7 +51,7 @@ def cannot_open(path: Path, exc: OSError) -> str:
     if isinstance(exc, PermissionError):
         return f"permission denied: you may not read {path}; `chmod a+r {path}` (or ask its owner) to read it"
     if isinstance(exc, FileNotFoundError):
-        return f"{path} does not exist"
+        return f"cannot open {path}: it does not exist"
     return f"cannot open {path}: {exc.strerror or exc}"
 
 
