@@ -20,7 +20,6 @@ import numpy as np
 from .checkpoint import load_checkpoint
 from .data.spec import DatasetSpec
 from .registry import get_algorithm
-from .selection import BEST_FILE
 
 #: The action space of the recorded demonstrations the policies are trained on (the experts' and teleop's).
 ACTION_SPACE = "ee_delta"
@@ -44,6 +43,10 @@ class Actor(Protocol):
         """A new episode of the task described by ``language`` begins: forget the history."""
 
     def act(self, frame: dict[str, np.ndarray]) -> PolicyStep: ...
+
+
+#: Where a run names the checkpoint it acts with, when its selection rollouts chose one (``learn.selection``).
+BEST_FILE = "best"
 
 
 def run_checkpoint(run: str | Path) -> Path:

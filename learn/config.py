@@ -28,7 +28,6 @@ from .data.language import LanguageConfig
 from .data.spec import DatasetSpec
 from .errors import ConfigError
 from .registry import get_algorithm
-from .selection import RolloutConfig
 from .settings import Text, bounded, build
 
 
@@ -40,6 +39,22 @@ class OptimConfig:
     warmup_steps: int = bounded(0, ge=0)
     batch_size: int = bounded(100, ge=1)
     grad_clip: float = bounded(10.0, gt=0)
+
+
+@dataclass(frozen=True)
+class RolloutConfig:
+    """Selection rollouts while training (``learn.selection``): which checkpoints, how many rollouts, where."""
+
+    every: int = bounded(0, ge=0)  # steps between evaluations (each at a checkpoint); 0: none, the latest acts
+    start: int = bounded(0, ge=0)  # the first step worth evaluating (early checkpoints only cost time)
+    episodes: int = bounded(10, ge=1)  # rollouts per evaluation
+    seed: int = bounded(1000, ge=0)  # evaluation seed of the selection rollouts, apart from reel eval's 0, 1, 2
+    max_steps: int = bounded(400, ge=1)  # control steps before a rollout fails
+    task: str = ""  # the task to roll out on; "": each task of the training episodes
+
+    def due(self, step: int, last: int) -> bool:
+        """Whether the checkpoint of ``step`` is evaluated (the last step of the run always is, when any is)."""
+        return self.every > 0 and step >= self.start and (step % self.every == 0 or step == last)
 
 
 @dataclass(frozen=True)

@@ -26,26 +26,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from .acting import BEST_FILE
+from .config import RolloutConfig
 from .errors import ConfigError
-from .settings import bounded
 
-#: Where a run names the checkpoint it acts with, and how each evaluated checkpoint did.
-BEST_FILE = "best"
+#: How each evaluated checkpoint did (the one chosen is named in ``acting.BEST_FILE``).
 RECORD_FILE = "selection.json"
-
-
-@dataclass(frozen=True)
-class RolloutConfig:
-    every: int = bounded(0, ge=0)  # steps between evaluations (each at a checkpoint); 0: none, the latest acts
-    start: int = bounded(0, ge=0)  # the first step worth evaluating (early checkpoints only cost time)
-    episodes: int = bounded(10, ge=1)  # rollouts per evaluation
-    seed: int = bounded(1000, ge=0)  # evaluation seed of the selection rollouts, apart from reel eval's 0, 1, 2
-    max_steps: int = bounded(400, ge=1)  # control steps before a rollout fails
-    task: str = ""  # the task to roll out on; "": each task of the training episodes
-
-    def due(self, step: int, last: int) -> bool:
-        """Whether the checkpoint of ``step`` is evaluated (the last step of the run always is, when any is)."""
-        return self.every > 0 and step >= self.start and (step % self.every == 0 or step == last)
 
 
 @dataclass(frozen=True)

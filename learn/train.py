@@ -37,6 +37,7 @@ import torch.distributed as dist
 from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, DistributedSampler
 
+from .acting import BEST_FILE
 from .checkpoint import load_checkpoint, load_optimizer, save_checkpoint
 from .config import TrainConfig
 from .curves import TrainingLog
@@ -45,7 +46,7 @@ from .data.dataset import EpisodeDataset, batched, build_datasets, episode_index
 from .data.language import text_encoder
 from .errors import CheckpointError, TrainingError
 from .registry import Shapes, get_algorithm
-from .selection import BEST_FILE, RECORD_FILE, Selected, Selection
+from .selection import RECORD_FILE, Selected, Selection
 
 #: Validation batches averaged at each logging step.
 VAL_BATCHES = 4

@@ -6,19 +6,26 @@ lists in ``undecodable`` instead of failing. A file without a summary (a ``.part
 a killed recorder, or an unindexed file) is read linearly up to where it is damaged.
 
 ``latest_at`` answers from the MCAP chunk and message indexes: it reads one message
-index and decompresses one chunk, whatever the file's size.
+index and decompresses one chunk, whatever the file's size. Chunk CRCs are not checked on
+these reads (that would cost reading a camera stream at half the bare library's speed):
+``replay.index`` and ``replay.check`` check every chunk of a file once; a damaged chunk met
+here (it does not decompress, or its records or messages do not parse) is an error naming
+the file and the commands that say more.
 """
 
 from __future__ import annotations
 
 import bisect
 import io
+import struct
 from collections import OrderedDict, defaultdict
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import zstandard
+from google.protobuf.message import DecodeError
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
@@ -37,6 +44,23 @@ from .salvage import SalvageEnd, iter_salvaged
 
 class EpisodeReadError(RoboreelError, OSError):
     """The file cannot be read as an episode; the message says why and what to do."""
+
+
+def cannot_open(path: Path, exc: OSError) -> str:
+    """Why ``path`` cannot be opened, and what to do: a permission problem is not a damaged file."""
+    if isinstance(exc, PermissionError):
+        return f"permission denied: you may not read {path}; `chmod a+r {path}` (or ask its owner) to read it"
+    if isinstance(exc, FileNotFoundError):
+        return f"cannot open {path}: it does not exist"
+    return f"cannot open {path}: {exc.strerror or exc}"
+
+
+def corrupt(path: Path, exc: Exception) -> str:
+    """The message for data that fails its check while being read."""
+    return (
+        f"{path} is corrupt ({type(exc).__name__}: {exc}); `reel log check {path}` names the damaged chunks, "
+        f"`reel log recover {path} -o FIXED.mcap` keeps the intact ones"
+    )
 
 
 class MissingTopicError(RoboreelError, KeyError):
@@ -77,6 +101,8 @@ class _LinearContent:
 
 
 Decoder = Callable[[bytes], Any]
+#: What reading a damaged chunk raises: a failed decompression, records that do not parse.
+_DAMAGE = (McapError, ValueError, EOFError, RuntimeError, struct.error, zstandard.ZstdError)
 
 
 class EpisodeReader:
@@ -87,7 +113,7 @@ class EpisodeReader:
         try:
             self._file = open(self.path, "rb")  # noqa: SIM115 - lives as long as the reader
         except OSError as exc:
-            raise EpisodeReadError(exc.errno, f"cannot open {self.path}: {exc.strerror}") from exc
+            raise EpisodeReadError(exc.errno, cannot_open(self.path, exc)) from exc
         self._linear: _LinearContent | None = None
         try:
             self._seeking = SeekingReader(self._file)
@@ -322,7 +348,13 @@ class EpisodeReader:
         selected = set(self._select(topics))
         decoders = self._decoders
         for channel, message in self._iter_records(selected, start, end):
-            decoded = decoders[channel.id](message.data)  # type: ignore[misc]
+            try:
+                decoded = decoders[channel.id](message.data)  # type: ignore[misc]
+            except DecodeError as exc:
+                raise EpisodeReadError(
+                    f"{self.path}: a {channel.topic} message (log_time {message.log_time}) does not decode as "
+                    f"{self.type_name(channel.topic)} ({exc}); `reel log check {self.path}` finds every such message"
+                ) from exc
             yield EpisodeMessage(channel.topic, message.log_time, message.publish_time, decoded)
 
     def _iter_records(
@@ -338,10 +370,14 @@ class EpisodeReader:
                     continue
                 yield channel, message
             return
-        for _schema, channel, message in self._seeking.iter_messages(
+        messages = self._seeking.iter_messages(
             topics=list(topics) if topics is not None else None, starting_at=start, ending_before=end
-        ):
-            yield channel, message
+        )
+        try:
+            for _schema, channel, message in messages:
+                yield channel, message
+        except _DAMAGE as exc:  # a damaged chunk
+            raise EpisodeReadError(corrupt(self.path, exc)) from exc
 
     # --- random access ---------------------------------------------------------------------
     def latest_at(self, topic: str, t: int) -> EpisodeMessage | None:
@@ -394,8 +430,11 @@ class EpisodeReader:
         data = self._chunk_cache.get(offset)
         if data is None:
             self._file.seek(offset + 1 + 8)
-            chunk = Chunk.read(ReadDataStream(self._file))
-            stream, _length = get_chunk_data_stream(chunk)
+            try:
+                chunk = Chunk.read(ReadDataStream(self._file))
+                stream, _length = get_chunk_data_stream(chunk)
+            except _DAMAGE as exc:
+                raise EpisodeReadError(corrupt(self.path, exc)) from exc
             data = stream.read(chunk.uncompressed_size) if chunk.uncompressed_size else b""
             self._chunk_cache[offset] = data
             while len(self._chunk_cache) > self._chunk_cache_size:
