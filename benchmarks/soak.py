@@ -388,8 +388,9 @@ def report(soak: Soak, console: Console) -> None:
                           f"{RSS_TARGET:.0%}: {pass_mark(worst <= RSS_TARGET)}", highlight=False)  # fmt: skip
     if soak.recovered:
         lost = soak.recovered["lost_s"]
-        console.print(f"recover kept {soak.recovered['kept_messages']:,} messages, about "
-                      f"{soak.recovered['lost_messages_estimate']:,} lost", highlight=False)  # fmt: skip
+        exact = "" if soak.recovered["lost_messages_exact"] else "about "
+        console.print(f"recover kept {soak.recovered['kept_messages']:,} messages, {exact}"
+                      f"{soak.recovered['lost_messages']:,} lost", highlight=False)  # fmt: skip
         console.print(f"data lost at the SIGKILL {lost:.2f} s <= {LOSS_TARGET_S:g} s: "
                       f"{pass_mark(0 <= lost <= LOSS_TARGET_S)}", highlight=False)  # fmt: skip
     else:
