@@ -2,6 +2,8 @@
 # a history of 10 steps, 5 mixture modes, acting with the most likely mode. No joint positions (robomimic's low-dim
 # observations have none either): with them, 84% of 50 held-out rollouts on pick_place_cube; without, 90%. On 50
 # demonstrations recorded at --speed 4: 90.0% (pick_place_cube), 83.3% (stack_blocks), experiments/results/bc_lowdim.md.
+# Checkpoints are chosen by selection rollouts (rollout: below, learn/selection.py); for scripted experts record with
+# DART noise (reel record --perturb-*), which took the small recipe from 38% to 97% on pick_place_cube.
 #   reel train --config learn/configs/bc_rnn_lowdim.yaml --set data=DIR --set out=RUN
 data:
   episodes: demos

@@ -5,6 +5,9 @@
 # 25% (2,000 steps) to 35% (10,000 steps) of 20 rollouts; this one's validation NLL stays flat. Measured on
 # pick_place_cube, scripted demonstrations, 20 rollouts per evaluation seed (experiments/results/bc_rnn_small_data.md):
 # 50 demonstrations, 90% / 90% / 85% on seeds 0-2 (88.3% of 60); at 4,000 steps 81.7%; 30 demonstrations, 63%.
+# With the checkpoint chosen by selection rollouts (below) on 50 DART-perturbed lock-step demonstrations (reel record
+# --perturb-position 0.003 --perturb-rotation 0.01 --perturb-correlation 0.5), 150 held-out rollouts each:
+# pick_place_cube 97.3%, stack_blocks 94.0%; the same seeds recorded clean, 38.0% (experiments/results/bc_lowdim.md).
 #   reel train --config learn/configs/bc_rnn_lowdim_small.yaml --set data=DIR --set out=RUN
 data:
   episodes: demos
