@@ -42,7 +42,7 @@ from .checkpoint import load_checkpoint, load_optimizer, save_checkpoint
 from .config import TrainConfig
 from .curves import TrainingLog
 from .data.augment import augment, observation_noise
-from .data.dataset import EpisodeDataset, batched, build_datasets, episode_index
+from .data.dataset import EpisodeDataset, batched, build_datasets
 from .data.language import text_encoder
 from .errors import CheckpointError, TrainingError
 from .registry import Shapes, get_algorithm
@@ -180,7 +180,7 @@ def train(
     with _run_folder(out, writer):
         if writer:
             (out / "config.json").write_text(config.to_json())
-        selection = _selection(config, out, resume) if writer and config.rollout.every else None
+        selection = _selection(config, out, resume, train_set.tasks) if writer and config.rollout.every else None
         stream = batches(train_set, config.optim.batch_size, config.seed + step, config.workers, rank, world)
         log = TrainingLog(out, start_step=step, live=live) if writer else None
         loss = val = None
@@ -237,12 +237,12 @@ def train(
         return TrainResult(out, step, train_loss, val, checkpoint, recording, stopped, best)
 
 
-def _selection(config: TrainConfig, out: Path, resume: bool) -> Selection:
+def _selection(config: TrainConfig, out: Path, resume: bool, trained_on: tuple[str, ...]) -> Selection:
     """The run's checkpoint selection: on ``rollout.task``, else on every task of its training episodes."""
     if not resume:  # a run trained afresh in an old folder chooses among its own checkpoints only
         for name in (BEST_FILE, RECORD_FILE):
             (out / name).unlink(missing_ok=True)
-    tasks = [config.rollout.task] if config.rollout.task else sorted(set(episode_index(config.data)["task_id"]))
+    tasks = [config.rollout.task] if config.rollout.task else sorted(set(trained_on))
     return Selection(out, config.rollout, [t for t in tasks if t])
 
 

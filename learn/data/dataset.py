@@ -101,8 +101,10 @@ class EpisodeDataset(Dataset):
         spec: DatasetSpec,
         stats: Stats,
         language: np.ndarray | None = None,  # (episodes, dim): each episode's instruction, encoded
+        tasks: tuple[str, ...] = (),  # each episode's task id (what a run rolls out on, learn.selection)
     ) -> None:
         self.episodes, self.spec, self.stats, self.language = episodes, spec, stats, language
+        self.tasks = tasks
         lengths = np.array([len(e["action"]) for e in episodes], dtype=np.int64)
         self.starts = np.cumsum(lengths) - lengths
         self.episode_of = np.repeat(np.arange(len(episodes)), lengths)  # sample -> its episode
@@ -280,13 +282,15 @@ def build_datasets(
     cache = EpisodeCache(cache_dir)
     index = episode_index(spec)
     instructions = dict(zip(index["path"], index["language_instruction"], strict=True))
+    tasks = dict(zip(index["path"], index["task_id"], strict=True))
     train_paths, val_paths = split_episodes(sorted(Path(p) for p in index["path"]), spec)
     train = [cache.load(p, spec) for p in train_paths]
     val = [cache.load(p, spec) for p in val_paths]
     stats = Stats.of(train)
+    train_tasks, val_tasks = (tuple(tasks[str(p)] for p in paths) for paths in (train_paths, val_paths))
     return (
-        EpisodeDataset(train, spec, stats, _instructions(train_paths, instructions, language)),
-        EpisodeDataset(val, spec, stats, _instructions(val_paths, instructions, language)),
+        EpisodeDataset(train, spec, stats, _instructions(train_paths, instructions, language), train_tasks),
+        EpisodeDataset(val, spec, stats, _instructions(val_paths, instructions, language), val_tasks),
         stats,
     )
 
