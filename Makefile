@@ -29,7 +29,7 @@ test: $(STAMP)
 # robot in lock-step with the expert, as fast as both go; DART noise on what the robot executes, the expert's own
 # commands kept as labels, so the policy sees the expert recover), index and check them, train the small-data BC-RNN
 # recipe (learn/configs/bc_rnn_lowdim_small.yaml: one 256-unit LSTM, GMM head, 6,000 steps, the checkpoint chosen by
-# selection rollouts) on them, evaluate it on 20 recorded rollouts, write rerun views of one demonstration and one
+# selection rollouts, 10 per checkpoint here instead of 20 to keep the demo within 10 minutes) on them, evaluate it on 20 recorded rollouts, write rerun views of one demonstration and one
 # rollout, re-simulate the demonstration.
 DEMO_EPISODES ?= 50
 DEMO_PERTURB ?= --perturb-position 0.003 --perturb-rotation 0.01 --perturb-correlation 0.5
@@ -40,7 +40,7 @@ demo: $(STAMP)
 	$(VENV)/bin/reel ls $(DEMO_DIR)/demos
 	$(VENV)/bin/reel log check $(DEMO_DIR)/demos/*.mcap | tail -1
 	$(VENV)/bin/reel train --config learn/configs/bc_rnn_lowdim_small.yaml --set data=$(DEMO_DIR)/demos \
-		--set out=$(DEMO_DIR)/run
+		--set out=$(DEMO_DIR)/run --set rollout.episodes=10
 	$(VENV)/bin/reel eval $(DEMO_DIR)/run --task pick_place_cube --episodes 20 --seeds 0
 	$(VENV)/bin/reel view $$(ls $(DEMO_DIR)/demos/*.mcap | head -1) -o $(DEMO_DIR)/demo.rrd | tail -1
 	$(VENV)/bin/reel view $$(ls $(DEMO_DIR)/run/eval/pick_place_cube/seed-0/*.mcap | head -1) -o $(DEMO_DIR)/rollout.rrd | tail -1
