@@ -5,11 +5,19 @@ LSTM run over the frames ``t - history + 1 .. t`` (the first frame repeated befo
 episode's start). Re-running the window at every step reads the LSTM's weights ``history``
 times per action, and at batch 1 that memory traffic is the cost (about 12 ms for the
 recipe's 2 x 400 LSTM over 10 steps here). Instead the actor keeps ``history`` windows in
-flight as one batch, row ``j`` the window that ends ``j`` steps from now: each step feeds the
-new frame to all of them at once (the weights read once), row 0 is complete and gives the
-action, and a fresh window from the zero state joins at the back. At an episode's start the
-rows begin as the window's padding would leave them. Each frame is also encoded once,
-not ``history`` times.
+flight as the rows of one batch, each ending at a different step to come: each step feeds
+the new frame to all of them at once (``LSTMStep``: the weights read once, the frame
+projected once), the row whose window ends now gives the action, and it starts over from the
+zero state as the window that ends ``history`` steps from now. The rows are a ring (``_front``
+is the row that ends next), so no state moves and none is allocated per step.
+
+At an episode's start the rows begin as the window's padding leaves them: the row that ends
+in ``j`` steps has seen ``history - 1 - j`` copies of the first frame. Those states are the
+prefixes of one run over the copies, so one row is stepped ``history - 1`` times, each state
+kept in its row: nine single-row steps for the recipe, where ``nn.LSTM`` took about 50 ms.
+The steps run once at load, so an episode's first answer is not their first call (MKL's
+first product alone took milliseconds). Each frame is also encoded once, not ``history``
+times.
 """
 
 from __future__ import annotations
@@ -19,29 +27,48 @@ import torch
 
 from ...acting import PolicyStep
 from ..bc.actor import WindowActor
-
-State = tuple[torch.Tensor, torch.Tensor]
+from .lstm_step import LSTMStep
 
 
 class StreamingActor(WindowActor):
     def __init__(self, checkpoint) -> None:
         super().__init__(checkpoint)
-        self._state: State | None = None  # the windows in flight; None: the next frame begins an episode
+        rnn = checkpoint.model.rnn
+        self._lstm = LSTMStep(rnn)
+        rows = (rnn.num_layers, self.spec.history, rnn.hidden_size)
+        self._h, self._c = torch.zeros(rows), torch.zeros(rows)  # the windows in flight, one row each
+        self._front = 0  # the row whose window ends at the next step
+        self._started = False  # False: the next frame begins an episode
+        self._advance(torch.zeros(1, rnn.input_size))  # the warm-up: both kinds of step, once
+        self._started = False  # the warm-up's windows are no episode's
 
     def reset(self, language: str = "") -> None:
         super().reset(language)
-        self._state = None
+        self._started = False
 
-    def _padding(self, x: torch.Tensor) -> State:
-        """Row ``j``: the LSTM state after ``history - 1 - j`` copies of the first frame ``x``, from zero."""
-        rnn, steps = self.checkpoint.model.rnn, self.spec.history
-        h = torch.zeros(rnn.num_layers, 1, rnn.hidden_size)
-        states = [(h, torch.zeros_like(h))]
-        for _ in range(steps - 1):
-            _, state = rnn(x, states[-1])
-            states.append(state)
-        rows = [states[steps - 1 - j] for j in range(steps)]
-        return torch.cat([s[0] for s in rows], dim=1), torch.cat([s[1] for s in rows], dim=1)
+    def _pad(self, x: torch.Tensor) -> None:
+        """Each row as the window's padding leaves it: the row that ends in ``j`` steps after ``history - 1 - j``
+        copies of the first frame's features ``x``, from the zero state."""
+        self._h.zero_()
+        self._c.zero_()
+        self._front = 0
+        for j in range(self.spec.history - 2, -1, -1):  # row j: row j + 1's state and one copy more
+            self._h[:, j] = self._h[:, j + 1]
+            self._c[:, j] = self._c[:, j + 1]
+            self._lstm(x, self._h[:, j : j + 1], self._c[:, j : j + 1])
+        self._started = True
+
+    def _advance(self, x: torch.Tensor) -> torch.Tensor:
+        """Feed one frame's features ``x`` (1, F) to every window; the LSTM's output (1, hidden) for the window that
+        ends with it, whose row then starts the window that ends ``history`` steps from now."""
+        if not self._started:
+            self._pad(x)
+        front = self._front
+        out = self._lstm(x, self._h, self._c)[front : front + 1].clone()
+        self._h[:, front].zero_()
+        self._c[:, front].zero_()
+        self._front = (front + 1) % self.spec.history
+        return out
 
     @torch.no_grad()
     def act(self, frame: dict[str, np.ndarray]) -> PolicyStep:
@@ -49,12 +76,6 @@ class StreamingActor(WindowActor):
         batch = {k: torch.from_numpy(v)[None, None] for k, v in self._normalised(frame).items()}
         if self.text is not None:
             batch["language"] = self._instruction()
-        x = torch.cat(list(model.encoder(batch).values()), dim=-1)  # (1, 1, F): this frame's features
-        if self._state is None:
-            self._state = self._padding(x)
-        windows = self._state[0].shape[1]
-        out, (h, c) = model.rnn(x.expand(windows, 1, -1), self._state)
-        fresh = torch.zeros_like(h[:, :1])
-        self._state = torch.cat([h[:, 1:], fresh], dim=1), torch.cat([c[:, 1:], fresh], dim=1)
-        action = model.head.act(model.body(out[:1, -1]))  # row 0: the window ending at this step
+        x = torch.cat(list(model.encoder(batch).values()), dim=-1)[0]  # (1, F): this frame's features
+        action = model.head.act(model.body(self._advance(x)))
         return PolicyStep(np.asarray(self.checkpoint.stats.denormalize("action", action[0].numpy()), dtype=float))

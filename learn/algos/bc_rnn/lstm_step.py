@@ -1,0 +1,45 @@
+"""One step of a trained ``nn.LSTM`` for many states at once, all fed the same input, in place.
+
+The streaming actor (``actor.py``) advances ``history`` LSTM states by one frame per control
+step, every state fed the same frame. ``nn.LSTM`` cannot see that the input is shared: it
+projects the frame once per state, allocates new states, and at one time step its CPU path
+costs more than the matrix products themselves (1.8 ms against 0.3 ms for one state of the
+2 x 400 recipe here; 2.5 ms against 1.3 ms for ten). This computes the same equations
+(PyTorch's, gates in its order i, f, g, o) on the module's own weights: the first layer's
+input projection once for all states, then one product with the recurrent weights per layer,
+writing the new ``h`` and ``c`` into the caller's tensors. Only the order of the sums differs
+from ``nn.LSTM``'s, by float rounding (about 1e-7).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class LSTMStep:
+    def __init__(self, lstm: nn.LSTM) -> None:
+        if lstm.bidirectional or lstm.proj_size or not lstm.bias:
+            raise ValueError("LSTMStep steps a one-directional nn.LSTM with biases and no projection")
+        self.layers, self.hidden = lstm.num_layers, lstm.hidden_size
+        # Transposed views of the module's parameters, so a loaded checkpoint's weights are used as they are.
+        self.input_weights = [getattr(lstm, f"weight_ih_l{k}").detach().t() for k in range(self.layers)]
+        self.recurrent_weights = [getattr(lstm, f"weight_hh_l{k}").detach().t() for k in range(self.layers)]
+        self.biases = [
+            (getattr(lstm, f"bias_ih_l{k}") + getattr(lstm, f"bias_hh_l{k}")).detach() for k in range(self.layers)
+        ]
+
+    @torch.no_grad()
+    def __call__(self, x: torch.Tensor, h: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+        """Feed ``x`` (1, F) to every state of ``h``, ``c`` (layers, N, hidden), updating them in place; returns
+        the top layer's new ``h`` (N, hidden), a view of ``h``."""
+        for k in range(self.layers):
+            if k == 0:  # the shared frame: projected once, broadcast to every state
+                inputs = torch.addmm(self.biases[0], x, self.input_weights[0])
+            else:
+                inputs = torch.addmm(self.biases[k], h[k - 1], self.input_weights[k])
+            gates = torch.addmm(inputs, h[k], self.recurrent_weights[k])
+            i, f, g, o = gates.chunk(4, dim=1)
+            c[k].mul_(f.sigmoid_()).addcmul_(i.sigmoid_(), g.tanh_())
+            torch.mul(o.sigmoid_(), torch.tanh(c[k]), out=h[k])
+        return h[-1]
