@@ -61,13 +61,16 @@ class GMMHead(nn.Module):
         self.scales = nn.Linear(features, modes * action_dim)
         self.logits = nn.Linear(features, modes)
 
+    def _means(self, x: torch.Tensor) -> torch.Tensor:
+        """(..., modes, action): each mode's mean, squashed into the normalised range."""
+        return torch.tanh(self.means(x).reshape(*x.shape[:-1], self.modes, self.action_dim))
+
     def distribution(self, x: torch.Tensor, *, low_noise: bool = False) -> MixtureSameFamily:
-        shape = (*x.shape[:-1], self.modes, self.action_dim)
-        means = torch.tanh(self.means(x).reshape(shape))
+        means = self._means(x)
         if low_noise:
             scales = torch.full_like(means, LOW_NOISE_STD)
         else:
-            scales = nn.functional.softplus(self.scales(x).reshape(shape)) + self.min_std
+            scales = nn.functional.softplus(self.scales(x).reshape(means.shape)) + self.min_std
         components = Independent(Normal(means, scales), 1)
         return MixtureSameFamily(Categorical(logits=self.logits(x)), components)
 
@@ -75,9 +78,8 @@ class GMMHead(nn.Module):
         return -self.distribution(x).log_prob(actions).mean()
 
     def act(self, x: torch.Tensor) -> torch.Tensor:
-        mixture = self.distribution(x, low_noise=True)
         if self.acting == "sample":
-            return mixture.sample()
-        means = mixture.component_distribution.base_dist.loc  # (..., modes, action)
-        best = mixture.mixture_distribution.logits.argmax(-1)
-        return torch.take_along_dim(means, best[..., None, None], dim=-2).squeeze(-2)
+            return self.distribution(x, low_noise=True).sample()
+        # The mode is read off the layers: building the mixture to look inside it took a policy node 0.2 ms a step.
+        best = self.logits(x).argmax(-1)
+        return torch.take_along_dim(self._means(x), best[..., None, None], dim=-2).squeeze(-2)
