@@ -34,7 +34,7 @@ class LSTMStep:
             (getattr(lstm, f"bias_ih_l{k}") + getattr(lstm, f"bias_hh_l{k}")).detach() for k in range(self.layers)
         ]
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def __call__(self, x: torch.Tensor, h: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
         """Feed ``x`` (1, F) to every state of ``h``, ``c`` (layers, N, hidden), updating them in place; returns
         the top layer's new ``h`` (N, hidden), a view of ``h``."""
