@@ -14,10 +14,10 @@ is the row that ends next), so no state moves and none is allocated per step.
 At an episode's start the rows begin as the window's padding leaves them: the row that ends
 in ``j`` steps has seen ``history - 1 - j`` copies of the first frame. Those states are the
 prefixes of one run over the copies, so one row is stepped ``history - 1`` times, each state
-kept in its row: nine single-row steps for the recipe, where ``nn.LSTM`` took about 50 ms.
-The steps run once at load, so an episode's first answer is not their first call (MKL's
-first product alone took milliseconds). Each frame is also encoded once, not ``history``
-times.
+kept in its row: for the recipe, an episode's first answer takes 5 to 6 ms here, where padding
+with ``nn.LSTM`` took 55 to 75 ms. Both kinds of step run once at load, so no episode's first
+answer is their first call (MKL's first product alone took milliseconds). Each frame is also
+encoded once, not ``history`` times.
 """
 
 from __future__ import annotations

@@ -2,11 +2,11 @@
 
 The streaming actor (``actor.py``) advances ``history`` LSTM states by one frame per control
 step, every state fed the same frame. ``nn.LSTM`` cannot see that the input is shared: it
-projects the frame once per state, allocates new states, and at one time step its CPU path
-costs more than the matrix products themselves (1.8 ms against 0.3 ms for one state of the
-2 x 400 recipe here; 2.5 ms against 1.3 ms for ten). This computes the same equations
-(PyTorch's, gates in its order i, f, g, o) on the module's own weights: the first layer's
-input projection once for all states, then one product with the recurrent weights per layer,
+projects the frame once per state and allocates new states, and on the CPU it runs oneDNN's
+RNN primitive, which is costly for a single time step (the recipe's 2 x 400 LSTM, ten states:
+2.0 ms here, 1.3 ms this way; one state: 7 ms, 0.35 ms). This computes the same equations
+(PyTorch's, gates in its order i, f, g, o) with the module's weights: the first layer's input
+projection once for all states, then one product with the recurrent weights per layer,
 writing the new ``h`` and ``c`` into the caller's tensors. Only the order of the sums differs
 from ``nn.LSTM``'s, by float rounding (about 1e-7).
 """
@@ -25,7 +25,7 @@ class LSTMStep:
     def __init__(self, lstm: nn.LSTM) -> None:
         if lstm.bidirectional or lstm.proj_size or not lstm.bias:
             raise ValueError("LSTMStep steps a one-directional nn.LSTM with biases and no projection")
-        self.layers, self.hidden = lstm.num_layers, lstm.hidden_size
+        self.layers = lstm.num_layers
         # Transposed copies, laid out as the products read them: 15% faster here than through transposed views.
         # So the weights are those of the module when this was made (the actor makes it from a loaded checkpoint).
         self.input_weights = [_transposed(getattr(lstm, f"weight_ih_l{k}")) for k in range(self.layers)]
