@@ -37,6 +37,9 @@ class Decision:
 
 
 class Policy(Protocol):
+    """A policy may also define ``prepare_next()``: the policy node calls it once each answer is published, so
+    work that does not need the next observation is done while the robot steps, not while it waits."""
+
     def reset(self, language: str = "") -> None:
         """A new episode of the task described by ``language`` begins."""
 

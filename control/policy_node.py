@@ -6,6 +6,8 @@ node holds that observation's every message. It hands them to the policy, then p
 the command on ``<robot>/command`` (``obs_stamp``: the observation it answers) and what the
 policy produced on ``<robot>/policy_output``. A liveliness token makes it the robot's
 commander, so a robot node steps in lock-step with it (ARCHITECTURE.md, "the robot loop").
+Then a policy that defines ``prepare_next`` does what it can ahead of the next observation,
+while the robot steps (``control.policy.Policy``).
 
 The same node serves ``reel policy`` (a process of its own), ``reel eval`` (in the
 evaluating process, on its in-process session or through a router to a ``reel robot``) and
@@ -43,7 +45,7 @@ class PolicyNodeStats:
     episodes: int = 0  # episode starts seen (the policy reset)
     failures: int = 0  # observations the policy could not answer (``last_error`` says why)
     last_error: str = ""
-    act_ns: int = 0  # time spent in the policy, in total
+    act_ns: int = 0  # time spent in the policy (acting and preparing), in total
 
 
 class PolicyNode:
@@ -52,6 +54,7 @@ class PolicyNode:
         self.robot = robot
         self.source = source
         self.stats = PolicyNodeStats()
+        self._prepare = getattr(policy, "prepare_next", None)
         self._session = session
         self._prefix = f"{robot}/"
         self._latest: dict[str, Message] = {}
@@ -96,6 +99,16 @@ class PolicyNode:
             output.subgoal.CopyFrom(codec.tensor(decision.subgoal))
         self._publishers.put(f"{self.robot}/policy_output", builders.stamped(output, obs_stamp))
         self.stats.answered += 1
+        if self._prepare is not None:
+            self._prepare_next()
+
+    def _prepare_next(self) -> None:
+        began = time.perf_counter_ns()
+        try:
+            self._prepare()
+        except Exception as exc:  # the next act does the work itself; the summary shows why it had to
+            self.stats.last_error = f"prepare_next: {type(exc).__name__}: {exc}"
+        self.stats.act_ns += time.perf_counter_ns() - began
 
     def _language_of(self, status: Message | None) -> str:
         """The language instruction of the robot's task (asked once per task)."""

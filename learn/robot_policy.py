@@ -3,7 +3,8 @@
 The observation comes from ``data.observation.observation_frame``, the function training
 built every sample with; the actor (``learn.acting``, any registered algorithm) turns it
 into an action, and the action into the ``Command`` the robot takes, with the skill and
-subgoal the actor reports (published in ``<robot>/policy_output``).
+subgoal the actor reports (published in ``<robot>/policy_output``). An actor that can work
+ahead of the next frame (``prepare_next``, BC-RNN's) is asked to once the answer is sent.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ class ActorPolicy:
     def __init__(self, actor: Actor) -> None:
         self.actor = actor
         self.spec = actor.spec
+        self._prepare = getattr(actor, "prepare_next", None)
 
     def reset(self, language: str = "") -> None:
         self.actor.reset(language)
@@ -32,6 +34,10 @@ class ActorPolicy:
         action = np.asarray(step.action, dtype=float)
         command = Command(self.actor.action_space, action[:-1], float(np.clip(action[-1], -1, 1)))
         return Decision(command, step.skill_index, step.subgoal)
+
+    def prepare_next(self) -> None:
+        if self._prepare is not None:
+            self._prepare()
 
 
 def policy_from(spec: str | Path) -> Policy:

@@ -9,7 +9,10 @@ flight as the rows of one batch, each ending at a different step to come: each s
 the new frame to all of them at once (``LSTMStep``: the weights read once, the frame
 projected once), the row whose window ends now gives the action, and it starts over from the
 zero state as the window that ends ``history`` steps from now. The rows are a ring (``_front``
-is the row that ends next), so no state moves and none is allocated per step.
+is the row that ends next), so no state moves and none is allocated per step. Two of a step's
+three large products (the recurrent ones) need the states but not the frame: a policy node
+calls ``prepare_next`` once its answer is on its way, so they are done while the robot steps
+and the answer waits for one product, not three (``act`` does them itself when no one asked).
 
 At an episode's start the rows begin as the window's padding leaves them: the row that ends
 in ``j`` steps has seen ``history - 1 - j`` copies of the first frame. Those states are the
@@ -38,6 +41,7 @@ class StreamingActor(WindowActor):
         rows = (rnn.num_layers, self.spec.history, rnn.hidden_size)
         self._h, self._c = torch.zeros(rows), torch.zeros(rows)  # the windows in flight, one row each
         self._front = 0  # the row whose window ends at the next step
+        self._recurrent: list[torch.Tensor] | None = None  # the next step's recurrent products, once prepared
         self._started = False  # False: the next frame begins an episode
         self._advance(torch.zeros(1, rnn.input_size))  # the warm-up: both kinds of step, once
         self._started = False  # the warm-up's windows are no episode's
@@ -52,6 +56,7 @@ class StreamingActor(WindowActor):
         self._h.zero_()
         self._c.zero_()
         self._front = 0
+        self._recurrent = None  # prepared from the windows just dropped
         for j in range(self.spec.history - 2, -1, -1):  # row j: row j + 1's state and one copy more
             self._h[:, j] = self._h[:, j + 1]
             self._c[:, j] = self._c[:, j + 1]
@@ -64,11 +69,17 @@ class StreamingActor(WindowActor):
         if not self._started:
             self._pad(x)
         front = self._front
-        out = self._lstm(x, self._h, self._c)[front : front + 1].clone()
+        out = self._lstm(x, self._h, self._c, self._recurrent)[front : front + 1].clone()
+        self._recurrent = None
         self._h[:, front].zero_()
         self._c[:, front].zero_()
         self._front = (front + 1) % self.spec.history
         return out
+
+    def prepare_next(self) -> None:
+        """The next step's recurrent products, ahead of its frame (the policy node calls this after answering)."""
+        if self._started and self._recurrent is None:
+            self._recurrent = self._lstm.recurrent(self._h)
 
     @torch.inference_mode()  # no autograd bookkeeping at all: 9% of a step here, against no_grad
     def act(self, frame: dict[str, np.ndarray]) -> PolicyStep:

@@ -6,9 +6,10 @@ projects the frame once per state and allocates new states, and on the CPU it ru
 RNN primitive, which is costly for a single time step (the recipe's 2 x 400 LSTM, ten states:
 2.0 ms here, 1.3 ms this way; one state: 7 ms, 0.35 ms). This computes the same equations
 (PyTorch's, gates in its order i, f, g, o) with the module's weights: the first layer's input
-projection once for all states, then one product with the recurrent weights per layer,
-writing the new ``h`` and ``c`` into the caller's tensors. Only the order of the sums differs
-from ``nn.LSTM``'s, by float rounding (about 1e-7).
+projection once for all states, one product with the recurrent weights per layer, which the
+caller may compute ahead (``recurrent``: they need the states, not the input), writing the
+new ``h`` and ``c`` into the caller's tensors. Only the order of the sums differs from
+``nn.LSTM``'s, by float rounding (about 1e-7).
 """
 
 from __future__ import annotations
@@ -35,15 +36,25 @@ class LSTMStep:
         ]
 
     @torch.inference_mode()
-    def __call__(self, x: torch.Tensor, h: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+    def recurrent(self, h: torch.Tensor) -> list[torch.Tensor]:
+        """Per layer, ``h`` times the recurrent weights plus both biases (N, 4 * hidden): the part of the next step's
+        gates that its input does not change, so it can be computed before the input is there."""
+        return [torch.addmm(self.biases[k], h[k], self.recurrent_weights[k]) for k in range(self.layers)]
+
+    @torch.inference_mode()
+    def __call__(
+        self, x: torch.Tensor, h: torch.Tensor, c: torch.Tensor, recurrent: list[torch.Tensor] | None = None
+    ) -> torch.Tensor:
         """Feed ``x`` (1, F) to every state of ``h``, ``c`` (layers, N, hidden), updating them in place; returns
-        the top layer's new ``h`` (N, hidden), a view of ``h``."""
+        the top layer's new ``h`` (N, hidden), a view of ``h``. ``recurrent``: ``self.recurrent(h)``, if it was
+        computed already (it is used up)."""
+        if recurrent is None:
+            recurrent = self.recurrent(h)
         for k in range(self.layers):
             if k == 0:  # the shared frame: projected once, broadcast to every state
-                inputs = torch.addmm(self.biases[0], x, self.input_weights[0])
+                gates = recurrent[0].add_(torch.mm(x, self.input_weights[0]))
             else:
-                inputs = torch.addmm(self.biases[k], h[k - 1], self.input_weights[k])
-            gates = torch.addmm(inputs, h[k], self.recurrent_weights[k])
+                gates = torch.addmm(recurrent[k], h[k - 1], self.input_weights[k])
             i, f, g, o = gates.chunk(4, dim=1)
             c[k].mul_(f.sigmoid_()).addcmul_(i.sigmoid_(), g.tanh_())
             torch.mul(o.sigmoid_(), torch.tanh(c[k]), out=h[k])
