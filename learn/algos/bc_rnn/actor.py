@@ -9,10 +9,11 @@ flight as the rows of one batch, each ending at a different step to come: each s
 the new frame to all of them at once (``LSTMStep``: the weights read once, the frame
 projected once), the row whose window ends now gives the action, and it starts over from the
 zero state as the window that ends ``history`` steps from now. The rows are a ring (``_front``
-is the row that ends next), so no state moves and none is allocated per step. Two of a step's
-three large products (the recurrent ones) need the states but not the frame: a policy node
-calls ``prepare_next`` once its answer is on its way, so they are done while the robot steps
-and the answer waits for one product, not three (``act`` does them itself when no one asked).
+is the row that ends next), so no state moves and none is allocated per step. A step's
+recurrent products (two of the recipe's three large ones) need the states but not the frame:
+a policy node calls ``prepare_next`` once its answer is on its way, so they are done while the
+robot steps and the answer waits for one product, not three (``act`` does them itself when no
+one asked: answers then take 2.6 ms against 1.2 ms in a policy node here).
 
 At an episode's start the rows begin as the window's padding leaves them: the row that ends
 in ``j`` steps has seen ``history - 1 - j`` copies of the first frame. Those states are the
