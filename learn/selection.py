@@ -80,8 +80,7 @@ class Selection:
         return rate
 
     def best(self) -> Selected | None:
-        best_file = self.run / BEST_FILE
-        if not best_file.exists():
+        if not self.evaluated:
             return None
-        name = best_file.read_text().strip()
+        name = best_of(self.evaluated)
         return Selected(name, self.evaluated[name], self.config.episodes * len(self.tasks))

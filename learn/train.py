@@ -222,10 +222,10 @@ def train(
                 val = validation_loss(policy, val_set, config)
                 log.row(step, loss, val, lr, grad_norm)
             progress(step, loss)
-            last = step == config.optim.steps
-            if writer and (step % config.checkpoint_every == 0 or last or config.rollout.due(step, config.optim.steps)):
+            rolls_out = config.rollout.due(step, config.optim.steps)
+            if writer and (step % config.checkpoint_every == 0 or step == config.optim.steps or rolls_out):
                 checkpoint = save()
-            if selection is not None and config.rollout.due(step, config.optim.steps):
+            if selection is not None and rolls_out:
                 log.success(step, selection.evaluate(checkpoint))
         if world > 1:
             _check_replicas(policy, out, rank, world)
