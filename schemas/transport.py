@@ -97,6 +97,11 @@ def session_config(
     conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps(mode))
     conf.insert_json5("scouting/multicast/enabled", "false")
+    # Zenoh's shared-memory transport maps each publishing process's 16 MiB pool into every receiver on the host
+    # and keeps it mapped and locked after the publisher exits (eclipse-zenoh/zenoh#2787): each robot node restart
+    # would cost every recorder, viewer and router 17 MiB for good, and fill a container's /dev/shm. Samples here
+    # are small (a camera frame is a JPEG of a few KiB), so loopback TCP costs nothing that matters.
+    conf.insert_json5("transport/shared_memory/enabled", "false")
     conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
     conf.insert_json5("listen/endpoints", json.dumps(list(listen) if listen is not None else ["tcp/127.0.0.1:0"]))
     if connect_timeout is not None:

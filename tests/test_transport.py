@@ -203,3 +203,23 @@ def test_config_files_are_used_as_given(tmp_path):
     other.close()
     session.close()
     assert isinstance(zenoh.Config.from_file(str(good)), zenoh.Config)
+
+
+def _shared_memory_maps() -> set[str]:
+    return {line.split()[-1] for line in open("/proc/self/maps") if line.rstrip().endswith(".zenoh")}
+
+
+def test_large_samples_travel_without_shared_memory(pair):
+    """Zenoh's shared-memory pools stay mapped in every receiver after their publisher exits (zenoh#2787): a
+    recorder would grow 17 MiB for each robot restart. Camera-sized samples must cross by loopback TCP instead."""
+    a, b = pair
+    before = _shared_memory_maps()
+    got = []
+    sub = b.declare_subscriber("panda/camera/agentview/image", lambda s: got.append(len(s.payload.to_bytes())))
+    time.sleep(0.3)
+    for _ in range(5):
+        a.put("panda/camera/agentview/image", b"\xff" * 200_000)  # well over zenoh's 3 KiB shared-memory threshold
+    _wait_for(lambda: len(got) == 5)
+    sub.undeclare()
+    assert got == [200_000] * 5
+    assert _shared_memory_maps() - before == set()
