@@ -73,6 +73,10 @@ def type_name_of(encoding: str) -> str | None:
 
 
 # --- sessions ------------------------------------------------------------------------------------
+#: Batches of 64 KiB a Zenoh link queues per priority before a publisher that does not block drops (Zenoh's most).
+TX_QUEUE_BATCHES = 16
+
+
 def session_config(
     *,
     mode: str = "peer",
@@ -102,6 +106,10 @@ def session_config(
     # would cost every recorder, viewer and router 17 MiB for good, and fill a container's /dev/shm. Samples here
     # are small (a camera frame is a JPEG of a few KiB), so loopback TCP costs nothing that matters.
     conf.insert_json5("transport/shared_memory/enabled", "false")
+    # So each control step's burst (two 128 px cameras: about 80 KiB, depth included) waits in the transmit queue,
+    # not dropped, when the sending process is short of CPU: Zenoh's default of 2 batches of 64 KiB dropped 1 in 4
+    # samples of a step's tail in a niced publisher; 16 dropped none (batches are allocated as they are needed).
+    conf.insert_json5("transport/link/tx/queue/size/data", str(TX_QUEUE_BATCHES))
     conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
     conf.insert_json5("listen/endpoints", json.dumps(list(listen) if listen is not None else ["tcp/127.0.0.1:0"]))
     if connect_timeout is not None:

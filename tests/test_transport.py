@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import json
 import threading
 import time
 
@@ -22,6 +23,7 @@ from roboreel.schemas.transport import (
     call,
     encoding_for,
     open_session,
+    session_config,
 )
 
 JointStates = MESSAGE_TYPES["foxglove.JointStates"]
@@ -223,3 +225,13 @@ def test_large_samples_travel_without_shared_memory(pair):
     sub.undeclare()
     assert got == [200_000] * 5
     assert _shared_memory_maps() - before == set()
+
+
+def test_a_robot_steps_burst_fits_the_transmit_queue():
+    """A robot publishes a control step's messages at once (two cameras' depth and colour, 80 KiB and more); with
+    Zenoh's default queue of 2 batches a publisher short of CPU dropped the tail of each step (soak: 757 gaps)."""
+    conf = session_config()
+    queue = json.loads(conf.get_json("transport/link/tx/queue/size"))
+    batch = json.loads(conf.get_json("transport/link/tx/batch_size"))
+    assert queue["data"] * batch >= 1_000_000  # a dozen steps
+    assert json.loads(conf.get_json("transport/shared_memory/enabled")) is False
