@@ -93,7 +93,7 @@ def test_view_of_a_recorded_episode_has_images_robot_links_tcp_path_and_actions(
     recorded = np.array([j.joints[0].position for j in joints])
     np.testing.assert_allclose(np.unwrap(angles), recorded, atol=1e-5)
     assert rrd.entities("/robot/panda/"), "the robot's meshes come from its URDF"
-    assert rrd.rows("/panda/tf", "Transform3D:child_frame"), "the robot base and camera poses come from panda/tf"
+    assert rrd.rows("/panda/tf/agentview", "Transform3D:child_frame"), "the robot base and camera poses from panda/tf"
 
     # the TCP path: a line through every recorded pose, and the current point on the timelines
     (path,) = rrd.rows("/panda/ee_pose/tcp/path", "LineStrips3D:strips")

@@ -11,6 +11,12 @@ On the way, depth frames become metric depth: a ``RawImage`` holding single-chan
 (millimetres, ``16UC1``) or 32-bit float (metres, ``32FC1``) pixels is imported as an
 ``Image``, which rerun cannot show in metres or back-project; its columns are relabelled as a
 ``DepthImage`` (the bytes are not touched) and its scale is logged once.
+
+And a ``FrameTransforms`` topic (``<robot>/tf``: the base and every camera, all stamped alike)
+is imported as one entity holding several transforms at each time, of which a latest-at query
+sees one: rerun's viewer placed the eye-in-hand camera with another frame's pose, a metre
+off, and the dataframe API reads back one camera of the several. Its rows are split into one
+entity per child frame (``/panda/tf/eye_in_hand``), each with one transform per time.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ import threading
 from pathlib import Path
 
 import pyarrow as pa
+import pyarrow.compute as pc
 import rerun as rr
 from rerun.chunk import Chunk, McapReader
 
@@ -27,6 +34,7 @@ from ..episode_reader import EpisodeReadError
 #: Meters per unit of a depth pixel, by the rerun channel datatype the importer gives it.
 DEPTH_METERS = {rr.ChannelDatatype.U16.value: 1000.0, rr.ChannelDatatype.F32.value: 1.0}
 _DEPTH = "rerun.archetypes.DepthImage"
+_CHILD_FRAME = "Transform3D:child_frame"
 
 
 def topic_entity(topic: str) -> str:
@@ -43,6 +51,22 @@ def depth_meter(batch: pa.RecordBatch) -> float | None:
         return None
     datatypes = set(formats.field("channel_datatype").to_pylist())
     return DEPTH_METERS.get(datatypes.pop()) if len(datatypes) == 1 else None
+
+
+def per_child_frame(chunk: Chunk, batch: pa.RecordBatch) -> list[Chunk]:
+    """A temporal chunk of transforms to several child frames as one chunk per child frame, each on the entity
+    ``<entity>/<child frame>`` (the same rows and row ids, so nothing is duplicated); other chunks as they are."""
+    if _CHILD_FRAME not in batch.schema.names:
+        return [chunk]
+    children = pc.list_element(batch.column(_CHILD_FRAME), 0)
+    names = pc.unique(children).to_pylist()
+    meta = {k: v for k, v in batch.schema.metadata.items() if k != b"rerun:id"}
+    out = []
+    for name in names:
+        rows = batch.filter(pc.equal(children, name)).replace_schema_metadata(meta)
+        (part,) = Chunk.from_record_batch(rows)
+        out.append(part.with_entity_path(f"{chunk.entity_path}/{rr.escape_entity_path_part(name)}"))
+    return out
 
 
 def as_depth(batch: pa.RecordBatch) -> Chunk:
@@ -76,7 +100,7 @@ class Importer:
         self._thread: threading.Thread | None = None
 
     def start(self) -> None:
-        stream = McapReader(self.path).stream().map(self._convert)
+        stream = McapReader(self.path).stream().flat_map(self._convert)
         self._thread = threading.Thread(target=self._send, args=(stream,), name=f"import {self.path.name}", daemon=True)
         self._thread.start()
 
@@ -98,9 +122,10 @@ class Importer:
         except BaseException as error:  # raised again on the caller's thread by wait()
             self._error = error
 
-    def _convert(self, chunk: Chunk) -> Chunk:
+    def _convert(self, chunk: Chunk) -> list[Chunk]:
         """Called by the importer for every chunk, in file order."""
         topic = self._ours.get(chunk.entity_path)
+        chunks = [chunk]
         if topic is not None:
             self._chunks[topic].append(chunk)
         elif not chunk.is_static:
@@ -108,5 +133,7 @@ class Importer:
             meter = depth_meter(batch)
             if meter is not None:
                 self.depth.setdefault(chunk.entity_path, meter)
-                chunk = as_depth(batch)
-        return chunk.with_entity_path(self.prefix + chunk.entity_path) if self.prefix else chunk
+                chunks = [as_depth(batch)]
+            else:
+                chunks = per_child_frame(chunk, batch)
+        return [c.with_entity_path(self.prefix + c.entity_path) for c in chunks] if self.prefix else chunks

@@ -5,8 +5,13 @@ uses for our Foxglove topics: ``<robot>/tf`` (FrameTransforms) puts the robot ba
 cameras in ``world``; a camera's calibration becomes a pinhole from ``<camera>`` to
 ``<camera>_image_plane``, where its images live. We add the frames it cannot know: each
 URDF joint (rerun's URDF loader draws the links' meshes, posed here by the recorded joint
-values) and each object. (Depth, a ``DepthImage`` in the image plane that rerun back-projects
-into a point cloud, is relabelled on its way through the importer: ``importer.py``.)
+values) and each object, a frame ``object/<name>`` posed by each recorded state and, from the
+start, statically by its first one, so it is in the world at every time it is drawn (before
+the first state rerun had no path to it: the 3D view's error badge). The objects and fixtures
+are drawn in those frames as their geoms, once, when the episode carries its MuJoCo model
+(``geometry.py``). (Depth, a ``DepthImage`` in the image plane that rerun back-projects into a
+point cloud, is relabelled on its way through the importer, and the robot's ``tf`` is split
+into one entity per frame there: ``importer.py``.)
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import pyarrow.compute as pc
 import rerun as rr
 
 from ..robots import DESCRIPTIONS, use_ros_package_path
+from .geometry import WorldModel, log_world
 from .kinematics import joint_transforms
 from .streams import Stream, groups, numbers
 
@@ -79,8 +85,10 @@ def tcp_path(rec: rr.RecordingStream, entity: str, stream: Stream) -> str:
     return f"path of {len(positions)} poses in {frame}"
 
 
-def object_poses(rec: rr.RecordingStream, entity: str, stream: Stream) -> str:
-    """Each object's pose as a frame of its own, drawn as axes with its name."""
+def object_poses(
+    rec: rr.RecordingStream, entity: str, stream: Stream, world: WorldModel | None = None, world_entity: str = "/world"
+) -> str:
+    """Each object's pose as a frame of its own, drawn as axes with its name, and as its geoms from ``world``."""
     message = stream.message
     objects = message.field("objects")
     rows = pc.list_parent_indices(objects).to_numpy()
@@ -100,6 +108,12 @@ def object_poses(rec: rr.RecordingStream, entity: str, stream: Stream) -> str:
             rr.CoordinateFrame(frame),
             static=True,
         )
+        first = where[0]
+        rec.log(  # the frame's place before its first state (rerun keeps a static and a temporal transform apart)
+            f"{entity}/tf_start/{part}",
+            rr.Transform3D(translation=xyz[first], quaternion=xyzw[first], parent_frame=parent, child_frame=frame),
+            static=True,
+        )
         rec.send_columns(
             f"{entity}/tf/{part}",
             indexes=stream.times(rows[where]),
@@ -110,4 +124,7 @@ def object_poses(rec: rr.RecordingStream, entity: str, stream: Stream) -> str:
                 child_frame=[frame] * len(where),
             ),
         )
-    return f"poses of {len(tracks)} objects"
+    shown = f"poses of {len(tracks)} objects"
+    if world is not None:
+        shown += f"; drawn from the model: {log_world(rec, world_entity, world, tracks, parent)}"
+    return shown

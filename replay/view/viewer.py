@@ -30,6 +30,7 @@ from ..recover import recover
 from ..salvage import FileDamage, check_file
 from . import scene, series
 from .annotations import sidecars, skill_segments
+from .geometry import WorldModel
 from .importer import Importer, topic_entity
 from .streams import Stream
 
@@ -90,6 +91,7 @@ class EpisodeLogger:
         self.rec, self.path, self.base = rec, path, base
         self._robots = robots  # robot name -> its model, shared by the episodes of one recording
         self.robot: scene.RobotModel | None = None  # this episode's, once its metadata is read
+        self.world: WorldModel | None = None  # its MuJoCo model, when it carries one: the world's geometry
 
     def entity(self, *parts: str) -> str:
         return "/".join((self.base, *parts))
@@ -103,6 +105,7 @@ class EpisodeLogger:
                 if metadata is None:
                     report.notes.append("no roboreel metadata: shown as a plain MCAP file")
                 planned = self._plan(reader, report)
+                self.world = WorldModel.from_attachments(reader.attachments(), report.notes)
             if damage is not None:
                 report.damage = damage.describe()
             importer = self._start(readable, planned)
@@ -205,14 +208,12 @@ def _plot(fn: Callable[[rr.RecordingStream, str, Stream], str]) -> Handler:
     return lambda view, stream: fn(view.rec, view.entity("plots", stream.topic), stream)
 
 
-def _in_scene(fn: Callable[[rr.RecordingStream, str, Stream], str]) -> Handler:
-    return lambda view, stream: fn(view.rec, view.entity(stream.topic), stream)
-
-
 HANDLERS: dict[str, Handler] = {
     "foxglove.JointStates": _joints,
     "foxglove.PoseInFrame": lambda view, stream: scene.tcp_path(view.rec, view.entity(stream.topic, "tcp"), stream),
-    "roboreel.ObjectStates": _in_scene(scene.object_poses),
+    "roboreel.ObjectStates": lambda view, stream: scene.object_poses(
+        view.rec, view.entity(stream.topic), stream, view.world, view.entity("world")
+    ),
     "roboreel.Action": _plot(series.action_series),
     "roboreel.PolicyOutput": _plot(series.action_series),
     "roboreel.TaskStatus": _plot(series.task_series),
