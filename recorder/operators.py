@@ -39,6 +39,7 @@ class DeviceOperator:
 
     def begin(self, seed: int, info: dict) -> None:
         self._latch = ButtonLatch()
+        self.device.begin_episode()
         if not isinstance(self.device, ActionSource):
             self._period_ns = round(1e9 / float(info.get("control_hz", 20.0)))
         self._due_ns = time.monotonic_ns()

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
+import re
 import struct
 import sys
 import termios
@@ -33,6 +35,7 @@ from roboreel.recorder.devices import (
 )
 from roboreel.recorder.devices.spacemouse import RAW_AXES, find_spacemouse, import_hid
 from roboreel.recorder.episode_writer import EpisodeWriter
+from roboreel.recorder.operators import DeviceOperator
 from roboreel.replay.actions import recorded_actions
 from roboreel.schemas import codec
 from roboreel.schemas.episode_meta import EpisodeMetadata
@@ -240,6 +243,44 @@ def test_keyboard_device_reads_a_pipe_without_a_terminal():
     finally:
         os.close(read_end)
         os.close(write_end)
+
+
+#: How an operator names the keys whose bytes are not their names.
+_KEY_NAMES = {" ": "space", "\r": "enter", "\n": "enter", "\x7f": "backspace", "\x08": "backspace"}
+
+
+def _keys_the_device_reacts_to(device: KeyboardDevice, write_end: int) -> set[str]:
+    """Type every byte but ESC into the device, one at a time, each after the last one's hold window: the names
+    of those that moved an axis or pressed a button (lower case: the device reads W as w)."""
+    keys = set()
+    for i, byte in enumerate(b for b in range(256) if b != 0x1B):
+        os.write(write_end, bytes([byte]))
+        cmd = device.poll(T0 + i * 1_000 * MS)
+        if any(_axes(cmd)) or list(cmd.buttons):
+            keys.add(_KEY_NAMES.get(chr(byte), chr(byte)).lower())
+    return keys
+
+
+def test_the_operator_sees_the_key_map_of_every_key_the_device_binds_at_each_episode_start():
+    read_end, write_end = os.pipe()
+    out = io.StringIO()
+    try:
+        with KeyboardDevice(read_end, out=out) as device:
+            operator = DeviceOperator(device)
+            operator.begin(0, {"control_hz": 20.0})
+            shown = out.getvalue()
+            bound = _keys_the_device_reacts_to(device, write_end)
+            operator.begin(1, {"control_hz": 20.0})
+    finally:
+        os.close(read_end)
+        os.close(write_end)
+    assert shown.startswith("keyboard keys:\n") and out.getvalue() == shown * 2, "printed once per episode"
+    assert max(map(len, shown.splitlines())) <= 80, "fits a terminal"
+    for label, text in KEY_MAP.items():
+        assert re.search(rf"(^|  ){re.escape(label)}  +{re.escape(text)}( |$)", shown, re.M), (label, shown)
+    listed = {key for label in KEY_MAP for key in label.split(" / ")}
+    assert bound == listed, f"keys bound but not shown: {bound - listed}; shown but not bound: {listed - bound}"
+    assert len(bound) == 19
 
 
 # --- SpaceMouse ----------------------------------------------------------------------------------

@@ -172,6 +172,9 @@ class Device(ABC):
     def poll(self, now_ns: int) -> TeleopCommand | None:
         """The command for this tick; None when the device has nothing to say yet, and then no action is sent."""
 
+    def begin_episode(self) -> None:  # noqa: B027 - only a device a person reads from has anything to show
+        """Called as each episode starts, before the first poll: where a device shows its operator what to press."""
+
     def close(self) -> None:  # noqa: B027 - most devices hold something, those that do not need not say so
         """Release what the device holds (terminal mode, HID handle); safe to call twice."""
 

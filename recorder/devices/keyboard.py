@@ -25,6 +25,10 @@ lost; it should stay short, because every tap moves the robot for the whole wind
 Holding a key moves for one window, pauses until the terminal's autorepeat starts, then
 moves continuously; two taps of a button key inside one window count as one press.
 
+A first-time operator should not have to read this: at the start of each episode the
+device prints the map above the recorder's status line (:func:`key_map_text`, made from
+the same table the parser reads).
+
 The parsing is :class:`KeyboardState`, fed bytes and timestamps, apart from the terminal
 I/O in :class:`KeyboardDevice`, so it is tested on synthetic byte streams.
 """
@@ -67,6 +71,22 @@ _BINDINGS: tuple[tuple[str, str, tuple[str, float] | Button, str], ...] = (
 
 #: Key label -> what it does, for help text.
 KEY_MAP: dict[str, str] = {label: text for label, _chars, _effect, text in _BINDINGS}
+
+
+def key_map_text(columns: int = 2) -> str:
+    """:data:`KEY_MAP` in ``columns`` columns, in binding order (w beside s, a beside d): short enough to stay on
+    screen above the status line, and within 80 characters."""
+    entries = list(KEY_MAP.items())
+    width = [
+        (max(len(k) for k, _ in entries[c::columns]), max(len(v) for _, v in entries[c::columns]))
+        for c in range(columns)
+    ]
+    rows = []
+    for start in range(0, len(entries), columns):
+        cells = entries[start : start + columns]
+        row = "    ".join(f"{k:<{width[c][0]}}  {v:<{width[c][1]}}" for c, (k, v) in enumerate(cells))
+        rows.append(f"  {row}".rstrip())
+    return "\n".join(["keyboard keys:", *rows])
 
 
 def _key_tables() -> tuple[dict[int, tuple[int, float]], dict[int, Button]]:
@@ -153,13 +173,23 @@ class KeyboardDevice(Device):
 
     name = "keyboard"
 
-    def __init__(self, stream: IO | int = sys.stdin, hold_s: float = DEFAULT_HOLD_S) -> None:
+    def __init__(
+        self, stream: IO | int = sys.stdin, hold_s: float = DEFAULT_HOLD_S, out: IO[str] | None = None
+    ) -> None:
         self.state = KeyboardState(hold_s, self.name)
+        self._out = out  # None: sys.stdout when printing, which a live status display may have redirected
         self._fd = stream if isinstance(stream, int) else stream.fileno()
         self._saved: list | None = None
         if os.isatty(self._fd):
             self._saved = termios.tcgetattr(self._fd)
             tty.setcbreak(self._fd, termios.TCSANOW)
+
+    def begin_episode(self) -> None:
+        """Prints the key map: through ``sys.stdout`` as it is now, so under ``reel record``'s live status line
+        (which redirects it) the map lands above that line rather than through it."""
+        out = self._out or sys.stdout
+        out.write(key_map_text() + "\n")
+        out.flush()
 
     def poll(self, now_ns: int) -> TeleopCommand:
         """Reads whatever bytes are waiting (never blocks) and returns the command at ``now_ns``."""
