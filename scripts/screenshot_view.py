@@ -87,15 +87,11 @@ def serve_command(episode: Path) -> Served:
 
 def _check_port_free(port: int, what: str) -> None:
     """A server already on the port would be screenshotted in place of this episode's."""
-    with socket.socket() as sock:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            sock.bind(("127.0.0.1", port))
-        except OSError as exc:
-            raise ScreenshotError(
-                f"port {port} ({what}) is in use, probably by another `reel view --serve` or `rerun --serve-web`: "
-                "stop it and run this again"
-            ) from exc
+    with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), timeout=1):
+        raise ScreenshotError(
+            f"port {port} ({what}) is in use, probably by another `reel view --serve` or `rerun --serve-web`: "
+            "stop it and run this again"
+        )
 
 
 def find_chromium() -> str:
