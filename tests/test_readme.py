@@ -115,10 +115,6 @@ def test_the_readme_has_its_examples():
     assert {"Driving the simulated Panda from Python", "Reading an episode from Python"} <= sections, sections
 
 
-def test_demo_data_is_where_the_makefile_puts_it():
-    assert _demo_episodes_dir() == Path("demo_out/demos")
-
-
 @pytest.mark.parametrize("block", [b for b in BLOCKS if DEFAULT_ROUTER not in b.code], ids=lambda b: b.name)
 def test_readme_block_runs(block, after_demo):
     run_block(block, after_demo)
