@@ -109,6 +109,7 @@ def serving(served: Served, log: Path, timeout_s: float) -> Iterator[None]:
         _check_port_free(port, what)
     with log.open("w") as out:
         env = {**os.environ, "PYTHONUNBUFFERED": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+        env["COLUMNS"] = "1000"  # rich wraps at 80 columns in a pipe; its error must stay one line to be quoted
         proc = subprocess.Popen(served.command, stdout=out, stderr=subprocess.STDOUT, env=env)
     try:
         deadline = time.monotonic() + timeout_s
