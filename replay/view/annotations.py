@@ -23,18 +23,23 @@ def sidecars(episode: Path) -> list[Path]:
 
 
 def skill_segments(rec: rr.RecordingStream, entity: str, stream: Stream) -> str:
-    """Each segment as the active skill index over its span (a step series) and its label at its start."""
+    """Each segment as a state of the skill timeline track (its label over its span), the active skill index over
+    its span (a step series) and its label at its start (a text line)."""
     message = stream.message
     starts, ends = stamp_ns(message.field("start")), stamp_ns(message.field("end"))
     index = numbers(message.field("skill_index"))
-    # The series steps to the skill at its start and back to -1 (no skill) at its end.
-    times = np.concatenate([starts, ends])
-    values = np.concatenate([index, np.full(len(ends), -1.0)])
+    # The series steps to the skill at its start and back to -1 (no skill) at its end; a segment's end comes before
+    # a start at the same time, so segments that meet leave no gap.
+    times = np.concatenate([ends, starts])
+    values = np.concatenate([np.full(len(ends), -1.0), index])
     order = np.argsort(times, kind="stable")
     rec.send_columns(
         f"{entity}/skill_index", indexes=at(times[order]), columns=rr.Scalars.columns(scalars=values[order])
     )
     labels = [label or f"skill {i:g}" for label, i in zip(message.field("label").to_pylist(), index, strict=True)]
+    states = np.array([*[""] * len(ends), *labels], dtype=object)[order]  # "" ends a state in the track
+    track = rr.StateChange.columns(state=list(states))
+    rec.send_columns(f"{entity}/skill", indexes=at(times[order]), columns=track)
     first = np.argsort(starts, kind="stable")
     texts = rr.TextLog.columns(text=[labels[i] for i in first])
     rec.send_columns(f"{entity}/labels", indexes=at(starts[first]), columns=texts)

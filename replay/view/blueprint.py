@@ -1,47 +1,216 @@
-"""The default layout: camera panels, the 3D scene, and the time series, built from what was logged."""
+"""The default layout, built from what was logged: it leads with what a person looks at first.
+
+Left to right: the cameras (colour beside depth, one row per camera), the 3D scene framed on
+the workspace with the text records under it, then the plots in the order a demonstration is
+read: joints, actions, gripper, the task predicates (as steps: they are true or false), the
+skills a segmentation or a hierarchical policy found (a timeline track), and last the
+operator's input (``teleop/command``, then ``<robot>/command``). Text records (the outcome,
+the robot's log lines) go to a text panel: a plot of a text is an empty plot.
+
+The 3D eye is set from the episode's own poses (the robot base in ``<robot>/tf`` and every
+object state), so the table, the objects and the robot are in view whatever the task; rerun's
+default eye sits on the bounding box of what it draws, the arm's meshes included, and cuts the
+workspace off.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+import rerun as rr
 import rerun.blueprint as rrb
 
+from roboreel.schemas.errors import RoboreelError
+
+from ..episode_reader import EpisodeReader
+from .importer import topic_entity
 from .scene import WORLD_FRAME
-from .viewer import EpisodeReport
+from .viewer import DESCRIPTION, EpisodeReport
 
+#: Camera streams drawn, in the order they sit side by side (``<robot>/cameras/<name>/<stream>``).
 CAMERA_STREAMS = ("rgb/compressed", "rgb", "depth", "segmentation")
+#: The plot panels, in order: what the robot did, what the task says of it, what it was asked to do.
+PANELS = ("joints", "actions", "gripper", "predicates", "skills", "operator", "command")
+ACTION_TYPES = ("roboreel.Action", "roboreel.PolicyOutput")
+#: Types that give a skill timeline track (a ``StateChange`` at ``<their plots entity>/skill``).
+TRACK_TYPES = ("roboreel.SkillSegment", "roboreel.PolicyOutput")
+#: How far the eye looks down on the workspace, and how much room it leaves around it.
+EYE_ELEVATION = np.radians(35.0)
+EYE_MARGIN = 2.6
 
 
-def _cameras(report: EpisodeReport) -> list[rrb.Spatial2DView]:
-    """One panel per camera stream: colour, metric depth, segmentation (``<robot>/cameras/<name>/<stream>``)."""
-    views = []
-    for topic in sorted({t.topic for t in report.topics}):
-        parts = topic.split("/")
-        stream = "/".join(parts[3:])
-        if len(parts) >= 4 and parts[1] == "cameras" and stream in CAMERA_STREAMS:
-            views.append(rrb.Spatial2DView(origin=f"{report.base}/{topic}", name=f"{parts[2]} {stream}"))
+@dataclass(frozen=True)
+class Workspace:
+    """Where things are, in the world frame: the robot bases and the objects (every pose they took)."""
+
+    bases: np.ndarray  # (n, 3)
+    objects: np.ndarray  # (m, 3)
+
+    @classmethod
+    def from_messages(cls, transforms: Iterable, objects: Iterable, cameras: Iterable[str] = ()) -> Workspace:
+        """From ``FrameTransforms`` (the robot base: a child of the world frame that is no camera) and
+        ``ObjectStates`` messages in the world frame."""
+        skip = set(cameras)
+        bases = {
+            t.child_frame_id: (t.translation.x, t.translation.y, t.translation.z)
+            for message in transforms
+            for t in message.transforms
+            if t.parent_frame_id == WORLD_FRAME and t.child_frame_id not in skip
+        }
+        points = [
+            (o.pose.position.x, o.pose.position.y, o.pose.position.z)
+            for message in objects
+            if (message.frame_id or WORLD_FRAME) == WORLD_FRAME
+            for o in message.objects
+        ]
+        return cls(np.array(list(bases.values()), float).reshape(-1, 3), np.array(points, float).reshape(-1, 3))
+
+    @classmethod
+    def from_episode(cls, report: EpisodeReport) -> Workspace | None:
+        """From an episode's first ``<robot>/tf`` and all its object states; None without them, or unreadable."""
+        tf = next((t.topic for t in report.topics if t.type_name == "foxglove.FrameTransforms"), None)
+        states = [t.topic for t in report.topics if t.type_name == "roboreel.ObjectStates"]
+        try:
+            with EpisodeReader(report.path) as reader:
+                transforms = [next(iter(reader.messages(tf))).message] if tf else []
+                objects = [m.message for m in reader.messages(states)] if states else []
+        except (RoboreelError, StopIteration):
+            return None
+        return cls.from_messages(transforms, objects, cameras(report.topics)) if transforms or objects else None
+
+    def merged(self, other: Workspace | None) -> Workspace:
+        if other is None:
+            return self
+        return Workspace(np.vstack([self.bases, other.bases]), np.vstack([self.objects, other.objects]))
+
+    def eye(self) -> rrb.EyeControls3D:
+        """An orbit eye on the middle of the objects (per axis, the median of their poses: a fixture's origin on the
+        floor does not pull it off the table), from the side facing the robot, far enough back that the robot bases
+        and every object are in view."""
+        points = np.vstack([self.bases, self.objects])
+        target = np.median(self.objects if len(self.objects) else points, axis=0)
+        radius = max(float(np.linalg.norm(points - target, axis=1).max()), 0.5)
+        away = target[:2] - self.bases[:, :2].mean(axis=0) if len(self.bases) else np.array([1.0, 0.0])
+        away = away / np.linalg.norm(away) if np.linalg.norm(away) > 1e-6 else np.array([1.0, 0.0])
+        direction = np.array([*(np.cos(EYE_ELEVATION) * away), np.sin(EYE_ELEVATION)])
+        return rrb.EyeControls3D(
+            kind=rrb.Eye3DKind.Orbital,
+            position=target + EYE_MARGIN * radius * direction,
+            look_target=target,
+            eye_up=(0.0, 0.0, 1.0),
+        )
+
+
+def cameras(topics: Iterable) -> list[str]:
+    """The camera names of ``<robot>/cameras/<name>/...`` topics, in name order."""
+    return sorted({t.topic.split("/")[2] for t in topics if len(t.topic.split("/")) >= 4 and "/cameras/" in t.topic})
+
+
+def _camera_rows(report: EpisodeReport) -> list[rrb.Horizontal]:
+    """One row per camera: its streams side by side, colour first, then depth."""
+    streams = {t.topic for t in report.topics}
+    rows = []
+    for camera in cameras(report.topics):
+        topics = [
+            (stream, topic)
+            for stream in CAMERA_STREAMS
+            if (topic := next((s for s in streams if s.endswith(f"/cameras/{camera}/{stream}")), None))
+        ]
+        views = [
+            rrb.Spatial2DView(origin=report.base + topic_entity(topic), name=f"{camera} {stream}")
+            for stream, topic in topics
+        ]
+        if views:
+            rows.append(rrb.Horizontal(*views, name=camera))
+    return rows
+
+
+def _panels(report: EpisodeReport) -> dict[str, tuple[list[str], list[str]]]:
+    """Each panel's entities in this report: those it shows and those it leaves out (as blueprint queries)."""
+    panels: dict[str, tuple[list[str], list[str]]] = {name: ([], []) for name in PANELS}
+    for t in report.topics:
+        if not t.shown:
+            continue
+        entity = f"{report.base}/plots{topic_entity(t.topic)}"
+        if t.type_name in TRACK_TYPES:
+            panels["skills"][0].append(f"{entity}/skill")
+        if t.type_name == "foxglove.JointStates":
+            panels["gripper" if "gripper" in t.topic else "joints"][0].append(f"{entity}/**")
+        elif t.type_name in ACTION_TYPES and t.topic.endswith("/command"):  # what a commander asked for
+            panels["command"][0].append(f"{entity}/**")
+        elif t.type_name in ACTION_TYPES:
+            panels["actions"][0].append(f"{entity}/**")
+            panels["actions"][1].extend([f"{entity}/gripper", f"{entity}/skill"])
+            panels["gripper"][0].append(f"{entity}/gripper")
+        elif t.type_name == "roboreel.TaskStatus":
+            panels["predicates"][0].append(f"{entity}/**")
+        elif t.type_name == "roboreel.TeleopCommand":
+            panels["operator"][0].append(f"{entity}/**")
+    return panels
+
+
+def _plots(reports: list[EpisodeReport]) -> list[rrb.View]:
+    """The panels that have something to show, in :data:`PANELS` order, the episodes' series together."""
+    per_report = [_panels(r) for r in reports]
+    views: list[rrb.View] = []
+    for name in PANELS:
+        shown = [e for panels in per_report for e in panels[name][0]]
+        left_out = [e for panels in per_report for e in panels[name][1]]
+        if not shown:
+            continue
+        contents = [f"+ {e}" for e in shown] + [f"- {e}" for e in left_out]
+        if name == "skills":
+            views.append(rrb.StateTimelineView(origin="/", contents=contents, name=name))
+            continue
+        defaults = []
+        if name == "predicates":  # true or false: a step, never a ramp between samples
+            defaults = [rr.SeriesLines.from_fields(interpolation_mode=rr.components.InterpolationMode.StepAfter)]
+        views.append(rrb.TimeSeriesView(origin="/", contents=contents, name=name, defaults=defaults))
     return views
 
 
-def _plots(report: EpisodeReport) -> list[rrb.TimeSeriesView]:
-    plotted = [t for t in report.topics if any(s.startswith(("series", "outcome", "skill")) for s in t.shown)]
-    views = []
-    for t in plotted:
-        views.append(rrb.TimeSeriesView(origin=f"{report.base}/plots/{t.topic}", name=t.topic))
+def _texts(reports: list[EpisodeReport]) -> list[rrb.View]:
+    """The episode's description and, when there are any, its text records (outcome, log lines, skill labels)."""
+    documents = [f"{r.base}/episode" for r in reports if any(t.type_name == DESCRIPTION for t in r.topics)]
+    logs = []
+    for report in reports:
+        for t in report.topics:
+            if t.type_name == "foxglove.Log":  # a TextLog already, from rerun's importer
+                logs.append(report.base + topic_entity(t.topic))
+            elif t.type_name == "roboreel.EpisodeOutcome" and t.shown:
+                logs.append(f"{report.base}/plots{topic_entity(t.topic)}/**")
+            elif t.type_name == "roboreel.SkillSegment" and t.shown:
+                logs.append(f"{report.base}/plots{topic_entity(t.topic)}/labels")
+    views: list[rrb.View] = []
+    if documents:
+        views.append(rrb.TextDocumentView(origin="/", contents=[f"+ {d}" for d in documents], name="episode"))
+    if logs:
+        views.append(rrb.TextLogView(origin="/", contents=[f"+ {e}" for e in logs], name="log"))
     return views
 
 
-def default_blueprint(reports: list[EpisodeReport]) -> rrb.Blueprint:
-    cameras = [v for r in reports for v in _cameras(r)]
-    plots = [v for r in reports for v in _plots(r)]
+def default_blueprint(reports: list[EpisodeReport], workspace: Workspace | None = None) -> rrb.Blueprint:
+    """The layout of ``reports``; the 3D eye frames ``workspace`` (by default, read from the episodes)."""
+    if workspace is None:
+        for report in reports:
+            found = Workspace.from_episode(report)
+            workspace = found.merged(workspace) if found is not None else workspace
+    rows = [row for r in reports for row in _camera_rows(r)]
     scene = rrb.Spatial3DView(
         origin="/",
         contents=["+ /**", *(f"- {r.base}/plots/**" for r in reports)],
         name="scene",
         spatial_information=rrb.archetypes.SpatialInformation(target_frame=WORLD_FRAME),
+        eye_controls=workspace.eye() if workspace is not None else None,
     )
+    texts = _texts(reports)
+    plots = _plots(reports)
     columns: list = []
-    if cameras:
-        columns.append(rrb.Vertical(*cameras) if len(cameras) <= 4 else rrb.Tabs(*cameras))
-    columns.append(scene)
+    if rows:
+        columns.append(rrb.Vertical(*rows, name="cameras") if len(rows) <= 4 else rrb.Tabs(*rows, name="cameras"))
+    columns.append(rrb.Vertical(scene, rrb.Tabs(*texts), row_shares=[4, 1]) if texts else scene)
     if plots:
-        columns.append(rrb.Tabs(*plots) if len(plots) > 5 else rrb.Vertical(*plots))
+        columns.append(rrb.Vertical(*plots, name="plots"))
     return rrb.Blueprint(rrb.Horizontal(*columns), collapse_panels=False)

@@ -1,4 +1,5 @@
-"""Time series of the low-dimensional topics: joints, gripper, actions, task predicates, operator input, drops.
+"""Time series of the low-dimensional topics: joints, gripper, actions, task predicates, operator input; and the
+outcome, as text.
 
 rerun's MCAP importer keeps these as raw protobuf structs, which it cannot plot; each
 series is read from those structs as a column and sent in one ``send_columns`` call.
@@ -78,7 +79,16 @@ def action_series(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
     message = stream.message
     actions = message.field("action") if "action" in message.type.names else message
     names = _columns(rec, base, stream, action_table(actions))
-    return f"series of {len(names)} action dimensions"
+    shown = f"series of {len(names)} action dimensions"
+    if "skill_index" in message.type.names:
+        skills = numbers(message.field("skill_index"))
+        if (skills >= 0).any():  # a hierarchical policy: which skill it ran, as a timeline track
+            changes = np.flatnonzero(np.diff(skills, prepend=np.nan) != 0)
+            states = [f"skill {i:g}" if i >= 0 else "" for i in skills[changes]]
+            track = rr.StateChange.columns(state=states)
+            rec.send_columns(f"{base}/skill", indexes=stream.times(changes), columns=track)
+            shown += f"; {len(changes)} skill changes"
+    return shown
 
 
 def task_series(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
@@ -101,14 +111,15 @@ def teleop_series(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
     return "series of the device's axes and gripper"
 
 
-def drop_series(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
-    """The recorder's per-topic drop and gap counts, at the moment the episode ended, with the outcome."""
+def outcome_log(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
+    """The outcome as a text line at the episode's end, and a warning line for each topic the recorder dropped
+    messages of or saw gaps in (a count at one instant is a line of text, not a plot)."""
     outcome = stream.message[len(stream) - 1].as_py()
-    last = slice(len(stream) - 1, len(stream))
-    counts = {f"{kind}/{topic}": n for kind in ("dropped", "gaps") for topic, n in outcome.get(kind) or ()}
-    for name, n in counts.items():
-        send_series(rec, f"{base}/{name}", stream, np.array([float(n)]), rows=last)
-    text = f"outcome: {outcome['outcome']}" + (f" ({outcome['reason']})" if outcome.get("reason") else "")
-    rec.send_columns(f"{base}/outcome", indexes=stream.times(last), columns=rr.TextLog.columns(text=[text]))
-    lost = sum(counts.values())
-    return f"outcome and {lost} drops + gaps over {len(counts)} topics" if counts else "outcome (no drops or gaps)"
+    counts = [(kind, topic, n) for kind in ("dropped", "gaps") for topic, n in outcome.get(kind) or () if n]
+    lines = [f"outcome: {outcome['outcome']}" + (f" ({outcome['reason']})" if outcome.get("reason") else "")]
+    lines += [f"{kind} {n} on {topic}" for kind, topic, n in counts]
+    levels = [rr.TextLogLevel.INFO] + [rr.TextLogLevel.WARN] * len(counts)
+    at_end = stream.times(np.full(len(lines), len(stream) - 1))
+    rec.send_columns(f"{base}/outcome", indexes=at_end, columns=rr.TextLog.columns(text=lines, level=levels))
+    lost = sum(n for _, _, n in counts)
+    return f"outcome and {lost} drops + gaps over {len(counts)} topics (text)" if counts else "outcome (text, no drops)"

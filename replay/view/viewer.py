@@ -43,6 +43,7 @@ IMPORTED = {
     "foxglove.PoseInFrame": "pose (rerun importer)",
     "foxglove.PosesInFrame": "poses (rerun importer)",
     "foxglove.PointCloud": "points (rerun importer)",
+    "foxglove.Log": "text log (rerun importer)",
 }
 #: Types deliberately not drawn, and why.
 NOT_DRAWN = {"roboreel.SimState": "simulator state: re-simulated by `reel debug --resim`, not drawn"}
@@ -217,7 +218,7 @@ HANDLERS: dict[str, Handler] = {
     "roboreel.PolicyOutput": _plot(series.action_series),
     "roboreel.TaskStatus": _plot(series.task_series),
     "roboreel.TeleopCommand": _plot(series.teleop_series),
-    "roboreel.EpisodeOutcome": _plot(series.drop_series),
+    "roboreel.EpisodeOutcome": _plot(series.outcome_log),
     "roboreel.SkillSegment": _plot(skill_segments),
 }
 

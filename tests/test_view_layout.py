@@ -1,0 +1,148 @@
+"""``reel view``'s default layout for a two-camera demonstration, checked on the blueprint objects it sends."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rerun as rr
+import rerun.blueprint as rrb
+from mcap_protobuf.writer import Writer as ProtobufWriter
+
+from roboreel.cli.main import main as reel
+from roboreel.replay.episode_reader import EpisodeReader
+from roboreel.replay.view.blueprint import default_blueprint
+from roboreel.replay.view.viewer import log_episodes
+from roboreel.schemas import codec
+from roboreel.schemas.messages import MESSAGE_TYPES
+from tests.test_view import Rrd
+
+SkillSegment = MESSAGE_TYPES["roboreel.SkillSegment"]
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory) -> Path:
+    """A two-camera demonstration with a skills sidecar beside it."""
+    out = tmp_path_factory.mktemp("layout") / "demos"
+    args = ["--task", "pick_place_cube", "--device", "scripted", "--episodes", "1", "--out", str(out)]
+    assert reel(["record", *args, "--speed", "8", "--cameras", "agentview,eye_in_hand", "--image-size", "32"]) == 0
+    episode = next(out.glob("*.mcap"))
+    with EpisodeReader(episode) as r:
+        start, end = r.time_span
+    with open(episode.with_name(episode.name.removesuffix(".mcap") + ".skills.mcap"), "wb") as f:
+        writer = ProtobufWriter(f)
+        for index, (a, b, label) in enumerate([(start, (start + end) // 2, "reach"), ((start + end) // 2, end, "put")]):
+            segment = SkillSegment(skill_index=index, label=label)
+            codec.set_ns(segment.start, a)
+            codec.set_ns(segment.end, b)
+            writer.write_message("annotations/skills", segment, log_time=a, publish_time=a)
+        writer.finish()
+    return episode
+
+
+@pytest.fixture(scope="module")
+def viewed(demo, tmp_path_factory) -> tuple[rrb.Blueprint, Rrd]:
+    """The default blueprint of the demonstration, and the recording it lays out."""
+    rrd = tmp_path_factory.mktemp("layout-rrd") / "demo.rrd"
+    rec = rr.RecordingStream("roboreel")
+    rec.save(rrd)
+    blueprint = default_blueprint(log_episodes(rec, [demo]))
+    rec.flush()
+    rec.disconnect()
+    return blueprint, Rrd(rrd)
+
+
+def _views(part) -> list:
+    """Every view of a blueprint part, depth first, in layout order."""
+    if isinstance(part, rrb.Container):
+        return [v for child in part.contents for v in _views(child)]
+    return [part]
+
+
+def _shows(view, entity: str) -> bool:
+    """Whether a view's contents take ``entity`` (rerun's rule: the last matching query wins)."""
+    taken = False
+    for query in view.contents:
+        sign, pattern = query.split(" ", 1)
+        prefix = pattern.removesuffix("/**")
+        if entity == pattern or (pattern.endswith("/**") and (entity == prefix or entity.startswith(prefix + "/"))):
+            taken = sign == "+"
+    return taken
+
+
+def test_the_panels_lead_with_the_cameras_then_the_scene_then_what_the_robot_did(viewed):
+    blueprint, _ = viewed
+    views = _views(blueprint.root_container)
+    kinds = [v.class_identifier for v in views]
+    assert kinds[:4] == ["2D"] * 4 and kinds[4] == "3D", "cameras first, then the 3D scene"
+    plots = [v.name for v in views if v.class_identifier in ("TimeSeries", "StateTimeline")]
+    assert plots == ["joints", "actions", "gripper", "predicates", "skills", "operator", "command"]
+    assert kinds.index("TimeSeries") > kinds.index("3D")
+
+
+def test_each_camera_shows_rgb_beside_depth(viewed):
+    blueprint, rrd = viewed
+    cameras = blueprint.root_container.contents[0]
+    rows = {row.name: row for row in cameras.contents}
+    assert set(rows) == {"agentview", "eye_in_hand"}
+    for name, row in rows.items():
+        assert isinstance(row, rrb.Horizontal)
+        origins = [str(v.origin) for v in row.contents]
+        assert origins == [f"/panda/cameras/{name}/rgb/compressed", f"/panda/cameras/{name}/depth"]
+        assert rrd.rows(origins[0], "EncodedImage:blob") and rrd.rows(origins[1], "DepthImage:buffer")
+
+
+def test_text_records_go_to_a_text_panel_never_a_plot(viewed):
+    blueprint, rrd = viewed
+    views = _views(blueprint.root_container)
+    texts = {e for (e, c) in rrd.columns if c in ("TextLog:text", "TextDocument:text")}
+    assert "/plots/episode/outcome/outcome" in texts and "/panda/log" in texts
+    plots = [v for v in views if v.class_identifier == "TimeSeries"]
+    assert not [(v.name, e) for v in plots for e in texts if _shows(v, e)], "a text record in a time-series view"
+    (log,) = [v for v in views if v.class_identifier == "TextLog"]
+    assert _shows(log, "/plots/episode/outcome/outcome") and _shows(log, "/panda/log")
+    assert rrd.rows("/plots/episode/outcome/outcome", "TextLog:text") == [["outcome: success"]]
+    scalars = {e for (e, c) in rrd.columns if c == "Scalars:scalars" and e.startswith("/plots/episode/")}
+    assert not scalars, "no drops: no drop plot"
+
+
+def test_the_predicates_are_plotted_as_steps(viewed):
+    blueprint, rrd = viewed
+    (predicates,) = [v for v in _views(blueprint.root_container) if v.name == "predicates"]
+    series = {e for (e, c) in rrd.columns if c == "Scalars:scalars" and e.startswith("/plots/panda/task_status/")}
+    assert "/plots/panda/task_status/success" in series and len(series) >= 2
+    assert all(_shows(predicates, e) for e in series)
+    (lines,) = predicates.defaults
+    mode = lines.interpolation_mode.as_arrow_array().to_pylist()
+    assert mode == [rr.components.InterpolationMode.StepAfter.value]
+
+
+def test_skills_get_a_timeline_track(viewed):
+    blueprint, rrd = viewed
+    (track,) = [v for v in _views(blueprint.root_container) if v.class_identifier == "StateTimeline"]
+    assert _shows(track, "/plots/annotations/skills/skill")
+    states = rrd.rows("/plots/annotations/skills/skill", "StateChange:state")
+    assert sorted(s[0] for s in states) == ["", "", "put", "reach"]
+
+
+def test_the_3d_eye_looks_at_the_workspace(demo, viewed):
+    blueprint, _ = viewed
+    (scene,) = [v for v in _views(blueprint.root_container) if v.class_identifier == "3D"]
+    eye = scene.properties["EyeControls3D"]
+    (target,) = np.array(eye.look_target.as_arrow_array().to_pylist())
+    (position,) = np.array(eye.position.as_arrow_array().to_pylist())
+    with EpisodeReader(demo) as r:
+        objects = np.array([
+            (o.pose.position.x, o.pose.position.y, o.pose.position.z)
+            for m in r.messages("panda/object_states")
+            for o in m.message.objects
+        ])  # fmt: skip
+        transforms = next(iter(r.messages("panda/tf"))).message.transforms
+        (base,) = [t for t in transforms if t.child_frame_id == "panda_link0"]
+    assert np.all(target >= objects.min(axis=0)) and np.all(target <= objects.max(axis=0)), "it looks at the objects"
+    workspace = np.vstack([objects, [[base.translation.x, base.translation.y, base.translation.z]]])
+    reach = np.linalg.norm(workspace - target, axis=1).max()
+    assert np.linalg.norm(position - target) > 2 * reach, "far enough back to see the robot and every object"
+    assert position[2] > target[2], "it looks down on the table"
+    assert position[0] > target[0] > base.translation.x, "from the side facing the robot, not from behind it"
