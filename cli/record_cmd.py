@@ -8,6 +8,8 @@ import time
 from contextlib import ExitStack
 from pathlib import Path
 
+import rerun as rr
+import zenoh
 from rich.live import Live
 
 from roboreel.control.experts.operator import ExpertOperator
@@ -18,11 +20,13 @@ from roboreel.recorder.perturbation import Perturbation
 from roboreel.recorder.recorder_node import RecorderNode
 from roboreel.recorder.session import EpisodeResult, RecordingSession, SessionConfig
 from roboreel.replay.actions import command_counts, late_actions, missed_steps, recorded_actions
+from roboreel.replay.view.live import LiveView
 from roboreel.schemas.operator import Operator
 from roboreel.schemas.transport import node_session, open_session
 
 from .node_cmd import add_robot_arguments, add_zenoh_arguments, robot_config
 from .render import console, table
+from .view_cmd import show
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -74,6 +78,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                          help="standard deviation of the noise on an ee_delta's rotation, radians")  # fmt: skip
     perturb.add_argument("--perturb-correlation", type=float, default=0.0, metavar="R",
                          help="share of each step's noise kept the next step, in [0, 1) (0: white noise)")  # fmt: skip
+    record.add_argument(
+        "--view",
+        nargs="?",
+        const="spawn",
+        metavar="WHERE",
+        help="show the robot's topics live in rerun while recording: in a viewer here (spawn, the default), served "
+        "on loopback (serve, ports 9876 and 9090) or into an .rrd file",
+    )
     add_zenoh_arguments(record)
     record.set_defaults(run=run_record, graceful=True)
 
@@ -109,6 +121,25 @@ def _status(result: EpisodeResult, recorder: RecorderNode, started: float, total
     )
 
 
+def _view_beside(args: argparse.Namespace, session: zenoh.Session, stack: ExitStack) -> None:
+    """The live view (``reel view --live``) on the recording's session, on a thread of its own until the end."""
+    rec = rr.RecordingStream("roboreel", recording_id=f"live-{args.robot}")
+    output = show(rec, args.view, stack)
+    view = LiveView(session, rec, args.robot)
+    stop = threading.Event()
+    thread = threading.Thread(target=view.run, args=(stop,), name="live view", daemon=True)
+    thread.start()
+
+    def close() -> None:
+        stop.set()
+        thread.join(10)
+        rec.flush()
+        rec.disconnect()  # an .rrd file is closed (its footer written)
+        console.print(view.summary.describe() + (f"; wrote {output}" if output else ""))
+
+    stack.callback(close)
+
+
 def run_record(args: argparse.Namespace) -> int:
     perturbation = Perturbation(args.perturb_position, args.perturb_rotation, args.perturb_correlation)
     with ExitStack() as stack:
@@ -117,6 +148,8 @@ def run_record(args: argparse.Namespace) -> int:
         else:
             session = open_session(config_file=args.zenoh_config)
         stack.callback(session.close)
+        if args.view:
+            _view_beside(args, session, stack)
         if not args.robot_remote:
             robot = RobotNode(session, robot_config(args, args.seed))
             stop = threading.Event()

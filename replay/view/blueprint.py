@@ -67,9 +67,13 @@ class Workspace:
         ]
         return cls(np.array(list(bases.values()), float).reshape(-1, 3), np.array(points, float).reshape(-1, 3))
 
+    @property
+    def known(self) -> bool:
+        return bool(len(self.bases) or len(self.objects))
+
     @classmethod
     def from_episode(cls, report: EpisodeReport) -> Workspace | None:
-        """From an episode's first ``<robot>/tf`` and all its object states; None without them, or unreadable."""
+        """From an episode's first ``<robot>/tf`` and all its object states; None when it is unreadable."""
         tf = next((t.topic for t in report.topics if t.type_name == "foxglove.FrameTransforms"), None)
         states = [t.topic for t in report.topics if t.type_name == "roboreel.ObjectStates"]
         try:
@@ -78,7 +82,7 @@ class Workspace:
                 objects = [m.message for m in reader.messages(states)] if states else []
         except (RoboreelError, StopIteration):
             return None
-        return cls.from_messages(transforms, objects, cameras(report.topics)) if transforms or objects else None
+        return cls.from_messages(transforms, objects, cameras(report.topics))
 
     def merged(self, other: Workspace | None) -> Workspace:
         if other is None:
@@ -203,7 +207,7 @@ def default_blueprint(reports: list[EpisodeReport], workspace: Workspace | None 
         contents=["+ /**", *(f"- {r.base}/plots/**" for r in reports)],
         name="scene",
         spatial_information=rrb.archetypes.SpatialInformation(target_frame=WORLD_FRAME),
-        eye_controls=workspace.eye() if workspace is not None else None,
+        eye_controls=workspace.eye() if workspace is not None and workspace.known else None,
     )
     texts = _texts(reports)
     plots = _plots(reports)
