@@ -13,19 +13,7 @@ from roboreel.control.robot_node import COMMAND_OUTCOMES, REJECTIONS, RobotNode,
 from roboreel.schemas.transport import DEFAULT_ROUTER, node_session, open_router
 
 from .render import console, errors, table
-
-
-def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--router",
-        default=DEFAULT_ROUTER,
-        help=f"the router a node started on its own connects to (default {DEFAULT_ROUTER}, started by `reel router`)",
-    )
-    parser.add_argument(
-        "--zenoh-config",
-        metavar="FILE",
-        help="a Zenoh JSON5 config used as is instead of the loopback default (networks, TLS, access control)",
-    )
+from .zenoh_options import add_zenoh_arguments
 
 
 def add_robot_arguments(parser: argparse.ArgumentParser, *, speed: float) -> None:

@@ -17,8 +17,8 @@ from roboreel.replay.view.viewer import EpisodeReport, log_episodes
 from roboreel.schemas.errors import RoboreelError
 from roboreel.schemas.transport import node_session
 
-from .node_cmd import add_zenoh_arguments
 from .render import console, table
+from .zenoh_options import add_zenoh_arguments
 
 
 class _Lasting(argparse._StoreTrueAction):
