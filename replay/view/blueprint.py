@@ -73,15 +73,19 @@ class Workspace:
 
     @classmethod
     def from_episode(cls, report: EpisodeReport) -> Workspace | None:
-        """From an episode's first ``<robot>/tf`` and all its object states; None when it is unreadable."""
+        """From an episode's first ``<robot>/tf`` and its first and last object states (where the objects were and
+        where they ended: reading them all would cost a long episode's view a quarter of a second); None when it is
+        unreadable."""
         tf = next((t.topic for t in report.topics if t.type_name == "foxglove.FrameTransforms"), None)
         states = [t.topic for t in report.topics if t.type_name == "roboreel.ObjectStates"]
         try:
             with EpisodeReader(report.path) as reader:
-                transforms = [next(iter(reader.messages(tf))).message] if tf else []
-                objects = [m.message for m in reader.messages(states)] if states else []
+                firsts = [next(iter(reader.messages(topic))).message for topic in [tf, *states] if topic]
+                end = reader.time_span[1]
+                lasts = [m.message for m in (reader.latest_at(topic, end) for topic in states) if m is not None]
         except (RoboreelError, StopIteration):
             return None
+        transforms, objects = firsts[:1] if tf else [], [*firsts[1 if tf else 0 :], *lasts]
         return cls.from_messages(transforms, objects, cameras(report.topics))
 
     def merged(self, other: Workspace | None) -> Workspace:
