@@ -39,6 +39,8 @@ TRACK_TYPES = ("roboreel.SkillSegment", "roboreel.PolicyOutput")
 #: How far the eye looks down on the workspace, and how much room it leaves around it.
 EYE_ELEVATION = np.radians(35.0)
 EYE_MARGIN = 2.6
+#: When an episode's early poses are taken: a second after it began.
+EARLY_NS = 1_000_000_000
 
 
 @dataclass(frozen=True)
@@ -73,19 +75,20 @@ class Workspace:
 
     @classmethod
     def from_episode(cls, report: EpisodeReport) -> Workspace | None:
-        """From an episode's first ``<robot>/tf`` and its first and last object states (where the objects were and
-        where they ended: reading them all would cost a long episode's view a quarter of a second); None when it is
-        unreadable."""
-        tf = next((t.topic for t in report.topics if t.type_name == "foxglove.FrameTransforms"), None)
+        """From an episode's ``<robot>/tf`` and its object states near its start and at its end (where the objects
+        were and where they ended), found through the chunks' message indexes: decoding every state, or a whole
+        chunk, would cost a long episode's view a tenth of a second or more. None when it cannot be read."""
+        tf = [t.topic for t in report.topics if t.type_name == "foxglove.FrameTransforms"][:1]
         states = [t.topic for t in report.topics if t.type_name == "roboreel.ObjectStates"]
         try:
             with EpisodeReader(report.path) as reader:
-                firsts = [next(iter(reader.messages(topic))).message for topic in [tf, *states] if topic]
-                end = reader.time_span[1]
-                lasts = [m.message for m in (reader.latest_at(topic, end) for topic in states) if m is not None]
-        except (RoboreelError, StopIteration):
+                start, end = reader.time_span
+                found = [(t, reader.latest_at(t, start + EARLY_NS)) for t in tf]
+                found += [(t, reader.latest_at(t, ns)) for t in states for ns in (start + EARLY_NS, end)]
+        except RoboreelError:
             return None
-        transforms, objects = firsts[:1] if tf else [], [*firsts[1 if tf else 0 :], *lasts]
+        transforms = [m.message for t, m in found if m is not None and t in tf]
+        objects = [m.message for t, m in found if m is not None and t in states]
         return cls.from_messages(transforms, objects, cameras(report.topics))
 
     def merged(self, other: Workspace | None) -> Workspace:
