@@ -21,11 +21,15 @@ from .render import console, table
 from .zenoh_options import add_zenoh_arguments
 
 
-class _Lasting(argparse._StoreTrueAction):
-    """A flag that makes the command run until it is stopped: signals then ask it to stop (``cli.stopping``)."""
+class _Lasting(argparse.Action):
+    """A flag that makes the command run until it is stopped: signals then ask it to stop (``cli.stopping``)
+    rather than interrupt it; a view of files that ends by itself stays interruptible."""
+
+    def __init__(self, option_strings: list[str], dest: str, **kwargs) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=False, **kwargs)
 
     def __call__(self, parser, namespace, values, option_string=None) -> None:
-        super().__call__(parser, namespace, values, option_string)
+        setattr(namespace, self.dest, True)
         namespace.graceful = True
 
 
@@ -122,7 +126,6 @@ def _files(args: argparse.Namespace, stack: ExitStack) -> int:
         console.print("serving the web viewer; Ctrl-C (or SIGTERM) stops it")
         args.stop.wait()
         console.print(f"stopped serving: {args.stop.reason}")
-        rec.flush()
     return status
 
 

@@ -114,6 +114,7 @@ def test_a_live_view_of_a_running_robot_shows_its_joints_and_cameras_within_a_se
     assert meshes and all(len(rrd.rows(e, "Asset3D:blob")) == 1 for e in meshes), "the robot model is logged once"
     assert rrd.rows("/plots/panda/task_status/success", "Scalars:scalars")
     assert rrd.blueprints, "the layout of a file view"
+    assert "pick_place_cube" in rrd.rows("/episode", "TextDocument:text")[-1][0], "the task, from the robot's info"
 
 
 def test_a_live_view_that_falls_behind_drops_whole_batches_and_counts_them(tmp_path):

@@ -6,7 +6,8 @@ The viewer is a node like the others (ARCHITECTURE.md section 6): it subscribes 
 the registry's schemas and sent through the very pipeline of a file view (rerun's MCAP importer,
 then ``viewer.py``'s handlers for the joints, objects and series), so a live view and the view
 of the episode recorded from it have the same entities by construction. The robot's model is
-logged once, with the first batch.
+logged once, with the first batch, which also carries what a recording attaches from the
+robot's ``info`` service (the task and the MuJoCo model).
 
 It never slows the robot: the subscribers' callbacks only append to a list, and a batch whose
 samples arrived more than ``max_lag`` seconds ago (rerun fell behind) is dropped and counted,
@@ -17,11 +18,12 @@ shown, those dropped here and those the subscribers' queues dropped.
 from __future__ import annotations
 
 import functools
+import json
 import tempfile
 import threading
 import time
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import rerun as rr
@@ -34,7 +36,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from roboreel.schemas.episode_meta import METADATA_NAME, EpisodeMetadata
 from roboreel.schemas.mcap_io import LIBRARY
 from roboreel.schemas.messages import MESSAGE_TYPES
-from roboreel.schemas.transport import Received, Subscriber
+from roboreel.schemas.transport import Received, Subscriber, TransportError, call
 
 from . import scene
 from .blueprint import Workspace, cameras, default_blueprint
@@ -43,6 +45,7 @@ from .viewer import EpisodeLogger, EpisodeReport, TopicReport
 PERIOD_S = 0.2
 MAX_LAG_S = 0.7  # plus the time a batch takes to import: what is shown is within a second
 QUEUE_SIZE = 4096
+INFO_TIMEOUT_S = 2.0  # how long the robot's info service is waited for, once
 
 
 @dataclass
@@ -69,12 +72,18 @@ def _schema(type_name: str) -> bytes:
     return build_file_descriptor_set(MESSAGE_TYPES[type_name]).SerializeToString()
 
 
-def write_batch(path: Path, samples: list[Received], metadata: EpisodeMetadata) -> None:
-    """The samples as an MCAP file, as a recorder would write them: log time the arrival, publish time the stamp."""
+def write_batch(
+    path: Path, samples: list[Received], metadata: EpisodeMetadata, attachments: dict[str, tuple[bytes, str]]
+) -> None:
+    """The samples as an MCAP file, as a recorder would write them (log time the arrival, publish time the stamp),
+    with the episode's metadata and ``attachments`` (name -> data, media type)."""
     with open(path, "wb") as f:
         writer = McapWriter(f, compression=CompressionType.NONE)
         writer.start(profile="", library=LIBRARY)
         writer.add_metadata(METADATA_NAME, metadata.to_record())
+        now = time.time_ns()
+        for name, (data, media_type) in attachments.items():
+            writer.add_attachment(create_time=now, log_time=now, name=name, media_type=media_type, data=data)
         schemas: dict[str, int] = {}
         channels: dict[str, int] = {}
         for sample in samples:
@@ -108,7 +117,9 @@ class LiveView:
     ) -> None:
         self.rec, self.robot, self.period, self.max_lag_ns = rec, robot, period, int(max_lag * 1e9)
         self.summary = LiveSummary()
+        self._session = session
         self._metadata = EpisodeMetadata(episode_id=f"live-{robot}", robot=robot, source="teleop")
+        self._attachments: dict[str, tuple[bytes, str]] = {}  # for the first batch only: the model, drawn once
         self._pending: list[Received] = []
         self._lock = threading.Lock()
         self._robots: dict[str, scene.RobotModel | None] = {}  # the robot model, logged with the first batch
@@ -120,6 +131,23 @@ class LiveView:
             for key in (f"{robot}/**", "teleop/**")
         ]
 
+    def _describe_robot(self) -> None:
+        """The robot's task and model from its ``info`` service, as a recording attaches them (``task.yaml``,
+        ``model.xml``), so the first batch is drawn as an episode is; a robot without that service (a real robot's
+        driver) is shown without them."""
+        try:
+            info = json.loads(call(self._session, f"{self.robot}/service/info", b"{}", timeout=INFO_TIMEOUT_S))
+        except TransportError:
+            return
+        task, language = info.get("task", ""), info.get("language", "")
+        self._metadata = replace(self._metadata, task_id=task, language_instruction=language)
+        for name, key, media_type in (
+            ("task.yaml", "task_yaml", "application/yaml"),
+            ("model.xml", "model_xml", "application/xml"),
+        ):
+            if info.get(key):
+                self._attachments[name] = (info[key].encode(), media_type)
+
     def _on_sample(self, sample: Received) -> None:
         """On a subscriber's thread: keep it for the next batch, nothing more (the robot never waits on rerun)."""
         with self._lock:
@@ -128,6 +156,7 @@ class LiveView:
     def run(self, stop: threading.Event) -> LiveSummary:
         """Send a batch every ``period`` until ``stop`` is set, then the last one; returns the summary."""
         scene.link_world(self.rec)
+        self._describe_robot()
         with tempfile.TemporaryDirectory(prefix="reel-live-") as tmp:
             batch = Path(tmp) / "batch.mcap"
             try:
@@ -149,7 +178,8 @@ class LiveView:
             self.summary.dropped += len(samples)
             self.summary.dropped_batches += 1
             return
-        write_batch(path, samples, self._metadata)
+        write_batch(path, samples, self._metadata, self._attachments)
+        self._attachments = {}
         report = EpisodeLogger(self.rec, path, "", self._robots).log()
         self.summary.batches += 1
         self.summary.shown += len(samples)
