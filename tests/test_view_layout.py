@@ -11,11 +11,14 @@ import rerun.blueprint as rrb
 from mcap_protobuf.writer import Writer as ProtobufWriter
 
 from roboreel.cli.main import main as reel
+from roboreel.recorder.episode_writer import EpisodeWriter
 from roboreel.replay.episode_reader import EpisodeReader
 from roboreel.replay.view.blueprint import default_blueprint
 from roboreel.replay.view.viewer import log_episodes
-from roboreel.schemas import codec
+from roboreel.schemas import builders, codec
+from roboreel.schemas.episode_meta import EpisodeMetadata
 from roboreel.schemas.messages import MESSAGE_TYPES
+from tests.conftest import T0
 from tests.test_view import Rrd
 
 SkillSegment = MESSAGE_TYPES["roboreel.SkillSegment"]
@@ -146,3 +149,18 @@ def test_the_3d_eye_looks_at_the_workspace(demo, viewed):
     assert np.linalg.norm(position - target) > 2 * reach, "far enough back to see the robot and every object"
     assert position[2] > target[2], "it looks down on the table"
     assert position[0] > target[0] > base.translation.x, "from the side facing the robot, not from behind it"
+
+
+def test_drops_are_warning_lines_beside_the_outcome(tmp_path):
+    """The recorder's drop and gap counts are text at the episode's end: a count at one instant is no plot."""
+    writer = EpisodeWriter(tmp_path, EpisodeMetadata(episode_id="dropped", task_id="known"))
+    writer.write("panda/task_status", builders.task_status("known", {"Up(cube)": False}, T0), log_time=T0)
+    camera = "panda/cameras/agentview/rgb/compressed"
+    episode = writer.close("failure", reason="the cube fell", dropped={camera: 3}, gaps={"panda/joint_states": 2})
+    assert reel(["view", str(episode), "-o", str(tmp_path / "dropped.rrd")]) == 0
+    rrd = Rrd(tmp_path / "dropped.rrd")
+    entity = "/plots/episode/outcome/outcome"
+    lines = [row[0] for row in rrd.rows(entity, "TextLog:text")]
+    assert lines == ["outcome: failure (the cube fell)", f"dropped 3 on {camera}", "gaps 2 on panda/joint_states"]
+    assert [row[0] for row in rrd.rows(entity, "TextLog:level")] == ["INFO", "WARN", "WARN"]
+    assert not [e for (e, c) in rrd.columns if c == "Scalars:scalars" and e.startswith("/plots/episode/")]
