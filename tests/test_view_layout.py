@@ -16,12 +16,14 @@ from roboreel.replay.episode_reader import EpisodeReader
 from roboreel.replay.view.blueprint import default_blueprint
 from roboreel.replay.view.viewer import log_episodes
 from roboreel.schemas import builders, codec
+from roboreel.schemas.command import Command
 from roboreel.schemas.episode_meta import EpisodeMetadata
 from roboreel.schemas.messages import MESSAGE_TYPES
 from tests.conftest import T0
 from tests.test_view import Rrd
 
 SkillSegment = MESSAGE_TYPES["roboreel.SkillSegment"]
+PolicyOutput = MESSAGE_TYPES["roboreel.PolicyOutput"]
 
 
 @pytest.fixture(scope="module")
@@ -164,3 +166,29 @@ def test_drops_are_warning_lines_beside_the_outcome(tmp_path):
     assert lines == ["outcome: failure (the cube fell)", f"dropped 3 on {camera}", "gaps 2 on panda/joint_states"]
     assert [row[0] for row in rrd.rows(entity, "TextLog:level")] == ["INFO", "WARN", "WARN"]
     assert not [e for (e, c) in rrd.columns if c == "Scalars:scalars" and e.startswith("/plots/episode/")]
+
+
+def test_a_hierarchical_policys_skills_get_a_timeline_track(tmp_path):
+    """A rollout's policy outputs name the skill that acted: the track changes state where the index changes."""
+    writer = EpisodeWriter(tmp_path, EpisodeMetadata(episode_id="rollout", task_id="known", source="policy"))
+    for k, skill in enumerate([0, 0, 1, 1, 1, 0]):
+        stamp = T0 + k * 50_000_000
+        action = Command("ee_delta", np.zeros(6), 0.0).to_action(stamp=stamp, obs_stamp=stamp, source="test")
+        output = PolicyOutput(skill_index=skill)
+        output.action.CopyFrom(action)
+        writer.write("panda/policy_output", builders.stamped(output, stamp), log_time=stamp)
+    episode = writer.close("success")
+    rec = rr.RecordingStream("roboreel")
+    rec.save(tmp_path / "rollout.rrd")
+    blueprint = default_blueprint(log_episodes(rec, [episode]))
+    rec.flush()
+    rec.disconnect()
+    rrd = Rrd(tmp_path / "rollout.rrd")
+    assert [s[0] for s in rrd.rows("/plots/panda/policy_output/skill", "StateChange:state")] == [
+        "skill 0", "skill 1", "skill 0"
+    ]  # fmt: skip
+    (track,) = [v for v in _views(blueprint.root_container) if v.class_identifier == "StateTimeline"]
+    assert _shows(track, "/plots/panda/policy_output/skill")
+    (actions,) = [v for v in _views(blueprint.root_container) if v.name == "actions"]
+    assert _shows(actions, "/plots/panda/policy_output/ee_delta/dx")
+    assert not _shows(actions, "/plots/panda/policy_output/skill")
