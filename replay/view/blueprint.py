@@ -218,10 +218,13 @@ def default_blueprint(reports: list[EpisodeReport], workspace: Workspace | None 
     )
     texts = _texts(reports)
     plots = _plots(reports)
-    columns: list = []
+    # Each column with its share of the width: the scene, the one view of everything, gets the most.
+    columns: list[tuple[rrb.Container | rrb.View, float]] = []
     if rows:
-        columns.append(rrb.Vertical(*rows, name="cameras") if len(rows) <= 4 else rrb.Tabs(*rows, name="cameras"))
-    columns.append(rrb.Vertical(scene, rrb.Tabs(*texts), row_shares=[4, 1]) if texts else scene)
+        cameras_view = rrb.Vertical(*rows, name="cameras") if len(rows) <= 4 else rrb.Tabs(*rows, name="cameras")
+        columns.append((cameras_view, 2))
+    columns.append((rrb.Vertical(scene, rrb.Tabs(*texts), row_shares=[4, 1]) if texts else scene, 3))
     if plots:
-        columns.append(rrb.Vertical(*plots, name="plots"))
-    return rrb.Blueprint(rrb.Horizontal(*columns), collapse_panels=False)
+        columns.append((rrb.Vertical(*plots, name="plots"), 2))
+    layout = rrb.Horizontal(*(c for c, _ in columns), column_shares=[share for _, share in columns])
+    return rrb.Blueprint(layout, collapse_panels=False)
