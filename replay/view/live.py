@@ -6,8 +6,9 @@ The viewer is a node like the others (ARCHITECTURE.md section 6): it subscribes 
 the registry's schemas and sent through the very pipeline of a file view (rerun's MCAP importer,
 then ``viewer.py``'s handlers for the joints, objects and series), so a live view and the view
 of the episode recorded from it have the same entities by construction. The robot's model is
-logged once, with the first batch, which also carries what a recording attaches from the
-robot's ``info`` service (the task and the MuJoCo model).
+logged once, with the first batch; the first batch that poses objects also carries what a
+recording attaches from the robot's ``info`` service (the task and the MuJoCo model), so the
+objects' geometry is drawn once, as static geometry, as in a file view.
 
 It never slows the robot: the subscribers' callbacks only append to a list, and a batch whose
 samples arrived more than ``max_lag`` seconds ago (rerun fell behind) is dropped and counted,
@@ -119,7 +120,7 @@ class LiveView:
         self.summary = LiveSummary()
         self._session = session
         self._metadata = EpisodeMetadata(episode_id=f"live-{robot}", robot=robot, source="teleop")
-        self._attachments: dict[str, tuple[bytes, str]] = {}  # for the first batch only: the model, drawn once
+        self._attachments: dict[str, tuple[bytes, str]] = {}  # the task and model, until a batch has carried them
         self._pending: list[Received] = []
         self._lock = threading.Lock()
         self._robots: dict[str, scene.RobotModel | None] = {}  # the robot model, logged with the first batch
@@ -178,8 +179,12 @@ class LiveView:
             self.summary.dropped += len(samples)
             self.summary.dropped_batches += 1
             return
-        write_batch(path, samples, self._metadata, self._attachments)
-        self._attachments = {}
+        # The model goes with the first batch that poses objects, where the view draws their geometry (once: it is
+        # static); a batch without object states would only compile it for nothing.
+        posed = any(s.type_name == "roboreel.ObjectStates" for s in samples)
+        write_batch(path, samples, self._metadata, self._attachments if posed else {})
+        if posed:
+            self._attachments = {}
         report = EpisodeLogger(self.rec, path, "", self._robots).log()
         self.summary.batches += 1
         self.summary.shown += len(samples)
