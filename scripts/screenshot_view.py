@@ -72,17 +72,18 @@ class Served:
 
 
 def serve_command(episode: Path) -> Served:
-    """The one place that knows how ``reel view --serve`` is told where to listen.
+    """``reel view --serve`` on loopback, on two free ports: a view served by someone else is never photographed,
+    and nothing is opened to the network."""
+    web_port, grpc_port = _free_port(), _free_port()
+    command = [*REEL, "view", str(episode), "--serve", "--bind", "127.0.0.1", "--web-port", str(web_port),
+               "--grpc-port", str(grpc_port)]  # fmt: skip
+    return Served(command, web_port=web_port, grpc_port=grpc_port)
 
-    Today it takes no address or ports: it serves rerun's defaults, the web viewer on 9090 and gRPC on 9876, on
-    every interface. Issue 19 gives it ``--bind ADDR`` (loopback by default); where ``reel view --help`` offers it,
-    it is asked for loopback. Once it lets ports be chosen, pick free ones here (bind port 0, read it back).
-    """
-    command = [*REEL, "view", str(episode), "--serve"]
-    help_text = subprocess.run([*REEL, "view", "--help"], capture_output=True, text=True, check=True).stdout
-    if "--bind" in help_text:
-        command += ["--bind", "127.0.0.1"]
-    return Served(command, web_port=9090, grpc_port=9876)
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def _check_port_free(port: int, what: str) -> None:
