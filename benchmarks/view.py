@@ -12,7 +12,8 @@ be faster than the importer alone; what matters is how much it adds.
 The episode: 60 s of a simulated Panda's streams (``roboreel.recorder.synthetic``: joint
 states and TCP pose at 100 Hz; actions, simulator state, objects and task status at 20 Hz;
 two 128x128 cameras at 20 Hz, each JPEG RGB + 16-bit depth + calibration, and their poses
-on ``panda/tf``). Each tool runs as its own process writing an .rrd file:
+on ``panda/tf``; pick_place_cube's MuJoCo model attached, so the view draws geometry: the world's own geoms
+and the cube, the object the states pose). Each tool runs as its own process writing an .rrd file:
 ``reel view EPISODE -o ours.rrd`` and ``rerun mcap convert EPISODE -o theirs.rrd``. Reported:
 wall time (best of ``repeats``, the two alternating), the process's peak resident memory
 (``ru_maxrss`` from ``wait4``), the .rrd size, and whether ``rerun rrd verify`` accepts the
@@ -46,6 +47,8 @@ from report import pass_mark, run_in_scratch, scratch_parser, version
 from rich.console import Console
 from rich.table import Table
 
+from roboreel.control.env import PandaEnv
+from roboreel.control.tasks.registry import get_task
 from roboreel.recorder.synthetic import SyntheticSpec, write_synthetic_episode
 from roboreel.replay.episode_reader import EpisodeReader
 
@@ -137,7 +140,11 @@ def run(sizes: Sizes, directory: Path, console: Console) -> None:
     )
     spec = SyntheticSpec(duration_s=sizes.seconds, image_size=128, camera_hz=20.0, cameras=("agentview", "eye_in_hand"))
     start = time.perf_counter()
-    episode = write_synthetic_episode(directory, "view-bench", spec, start_ns=1_700_000_000_000_000_000)
+    # pick_place_cube's scene: the view draws geometry from it (the world's geoms, the cube posed by the states)
+    model = PandaEnv(get_task("pick_place_cube")).scene.xml
+    episode = write_synthetic_episode(
+        directory, "view-bench", spec, start_ns=1_700_000_000_000_000_000, model_xml=model
+    )
     with EpisodeReader(episode) as reader:
         messages = reader.message_count
     console.print(

@@ -112,8 +112,10 @@ def write_synthetic_episode(
     start_ns: int = 1_700_000_000_000_000_000,
     realtime: bool = False,
     progress=None,
+    model_xml: str | None = None,
 ) -> Path:
-    """Write one synthetic episode; with ``realtime`` the log times are the wall clock, paced."""
+    """Write one synthetic episode; with ``realtime`` the log times are the wall clock, paced. ``model_xml`` (a
+    MuJoCo scene holding a ``cube_1``) is attached as a recorded episode's model is, so a view draws its world."""
     rng = np.random.default_rng(seed)
     t_start = time.time_ns() if realtime else start_ns
     meta = EpisodeMetadata(
@@ -130,6 +132,8 @@ def write_synthetic_episode(
     per_camera = max(1, round(spec.state_hz / spec.camera_hz))
     with EpisodeWriter(out_dir, meta) as writer:
         writer.attach("task.yaml", b"task: synthetic_lift\ngoal: [Up(cube_1)]\n", "application/yaml")
+        if model_xml is not None:
+            writer.attach("model.xml", model_xml.encode(), "application/xml")
         for step in range(steps):
             t = step / spec.state_hz
             stamp = t_start + int(t * 1e9)

@@ -168,10 +168,10 @@ def test_drops_are_warning_lines_beside_the_outcome(tmp_path):
     assert not [e for (e, c) in rrd.columns if c == "Scalars:scalars" and e.startswith("/plots/episode/")]
 
 
-def test_a_hierarchical_policys_skills_get_a_timeline_track(tmp_path):
-    """A rollout's policy outputs name the skill that acted: the track changes state where the index changes."""
+def _policy_rollout(tmp_path, skills: list[int]):
+    """A rollout's policy outputs, each naming the skill that acted (-1: a flat policy), viewed: (blueprint, rrd)."""
     writer = EpisodeWriter(tmp_path, EpisodeMetadata(episode_id="rollout", task_id="known", source="policy"))
-    for k, skill in enumerate([0, 0, 1, 1, 1, 0]):
+    for k, skill in enumerate(skills):
         stamp = T0 + k * 50_000_000
         action = Command("ee_delta", np.zeros(6), 0.0).to_action(stamp=stamp, obs_stamp=stamp, source="test")
         output = PolicyOutput(skill_index=skill)
@@ -183,7 +183,12 @@ def test_a_hierarchical_policys_skills_get_a_timeline_track(tmp_path):
     blueprint = default_blueprint(log_episodes(rec, [episode]))
     rec.flush()
     rec.disconnect()
-    rrd = Rrd(tmp_path / "rollout.rrd")
+    return blueprint, Rrd(tmp_path / "rollout.rrd")
+
+
+def test_a_hierarchical_policys_skills_get_a_timeline_track(tmp_path):
+    """The track changes state where the skill index changes."""
+    blueprint, rrd = _policy_rollout(tmp_path, [0, 0, 1, 1, 1, 0])
     assert [s[0] for s in rrd.rows("/plots/panda/policy_output/skill", "StateChange:state")] == [
         "skill 0", "skill 1", "skill 0"
     ]  # fmt: skip
@@ -192,3 +197,9 @@ def test_a_hierarchical_policys_skills_get_a_timeline_track(tmp_path):
     (actions,) = [v for v in _views(blueprint.root_container) if v.name == "actions"]
     assert _shows(actions, "/plots/panda/policy_output/ee_delta/dx")
     assert not _shows(actions, "/plots/panda/policy_output/skill")
+
+
+def test_a_flat_policy_gets_no_empty_skills_panel(tmp_path):
+    """A BC-RNN rollout names no skill (-1): a skills panel would only say "No state data"."""
+    blueprint, _ = _policy_rollout(tmp_path, [-1, -1, -1])
+    assert not [v for v in _views(blueprint.root_container) if v.class_identifier == "StateTimeline"]

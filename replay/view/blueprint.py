@@ -27,6 +27,7 @@ from roboreel.schemas.errors import RoboreelError
 from ..episode_reader import EpisodeReader
 from .importer import topic_entity
 from .scene import WORLD_FRAME
+from .series import SKILL_CHANGES
 from .viewer import DESCRIPTION, EpisodeReport
 
 #: Camera streams drawn, in the order they sit side by side (``<robot>/cameras/<name>/<stream>``).
@@ -34,8 +35,6 @@ CAMERA_STREAMS = ("rgb/compressed", "rgb", "depth", "segmentation")
 #: The plot panels, in order: what the robot did, what the task says of it, what it was asked to do.
 PANELS = ("joints", "actions", "gripper", "predicates", "skills", "operator", "command")
 ACTION_TYPES = ("roboreel.Action", "roboreel.PolicyOutput")
-#: Types that give a skill timeline track (a ``StateChange`` at ``<their plots entity>/skill``).
-TRACK_TYPES = ("roboreel.SkillSegment", "roboreel.PolicyOutput")
 #: How far the eye looks down on the workspace, and how much room it leaves around it.
 EYE_ELEVATION = np.radians(35.0)
 EYE_MARGIN = 2.6
@@ -145,8 +144,8 @@ def _panels(report: EpisodeReport) -> dict[str, tuple[list[str], list[str]]]:
         if not t.shown:
             continue
         entity = f"{report.base}/plots{topic_entity(t.topic)}"
-        if t.type_name in TRACK_TYPES:
-            panels["skills"][0].append(f"{entity}/skill")
+        if t.type_name == "roboreel.SkillSegment" or any(SKILL_CHANGES in shown for shown in t.shown):
+            panels["skills"][0].append(f"{entity}/skill")  # a policy without skills has no track: no empty panel
         if t.type_name == "foxglove.JointStates":
             panels["gripper" if "gripper" in t.topic else "joints"][0].append(f"{entity}/**")
         elif t.type_name in ACTION_TYPES and t.topic.endswith("/command"):  # what a commander asked for

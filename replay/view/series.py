@@ -27,6 +27,9 @@ ACTION_DIMENSIONS = {
 }
 TELEOP_FIELDS = ("vx", "vy", "vz", "wx", "wy", "wz", "gripper")
 
+#: How a series report says it logged a skill track (a policy that ran skills; the layout gives it a panel).
+SKILL_CHANGES = "skill changes"
+
 
 def send_series(rec: rr.RecordingStream, entity: str, stream: Stream, values: np.ndarray, rows=None) -> None:
     rec.send_columns(entity, indexes=stream.times(rows), columns=rr.Scalars.columns(scalars=np.asarray(values, float)))
@@ -87,7 +90,7 @@ def action_series(rec: rr.RecordingStream, base: str, stream: Stream) -> str:
             states = [f"skill {i:g}" if i >= 0 else "" for i in skills[changes]]
             track = rr.StateChange.columns(state=states)
             rec.send_columns(f"{base}/skill", indexes=stream.times(changes), columns=track)
-            shown += f"; {len(changes)} skill changes"
+            shown += f"; {len(changes)} {SKILL_CHANGES}"
     return shown
 
 
