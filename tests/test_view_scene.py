@@ -221,7 +221,8 @@ def test_the_world_is_drawn_from_the_model_and_posed_by_the_recorded_states(whic
     assert set(names) <= drawn, "every part is drawn"
     for name in names:
         body = model.body(name).id
-        below = {b for b in range(model.nbody) if b == body or _ancestor(model, b, body)}
+        # the part's own frame holds what no joint of its own moves (a knob or a drawer has a frame of its own)
+        below = {b for b in range(model.nbody) if b == body or (_ancestor(model, b, body) and _rigid(model, b, body))}
         geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] in below]
         boxes = [model.geom_size[g] for g in geoms if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX]
         cylinders = [model.geom_size[g][:2] for g in geoms if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_CYLINDER]
@@ -251,9 +252,49 @@ def test_the_world_is_drawn_from_the_model_and_posed_by_the_recorded_states(whic
         )
 
 
+def _rigid(model: mujoco.MjModel, body: int, root: int) -> bool:
+    """Whether no joint moves ``body`` relative to ``root``, its ancestor."""
+    while body != root:
+        if model.body_jntnum[body]:
+            return False
+        body = int(model.body_parentid[body])
+    return True
+
+
 def _ancestor(model: mujoco.MjModel, body: int, root: int) -> bool:
     while body != 0:
         body = int(model.body_parentid[body])
         if body == root:
             return True
     return False
+
+
+def test_a_drawer_is_drawn_where_the_simulators_joint_put_it(tmp_path):
+    """``object_states`` poses the cabinet as a whole: the drawer the expert pulls out moves by the joint's travel."""
+    episode = _record(tmp_path / "demos", "open_drawer", 120)
+    rrd = tmp_path / "ep.rrd"
+    assert reel(["view", str(episode), "-o", str(rrd)]) == 0
+    with EpisodeReader(episode) as reader:
+        model = mujoco.MjModel.from_xml_string(reader.attachments()["model.xml"][1].decode())
+        qpos = [np.frombuffer(m.message.qpos.data, m.message.qpos.dtype) for m in reader.messages("panda/sim_state")]
+    cabinet = model.body("wooden_cabinet_1").id
+    slides = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE
+              and _ancestor(model, int(model.jnt_bodyid[j]), cabinet)]  # fmt: skip
+    travel = {j: qpos[-1][model.jnt_qposadr[j]] - qpos[0][model.jnt_qposadr[j]] for j in slides}
+    moved = max(travel, key=lambda j: abs(travel[j]))
+    assert abs(travel[moved]) > 0.02, "the expert opened a drawer"
+    drawer = model.body(int(model.jnt_bodyid[moved])).name
+    frames = Dataframes(rrd)
+    try:
+        part = rr.escape_entity_path_part(f"wooden_cabinet_1/{drawer}")
+        entity = f"/panda/sim_state/tf/{part}"
+        tf = frames.rows(entity)
+        assert tf.num_rows == len(qpos), "one transform per state"
+        assert frames.column(tf, entity, "Transform3D:parent_frame")[0] == ["object/wooden_cabinet_1"]
+        xyz = np.array([t[0] for t in frames.column(tf, entity, "Transform3D:translation")])
+        np.testing.assert_allclose(np.linalg.norm(xyz[-1] - xyz[0]), abs(travel[moved]), atol=1e-5)
+        # its geometry is drawn once, in the drawer's own frame
+        drawn = [e for e in frames.entities("CoordinateFrame:frame") if e.startswith(f"/world/{part}/")]
+        assert drawn and all(frames.static(e) for e in drawn)
+    finally:
+        frames.close()

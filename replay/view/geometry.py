@@ -72,28 +72,83 @@ class WorldModel:
             notes.append(f"the world is not drawn: its {MODEL_ATTACHMENT} does not compile here ({exc})")
         return None
 
-    def geoms(self, parts: Iterable[str], world_frame: str) -> list[Geom]:
-        """The geoms of the named parts' body trees (each in ``object/<part>``) and of the world body."""
+    def geoms(self, parts: Iterable[str], world_frame: str, *, articulated: bool = True) -> list[Geom]:
+        """The geoms of the named parts' body trees and of the world body. Each is placed in its part's frame
+        (``object/<part>``), or, when ``articulated``, in the frame of the body that moves it on a joint of its own
+        (``object/<part>/<body>``: a drawer, a door, a knob; see :meth:`links`)."""
+        m, mujoco = self.model, self._mujoco
+        roots = self._roots(parts)
+        frames = {**roots, **(self.links(parts) if articulated else {})}
+        out = []
+        for g in self._visible():
+            body = int(m.geom_bodyid[g])
+            root = body
+            while root not in frames and root != 0:
+                root = int(m.body_parentid[root])
+            if root == 0 and body != 0:
+                continue  # the robot's, or a body no state poses
+            frame = frames.get(root, world_frame)
+            pos, quat = self._relative(g, root)
+            rgba = np.clip(np.rint(m.geom_rgba[g] * 255), 0, 255).astype(np.uint8)
+            kind = mujoco.mjtGeom(m.geom_type[g]).name.removeprefix("mjGEOM_").lower()
+            out.append(Geom(frame, kind, m.geom_size[g].copy(), pos, quat, rgba, int(m.geom_dataid[g])))
+        return out
+
+    def _roots(self, parts: Iterable[str]) -> dict[int, str]:
+        """Body id -> frame of each named part's root body (the body ``object_states`` poses)."""
         m, mujoco = self.model, self._mujoco
         roots = {}
         for name in parts:
             body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
             if body >= 0:
                 roots[body] = f"object/{name}"
-        out = []
-        for g in self._visible():
-            body = int(m.geom_bodyid[g])
-            root = body
+        return roots
+
+    def links(self, parts: Iterable[str]) -> dict[int, str]:
+        """Body id -> frame of each body inside a part that a joint of its own moves (a drawer, a door, a knob):
+        ``object_states`` poses only the part, so these are posed from the simulator's joints (:meth:`link_poses`)."""
+        m, mujoco = self.model, self._mujoco
+        roots = self._roots(parts)
+        out = {}
+        for body in range(1, m.nbody):
+            if body in roots or m.body_jntnum[body] == 0:
+                continue
+            root = int(m.body_parentid[body])
             while root not in roots and root != 0:
                 root = int(m.body_parentid[root])
-            if root == 0 and body != 0:
-                continue  # the robot's, or a body no state poses
-            frame = roots.get(root, world_frame)
-            pos, quat = self._relative(g, root)
-            rgba = np.clip(np.rint(m.geom_rgba[g] * 255), 0, 255).astype(np.uint8)
-            kind = mujoco.mjtGeom(m.geom_type[g]).name.removeprefix("mjGEOM_").lower()
-            out.append(Geom(frame, kind, m.geom_size[g].copy(), pos, quat, rgba, int(m.geom_dataid[g])))
+            if root in roots:
+                name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body) or f"body_{body}"
+                out[body] = f"{roots[root]}/{name}"
         return out
+
+    def link_poses(self, parts: Iterable[str], qpos: np.ndarray) -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
+        """Link frame -> (its part's frame, translations, quaternions xyzw) for each row of ``qpos`` (n, nq): the
+        moving bodies of the parts, relative to their part, as the simulator's joints put them."""
+        m, mujoco = self.model, self._mujoco
+        roots, links = self._roots(parts), self.links(parts)
+        if not links:
+            return {}
+        if qpos.shape[1] != m.nq:
+            raise ValueError(f"the states hold {qpos.shape[1]} joint positions, the model {m.nq}")
+        parent = {}
+        for body in links:
+            root = int(m.body_parentid[body])
+            while root not in roots:
+                root = int(m.body_parentid[root])
+            parent[body] = root
+        data = mujoco.MjData(m)
+        xyz = {b: np.empty((len(qpos), 3)) for b in links}
+        xyzw = {b: np.empty((len(qpos), 4)) for b in links}
+        wxyz = np.empty(4)
+        for row, values in enumerate(qpos):
+            data.qpos[:] = values
+            mujoco.mj_kinematics(m, data)
+            for body, root in parent.items():
+                root_rot = data.xmat[root].reshape(3, 3)
+                xyz[body][row] = root_rot.T @ (data.xpos[body] - data.xpos[root])
+                mujoco.mju_mat2Quat(wxyz, (root_rot.T @ data.xmat[body].reshape(3, 3)).flatten())
+                xyzw[body][row] = np.roll(wxyz, -1)
+        return {frame: (roots[parent[body]], xyz[body], xyzw[body]) for body, frame in links.items()}
 
     def _visible(self) -> list[int]:
         m = self.model
@@ -135,6 +190,13 @@ def log_world(rec: rr.RecordingStream, entity: str, world: WorldModel, parts: It
         path = f"{entity}/{rr.escape_entity_path_part(part)}"
         for name, archetype in _archetypes(world, kind, geoms):
             rec.log(f"{path}/{name}", archetype, rr.CoordinateFrame(frame), static=True)
+    # a moving body's place until the simulator's states say otherwise (scene.fixture_joints): the model's own
+    for frame, (part, xyz, xyzw) in world.link_poses(parts, world.model.qpos0[None]).items():
+        rec.log(
+            f"{entity}/tf_default/{rr.escape_entity_path_part(frame.removeprefix('object/'))}",
+            rr.Transform3D(translation=xyz[0], quaternion=xyzw[0], parent_frame=part, child_frame=frame),
+            static=True,
+        )
     frames = {frame for frame, _ in by_frame}
     return f"{sum(map(len, by_frame.values()))} geoms in {len(frames)} frames"
 
@@ -188,7 +250,7 @@ def workspace_bounds(
     """The box (min xyz, max xyz) around the parts' geoms at the given poses (part -> (xyz, quaternion xyzw)),
     planes left out: what the 3D view should frame."""
     corners = []
-    for geom in world.geoms(poses, world_frame):
+    for geom in world.geoms(poses, world_frame, articulated=False):
         if geom.kind == "plane" or geom.frame == world_frame:
             continue
         xyz, q = poses[geom.frame.removeprefix("object/")]

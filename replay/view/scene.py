@@ -128,3 +128,23 @@ def object_poses(
     if world is not None:
         shown += f"; drawn from the model: {log_world(rec, world_entity, world, tracks, parent)}"
     return shown
+
+
+def fixture_joints(rec: rr.RecordingStream, entity: str, stream: Stream, world: WorldModel, parts: list[str]) -> str:
+    """The parts' moving bodies (drawers, doors, knobs) posed by the simulator's joints, one transform per state:
+    ``object_states`` poses each part as a whole, so a drawer left open shows only through these."""
+    qpos = stream.message.field("qpos")
+    rows = [np.frombuffer(data, dtype=dtype) for data, dtype in zip(
+        qpos.field("data").to_pylist(), qpos.field("dtype").to_pylist(), strict=True)]  # fmt: skip
+    if not rows or len({len(r) for r in rows}) != 1:
+        return ""
+    links = world.link_poses(parts, np.array(rows, dtype=np.float64))
+    for frame, (parent, xyz, xyzw) in links.items():
+        rec.send_columns(
+            f"{entity}/tf/{rr.escape_entity_path_part(frame.removeprefix('object/'))}",
+            indexes=stream.times(),
+            columns=rr.Transform3D.columns(
+                translation=xyz, quaternion=xyzw, parent_frame=[parent] * len(xyz), child_frame=[frame] * len(xyz)
+            ),
+        )
+    return f"{len(links)} moving parts of fixtures posed by the joints" if links else ""

@@ -21,6 +21,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import pyarrow.compute as pc
 import rerun as rr
 
 from roboreel.schemas.errors import RoboreelError
@@ -32,7 +33,7 @@ from . import scene, series
 from .annotations import sidecars, skill_segments
 from .geometry import WorldModel
 from .importer import Importer, topic_entity
-from .streams import Stream
+from .streams import Stream, groups
 
 #: What rerun 0.41's MCAP importer makes of each type it understands (FIELD_NOTES.md).
 IMPORTED = {
@@ -47,7 +48,7 @@ IMPORTED = {
     "foxglove.Log": "text log (rerun importer)",
 }
 #: Types deliberately not drawn, and why.
-NOT_DRAWN = {"roboreel.SimState": "simulator state: re-simulated by `reel debug --resim`, not drawn"}
+NOT_DRAWN = {"roboreel.SimState": "simulator state: re-simulated by `reel debug --resim`; no moving fixture to pose"}
 DESCRIPTION = "roboreel.EpisodeInfo"  # shown as the episode's text description
 
 
@@ -93,6 +94,7 @@ class EpisodeLogger:
         self._robots = robots  # robot name -> its model, shared by the episodes of one recording
         self.robot: scene.RobotModel | None = None  # this episode's, once its metadata is read
         self.world: WorldModel | None = None  # its MuJoCo model, when it carries one: the world's geometry
+        self.streams: dict[str, Stream | None] = {}  # the topics we draw more of, by topic, once imported
 
     def entity(self, *parts: str) -> str:
         return "/".join((self.base, *parts))
@@ -180,11 +182,14 @@ class EpisodeLogger:
 
     def _finish(self, importer: Importer, wanted: dict[str, TopicReport], topics: list[TopicReport]) -> None:
         """Our views of the wanted topics, once the file is imported."""
-        for topic, chunks in importer.wait().items():
-            stream = Stream.from_chunks(topic, wanted[topic].type_name, chunks)
+        self.streams = {topic: Stream.from_chunks(topic, wanted[topic].type_name, chunks)
+                        for topic, chunks in importer.wait().items()}  # fmt: skip
+        for topic, stream in self.streams.items():  # all read first: a view of one topic may need another's
             shown = HANDLERS[stream.type_name](self, stream) if stream is not None else None
             if shown:
                 wanted[topic].shown.append(shown)
+            elif wanted[topic].type_name in NOT_DRAWN:
+                wanted[topic].skipped = NOT_DRAWN[wanted[topic].type_name]
         by_entity = {topic_entity(t.topic): t for t in topics}
         for entity, meter in importer.depth.items():
             if entity in by_entity:
@@ -205,6 +210,15 @@ def _joints(view: EpisodeLogger, stream: Stream) -> str:
     return shown
 
 
+def _fixture_joints(view: EpisodeLogger, stream: Stream) -> str | None:
+    """Drawers, doors and knobs posed by the simulator's joints, for the parts the robot's object states name."""
+    objects = view.streams.get(stream.topic.rsplit("/", 1)[0] + "/object_states")
+    if view.world is None or objects is None:
+        return None
+    parts = list(groups(pc.list_flatten(objects.message.field("objects")).field("name")))
+    return scene.fixture_joints(view.rec, view.entity(stream.topic), stream, view.world, parts) or None
+
+
 def _plot(fn: Callable[[rr.RecordingStream, str, Stream], str]) -> Handler:
     return lambda view, stream: fn(view.rec, view.entity("plots", stream.topic), stream)
 
@@ -215,6 +229,7 @@ HANDLERS: dict[str, Handler] = {
     "roboreel.ObjectStates": lambda view, stream: scene.object_poses(
         view.rec, view.entity(stream.topic), stream, view.world, view.entity("world")
     ),
+    "roboreel.SimState": _fixture_joints,
     "roboreel.Action": _plot(series.action_series),
     "roboreel.PolicyOutput": _plot(series.action_series),
     "roboreel.TaskStatus": _plot(series.task_series),
