@@ -89,14 +89,15 @@ def build_task(
 ) -> TaskSpec:
     """Check a task read from any format and return it as a ``TaskSpec``; raise ``TaskSpecError`` on the first problem.
 
-    Names must be unique (entities, region local names and full region names share one namespace), regions must
+    Names must be unique (entities and full region names share one namespace; a local name may repeat under
+    different targets, as LIBERO's ``top_region`` of a cabinet and of a wine rack do), regions must
     target a declared fixture or object and have ordered ranges, objects of interest must be declared, predicates
     must be known, take the right number of arguments and name declared things, and the goal must not be empty.
     """
     if not name:
         raise TaskSpecError(f"{source}: the task has no name")
     entity_names = _unique([e.name for e in (*fixtures, *objects)], "fixture or object", source)
-    _unique([r.local_name for r in regions], "region", source)
+    regions = _meaningful(regions, entity_names, (*init, *goal, *plan))
     declared = _unique([*entity_names, *(r.name for r in regions)], "fixture, object or region", source)
     for region in regions:
         _check_region(region, entity_names, source)
@@ -119,6 +120,18 @@ def build_task(
         robot_x=robot_x,
         plan=tuple(make_predicate(p, declared) for p in plan),
     )
+
+
+def _meaningful(
+    regions: Sequence[Region], entity_names: frozenset[str], predicates: Sequence[WrittenPredicate]
+) -> list[Region]:
+    """``regions`` less those on a target the task does not declare that no predicate names.
+
+    All ten of LIBERO's ``libero_goal`` files declare a ``bowl_drainer_1``'s regions without the bowl drainer (their
+    scene template's), and LIBERO ignores them; a region a predicate does use still fails the target check.
+    """
+    used = {arg for predicate in predicates for arg in predicate.args}
+    return [r for r in regions if r.target in entity_names or r.name in used]
 
 
 def make_predicate(written: WrittenPredicate, declared: frozenset[str]) -> Predicate:

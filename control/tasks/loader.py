@@ -11,6 +11,7 @@ diff as plain data, and a task spec travels in each simulated episode as a YAML 
     objects_of_interest: [akita_black_bowl_1]         # optional
     regions:                                          # optional; full name <target>_<local name>
       plate_init_region: {target: kitchen_table, ranges: [[x_min, y_min, x_max, y_max]], yaw: [[min, max]]}
+      top_region: [{target: wooden_cabinet_1}, {target: wine_rack_1}]   # one local name under several targets
     init: ["On(akita_black_bowl_1, kitchen_table_plate_init_region)"]   # optional
     goal: ["On(akita_black_bowl_1, plate_1)"]
     extra: {key: value}                               # optional, free-form strings
@@ -61,7 +62,7 @@ def task_to_dict(spec: TaskSpec) -> dict[str, Any]:
         "fixtures": _entity_dict(spec.fixtures, "fixture"),
         "objects": _entity_dict(spec.objects, "object"),
         "objects_of_interest": list(spec.objects_of_interest),
-        "regions": _unique_keys([(r.local_name, _region_dict(r)) for r in spec.regions], "region"),
+        "regions": _regions_dict(spec.regions),
         "init": [str(p) for p in spec.init],
         "goal": [str(p) for p in spec.goal],
     }
@@ -171,6 +172,14 @@ def _region_dict(region: Region) -> dict[str, Any]:
     return data
 
 
+def _regions_dict(regions: tuple[Region, ...]) -> dict[str, Any]:
+    """Regions keyed by local name; a local name used under several targets holds the list of them."""
+    grouped: dict[str, list[dict[str, Any]]] = {}
+    for region in regions:
+        grouped.setdefault(region.local_name, []).append(_region_dict(region))
+    return {name: rows[0] if len(rows) == 1 else rows for name, rows in grouped.items()}
+
+
 def _unique_keys(pairs: list[tuple[str, Any]], kind: str) -> dict[str, Any]:
     """A mapping of ``pairs``; a repeated key would be lost, so it is an error."""
     mapping = dict(pairs)
@@ -189,23 +198,26 @@ def _entities(value: object, field: str, source: str) -> list[Entity]:
 
 def _regions(value: object, source: str) -> list[Region]:
     regions = []
-    for local_name, fields in _mapping(value, "regions", source).items():
-        field = f"regions.{local_name}"
-        fields = _mapping(fields, field, source)
-        unknown = [key for key in fields if key not in _REGION_FIELDS]
-        if unknown or "target" not in fields:
-            raise TaskSpecError(
-                f"{source}: field {field!r} needs 'target' and may have 'ranges' and 'yaw', got {', '.join(fields)}"
-            )
-        regions.append(
-            make_region(
-                target=_string(fields["target"], f"{field}.target", source),
-                local_name=_string(local_name, f"{field} (its name)", source),
-                ranges=_rows(fields.get("ranges", []), 4, f"{field}.ranges", source),
-                yaw_ranges=_rows(fields.get("yaw", []), 2, f"{field}.yaw", source),
-            )
-        )
+    for local_name, entries in _mapping(value, "regions", source).items():
+        many = isinstance(entries, list)
+        for index, fields in enumerate(entries if many else [entries]):
+            field = f"regions.{local_name}[{index}]" if many else f"regions.{local_name}"
+            regions.append(_region(local_name, _mapping(fields, field, source), field, source))
     return regions
+
+
+def _region(local_name: object, fields: dict[Any, Any], field: str, source: str) -> Region:
+    unknown = [key for key in fields if key not in _REGION_FIELDS]
+    if unknown or "target" not in fields:
+        raise TaskSpecError(
+            f"{source}: field {field!r} needs 'target' and may have 'ranges' and 'yaw', got {', '.join(fields)}"
+        )
+    return make_region(
+        target=_string(fields["target"], f"{field}.target", source),
+        local_name=_string(local_name, f"{field} (its name)", source),
+        ranges=_rows(fields.get("ranges", []), 4, f"{field}.ranges", source),
+        yaw_ranges=_rows(fields.get("yaw", []), 2, f"{field}.yaw", source),
+    )
 
 
 def _rows(value: object, width: int, field: str, source: str) -> list[tuple[float, ...]]:

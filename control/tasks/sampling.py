@@ -3,9 +3,14 @@
 Fixtures are placed first (they are mocap bodies), the state is propagated so their
 sites are where they will be, then objects are placed on areas (uniform in the region's
 boxes and yaw ranges), on other objects (stacked, bottom first), or inside region sites.
-A candidate whose footprint overlaps an already placed part on the same support is
-rejected; a layout that cannot be completed is retried from scratch, and after that a
-clear error says which part found no room where.
+
+Overlaps are rejected as LIBERO's samplers (robosuite's) reject them, no stricter: an object
+whose disc meets another part's disc on the same support (``dist <= r1 + r2``, no margin), unless
+the box-shaped one's base (its ``outline``) keeps the other's disc off: the disc around a cabinet
+or a cookie box reaches where the box is not. Fixtures themselves are placed unchecked,
+as LIBERO places them (``ensure_valid_placement=False``): the file lays them out. A layout
+that cannot be completed is retried from scratch, and after that a clear error says which
+part found no room where.
 """
 
 from __future__ import annotations
@@ -21,7 +26,6 @@ from .spec import Predicate, TaskSpec, TaskSpecError
 
 TRIES_PER_PART = 200
 LAYOUT_TRIES = 50
-MARGIN = 0.01  # m between footprints
 PLACEMENT_SPREAD = 0.08  # m: how far outside its demo region the "placement" variant samples
 
 
@@ -150,13 +154,12 @@ class LayoutSampler:
                 return point
 
     def _overlaps(self, candidate: Placement, part: Part, placed: list[Placement]) -> bool:
-        for other in placed:
-            if other.support != candidate.support:
-                continue  # only parts sharing a surface can collide at layout
-            gap = np.linalg.norm(candidate.pos[:2] - other.pos[:2])
-            if gap < part.footprint + self.parts[other.part].footprint + MARGIN:
-                return True
-        return False
+        if not part.movable:
+            return False  # fixtures: where the file puts them
+        return any(  # only parts sharing a surface can collide at layout
+            other.support == candidate.support and _bases_meet(candidate, part, other, self.parts[other.part])
+            for other in placed
+        )
 
     def _set_pose(self, data: mujoco.MjData, placement: Placement) -> None:
         part = self.parts[placement.part]
@@ -174,6 +177,27 @@ class LayoutSampler:
                 raise TaskSpecError(f"fixture {part.name} is not a mocap body; it cannot be placed at reset")
             data.mocap_pos[mocap] = placement.pos
             data.mocap_quat[mocap] = quat
+
+
+def _bases_meet(a: Placement, part_a: Part, b: Placement, part_b: Part) -> bool:
+    """Whether two bases touch: their discs do (robosuite's test), and neither outline keeps the other's disc off.
+
+    A disc holds its part's outline, so a disc clear of the other's outline means the bases are clear.
+    """
+    offset = a.pos[:2] - b.pos[:2]
+    if np.linalg.norm(offset) > part_a.footprint + part_b.footprint:
+        return False
+    if part_b.outline is not None and _rectangle_distance(offset, b.yaw, part_b.outline) > part_a.footprint:
+        return False
+    return part_a.outline is None or _rectangle_distance(-offset, a.yaw, part_a.outline) <= part_b.footprint
+
+
+def _rectangle_distance(offset: np.ndarray, yaw: float, outline: tuple[float, float, float, float]) -> float:
+    """How far a point ``offset`` from a part's origin lies from the part's ``outline`` turned by ``yaw`` (0 inside)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    x, y = c * offset[0] + s * offset[1], -s * offset[0] + c * offset[1]
+    x0, y0, x1, y1 = outline
+    return float(np.hypot(max(x0 - x, 0.0, x - x1), max(y0 - y, 0.0, y - y1)))
 
 
 class _NoRoom(Exception):

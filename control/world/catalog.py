@@ -64,9 +64,9 @@ OBJECTS: dict[str, PartBuilder] = {
     # bowls, plates, cups
     "bowl": _WHITE_BOWL,
     "white_bowl": _WHITE_BOWL,
-    "akita_black_bowl": ob.bowl(rgba=geometry.DARK),
+    "akita_black_bowl": ob.bowl(0.048, rgba=geometry.DARK),
     "glazed_rim_porcelain_ramekin": ob.bowl(0.04, 0.045, (0.85, 0.80, 0.70, 1.0), 0.1, "ramekin"),
-    "plate": ob.plate(),
+    "plate": ob.plate(0.055),
     "mug": _MUG,
     "porcelain_mug": _MUG,
     "red_coffee_mug": ob.Mug(rgba=geometry.RED),

@@ -85,28 +85,34 @@ _HINGE = mujoco.mjtJoint.mjJNT_HINGE
 def _fixture(
     name: str,
     category: str,
-    footprint: float,
+    outline: tuple[float, float, float, float],
     height: float,
     top: str,
     regions: dict[str, str] | None = None,
     articulations: dict[str, Articulation] | None = None,
     extra: dict[str, float] | None = None,
 ) -> Part:
-    """Describe a fixture; ``regions`` always includes ``top``."""
+    """Describe a fixture; ``regions`` always includes ``top``; ``outline`` is its base (x0, y0, x1, y1)."""
     articulations = articulations or {}
+    x0, y0, x1, y1 = outline
     return Part(
         name=name,
         category=category,
         body=name,
         movable=False,
-        footprint=footprint,
+        footprint=max(math.hypot(x, y) for x in (x0, x1) for y in (y0, y1)),
         height=height,
         top_site=top,
         regions={"top": top, **(regions or {})},
         articulations=articulations,
         grasp_sites={key: a.handle_site for key, a in articulations.items() if a.handle_site},
         extra=extra or {},
+        outline=outline,
     )
+
+
+def _centred(hx: float, hy: float) -> tuple[float, float, float, float]:
+    return (-hx, -hy, hx, hy)
 
 
 def _top_and_side(body: mujoco.MjsBody, name: str, half_xy: tuple[float, float], z: float) -> tuple[str, dict]:
@@ -183,7 +189,7 @@ class Table:
                 pos_leg = (sx * (hx - 0.05), sy * (hy - 0.05), leg_half_z)
                 box(body, (self.leg, self.leg, leg_half_z), pos_leg, self.leg_rgba)
         top = top_site(body, f"{name}_top", (hx, hy), self.height)
-        return _fixture(name, self.category, math.hypot(hx, hy), self.height, top)
+        return _fixture(name, self.category, _centred(hx, hy), self.height, top)
 
 
 @dataclass(frozen=True)
@@ -203,7 +209,7 @@ class Floor:
             rgba=list(colour_or(rgba, self.rgba)),
         )
         top = top_site(body, f"{name}_top", (self.half_size, self.half_size), 0.0)
-        return _fixture(name, "floor", 0.0, 0.0, top)
+        return _fixture(name, "floor", _centred(0.0, 0.0), 0.0, top)
 
 
 #: Drawer names, bottom first, and the region each one holds.
@@ -258,7 +264,7 @@ class Cabinet:
         return _fixture(
             name,
             self.category,
-            math.hypot(self.depth / 2 + BAR_STANDOFF + BAR_RADIUS, self.width / 2),  # closed, handles included
+            (-self.depth / 2, -self.width / 2, self.depth / 2 + BAR_STANDOFF + BAR_RADIUS, self.width / 2),  # handles
             carcass.height,
             top,
             {**regions, **sides},
@@ -320,7 +326,7 @@ class Stove:
         return _fixture(
             name,
             "stove",
-            half * math.sqrt(2),
+            _centred(half, half),
             self.base + KNOB_HEIGHT,
             top,
             {"cook_region": cook},
@@ -384,7 +390,7 @@ class Microwave:
         return _fixture(
             name,
             "microwave",
-            math.hypot(hx + self.door + BAR_STANDOFF + BAR_RADIUS, hy),  # door closed, handle included
+            (-hx, -hy, hx + self.door + BAR_STANDOFF + BAR_RADIUS, hy),  # door closed, handle included
             self.height,
             top,
             {"heating_region": heat, **sides},
@@ -433,7 +439,7 @@ class Shelf:
             for i, region in enumerate(("bottom_region", "top_region"))
         }
         top, sides = _top_and_side(body, name, (s.half_x, s.half_y), s.height)
-        return _fixture(name, self.category, math.hypot(s.half_x, s.half_y), s.height, top, {**regions, **sides})
+        return _fixture(name, self.category, _centred(s.half_x, s.half_y), s.height, top, {**regions, **sides})
 
 
 @dataclass(frozen=True)
@@ -467,7 +473,7 @@ class WineRack:
         half = (self.depth / 2, self.width / 2 - b)
         region = top_site(body, f"{name}_top_region", half, self.height, self.height + 2 * self.rail)
         top = top_site(body, f"{name}_top", half, self.height)
-        return _fixture(name, "wine_rack", math.hypot(*half), self.height + 2 * self.rail, top, {"top_region": region})
+        return _fixture(name, "wine_rack", _centred(*half), self.height + 2 * self.rail, top, {"top_region": region})
 
 
 #: Desk caddy compartments: the back one spans the width (books stand in it); the front is split in three.
@@ -503,4 +509,4 @@ class DeskCaddy:
         }
         regions = {key: compartment_site(body, f"{name}_{key}", c, xs, ys) for key, (xs, ys) in layout.items()}
         top = top_site(body, f"{name}_top", c.inner_half, c.floor, c.height)
-        return _fixture(name, "desk_caddy", c.outer_radius, c.height, top, regions)
+        return _fixture(name, "desk_caddy", _centred(c.half_x, c.half_y), c.height, top, regions)

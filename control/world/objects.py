@@ -75,8 +75,9 @@ def _finish(
     footprint: float,
     height: float,
     regions: dict[str, str] | None = None,
+    outline: tuple[float, float, float, float] | None = None,
 ) -> Part:
-    """Set the mass, add the grasp hint and describe the object."""
+    """Set the mass, add the grasp hint and describe the object (``outline``: its base, if it is a box)."""
     distribute_mass(geoms, mass)
     grasp_sites, extra = grasp_hint(body, name, hint)
     return Part(
@@ -90,6 +91,7 @@ def _finish(
         regions={"top": top, **(regions or {})},
         grasp_sites=grasp_sites,
         extra=extra,
+        outline=outline,
     )
 
 
@@ -124,7 +126,8 @@ class Box:
         hint = GraspHint((0.0, 0.0, top_down_height(0.0, sz, height)), min(sx, sy), 0.0 if sy <= sx else math.pi / 2)
         mass = self.mass if self.mass is not None else BLOCK_DENSITY * sx * sy * sz
         top = top_site(body, f"{name}_top", (sx / 2, sy / 2), sz)
-        part = _finish(body, name, self.category, geoms, mass, hint, top, math.hypot(sx, sy) / 2, height)
+        outline = (-sx / 2, -sy / 2, sx / 2, sy / 2)
+        part = _finish(body, name, self.category, geoms, mass, hint, top, math.hypot(sx, sy) / 2, height, None, outline)
         if abs(sx - sy) < 1e-3 and self.ridge == 0:
             # A square block is gripped the same across either pair of faces: an expert may turn the fingers
             # by a quarter turn to keep them off a neighbour.
@@ -165,7 +168,10 @@ class Vessel:
             grasp_y = hy / 2  # off the divider, which meets the +x wall at y = 0
         top = _container_top(body, name, c)
         hint = rim_grasp(c, grasp_y)
-        part = _finish(body, name, self.category, geoms, self.mass, hint, top, c.outer_radius, c.height, regions)
+        outline = None if c.is_round else (-c.half_x, -c.half_y, c.half_x, c.half_y)
+        part = _finish(
+            body, name, self.category, geoms, self.mass, hint, top, c.outer_radius, c.height, regions, outline
+        )
         if c.is_round and self.regions != "left_right":
             # The rim grasp sits on one wall; turned by a multiple of this angle it sits on another one just the
             # same, so an expert may take the bowl by whichever side suits where it goes.
