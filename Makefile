@@ -18,6 +18,8 @@ $(STAMP): pyproject.toml
 	# The CPU build of torch first: a plain `torch` requirement would pull a multi-GB CUDA build.
 	$(PY) -m pip install --quiet torch==2.13.0
 	$(PY) -m pip install --quiet -e '.[dev]'
+	# Test data: LIBERO's 130 BDDL task files. --no-deps: the files alone, not robosuite and LIBERO's other needs.
+	$(PY) -m pip install --quiet --no-deps libero==0.1.1
 	touch $(STAMP)
 
 install: $(STAMP)

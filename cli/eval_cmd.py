@@ -7,12 +7,13 @@ from pathlib import Path
 
 from rich.progress import Progress
 
-from roboreel.control.tasks.builtin import SUITES
+from roboreel.control.tasks.registry import SUITE_NAMES, suite_members
 from roboreel.control.tasks.variants import VARIANTS
 from roboreel.learn.evaluate import Evaluation, SuiteEvaluation, evaluate, evaluate_suite
 
 from .node_cmd import add_zenoh_arguments
 from .render import console, table
+from .task_cmd import add_libero_option
 
 
 def _seeds(text: str) -> tuple[int, ...]:
@@ -36,7 +37,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     cmd.add_argument("run_dir", type=Path, metavar="RUN",
                      help="a training run (the checkpoint its selection rollouts chose, else its latest) or a "
                      "checkpoint")  # fmt: skip
-    cmd.add_argument("--task", required=True, help=f"built-in task name, task file, or suite ({', '.join(SUITES)})")
+    cmd.add_argument("--task", required=True, help=f"task name, task file, or suite ({', '.join(SUITE_NAMES)})")
+    add_libero_option(cmd)
     cmd.add_argument("--variant", choices=VARIANTS, help="evaluate under a task variant")
     cmd.add_argument("--episodes", type=int, default=50, help="rollouts per seed (default 50)")
     cmd.add_argument("--seeds", type=_seeds, default=(0, 1, 2), help="evaluation seeds (default 0,1,2)")
@@ -52,14 +54,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_eval(args: argparse.Namespace) -> int:
-    tasks = len(SUITES.get(args.task, [args.task]))
+    members = suite_members(args.task)
+    tasks = len(members or [args.task])
     options = {"seeds": args.seeds, "episodes": args.episodes, "variant": args.variant, "max_steps": args.max_steps,
                "remote": args.robot_remote, "router": args.router, "zenoh_config": args.zenoh_config,
                "stop": args.stop}  # fmt: skip
     with Progress(console=console, transient=True) as progress:
         bar = progress.add_task(f"evaluating on {args.task}", total=args.episodes * len(args.seeds) * tasks)
         options["progress"] = lambda n: progress.advance(bar, n)
-        if args.task in SUITES:
+        if members is not None:
             result: Evaluation | SuiteEvaluation = evaluate_suite(args.run_dir, args.task, **options)
         else:
             result = evaluate(args.run_dir, args.task, **options)

@@ -13,6 +13,7 @@ from roboreel.control.robot_node import COMMAND_OUTCOMES, REJECTIONS, RobotNode,
 from roboreel.schemas.transport import DEFAULT_ROUTER, node_session, open_router
 
 from .render import console, errors, table
+from .task_cmd import add_libero_option
 
 
 def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,7 +31,12 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_robot_arguments(parser: argparse.ArgumentParser, *, speed: float) -> None:
     """The options of the simulated robot, shared by `reel robot` and `reel record` (``speed``: the default)."""
-    parser.add_argument("--task", required=True, help="built-in task name or task file (.bddl, .yaml, .toml)")
+    parser.add_argument(
+        "--task",
+        required=True,
+        help="built-in or LIBERO task name (libero_goal/...) or task file (.bddl, .yaml, .toml)",
+    )
+    add_libero_option(parser)
     parser.add_argument("--robot", default="panda", help="topic prefix of the robot (default panda)")
     parser.add_argument(
         "--cameras", default="", help="comma-separated cameras to publish: agentview, eye_in_hand, side (default none)"

@@ -11,8 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from ..env import PandaEnv
-from ..tasks.builtin import SUITES
-from ..tasks.registry import get_task
+from ..tasks.registry import get_task, suite_members
 from .planner import run_expert
 
 
@@ -65,7 +64,7 @@ def run_batch(job: tuple[str, list[int]]) -> list[ExpertRun]:
 def check_expert(name: str, seeds: int, jobs: int = 1, on_runs: Callable[[int], None] | None = None) -> ExpertCheck:
     """The expert on task ``name`` (or every task of suite ``name``) from seeds 0..``seeds``-1, in ``jobs``
     processes; ``on_runs(n)`` as each batch of ``n`` runs ends (progress)."""
-    tasks = SUITES.get(name, [name])
+    tasks = suite_members(name) or [name]
     get_task(tasks[0])  # fail early on a bad name
     chunk = max(1, seeds // max(1, jobs * 4))
     batches = [(t, list(range(s, min(s + chunk, seeds)))) for t in tasks for s in range(0, seeds, chunk)]
