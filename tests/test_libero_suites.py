@@ -79,7 +79,7 @@ def test_files_are_found_in_a_folder_given_and_the_error_says_how_to_get_them(tm
     error = capsys.readouterr().err
     assert str(tmp_path) in error and "pip install --no-deps libero==0.1.1" in error
     monkeypatch.setenv(libero.ENV_VAR, "")
-    with pytest.raises(TaskSpecError, match="did you mean .*libero_goal/put_the_bowl_on_the_plate"):
+    with pytest.raises(TaskSpecError, match=r"did you mean .*libero_goal/put_the_bowl_on_the_plate"):
         get_task("libero_goal/put_the_bowl_on_the")
 
 
