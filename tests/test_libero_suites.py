@@ -6,7 +6,6 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 
@@ -17,22 +16,6 @@ from roboreel.control.tasks.registry import get_task
 from roboreel.control.tasks.spec import TaskSpecError
 
 SIZES = {"libero_spatial": 10, "libero_object": 10, "libero_goal": 10, "libero_10": 10, "libero_90": 90}
-#: Files whose layout still finds no room (see the report of issue 15): our frying pan's disc (its handle
-#: included) and shelf are larger than KITCHEN_SCENE9's regions allow, and two bowls on the cabinet's top.
-KNOWN_LAYOUT_GAPS = {
-    "libero_spatial/pick_up_the_black_bowl_in_the_top_drawer_of_the_wooden_cabinet_and_place_it_on_the_plate",
-    *(
-        f"libero_90/KITCHEN_SCENE9_{goal}"
-        for goal in (
-            "put_the_frying_pan_on_the_cabinet_shelf",
-            "put_the_frying_pan_on_top_of_the_cabinet",
-            "put_the_frying_pan_under_the_cabinet_shelf",
-            "put_the_white_bowl_on_top_of_the_cabinet",
-            "turn_on_the_stove",
-            "turn_on_the_stove_and_put_the_frying_pan_on_it",
-        )
-    ),
-}
 
 
 def test_each_suite_lists_its_tasks_in_liberos_order(capsys):
@@ -85,31 +68,28 @@ def test_files_are_found_in_a_folder_given_and_the_error_says_how_to_get_them(tm
 
 @pytest.mark.parametrize("suite", list(SIZES))
 def test_every_file_of_the_suite_loads_and_resets_with_its_init_holding_under_20_seeds(suite, capsys):
+    """Acceptance 1 of issue 15, without rendering (a reset is cheap, a renderer is not): see the test below."""
     code = reel(["task", "check", suite, "--seeds", "20", "--json"])
     report = json.loads(capsys.readouterr().out)
-    failed = {row["task"] for row in report["tasks"] if row["init_failures"]}
     assert len(report["tasks"]) == SIZES[suite]
-    assert failed == {t for t in KNOWN_LAYOUT_GAPS if t.startswith(f"{suite}/")}, report
-    assert code == (1 if failed else 0)
+    assert [row for row in report["tasks"] if row["init_failures"]] == []
+    assert code == 0
 
 
-@pytest.mark.parametrize(
-    "task",
-    [
-        "libero_goal/put_the_bowl_on_the_plate",
-        "libero_90/STUDY_SCENE3_pick_up_the_book_and_place_it_in_the_front_compartment_of_the_caddy",
-    ],
-)
-def test_a_libero_scene_renders_from_agentview_and_eye_in_hand(task):
+@pytest.mark.parametrize("suite", list(SIZES))
+def test_a_scene_of_each_suite_renders_its_objects_from_agentview_and_eye_in_hand(suite):
+    """Sampled: the suite's first task, its objects of interest seen from the front, the table from the hand."""
     from roboreel.control.env import EnvConfig, PandaEnv
 
-    env = PandaEnv(get_task(task), EnvConfig(cameras=("agentview", "eye_in_hand"), image_size=64))
+    spec = get_task(libero.suite_task_names(suite)[0])
+    env = PandaEnv(spec, EnvConfig(cameras=("agentview", "eye_in_hand"), image_size=96))
     try:
         env.reset(0)
-        for camera in ("agentview", "eye_in_hand"):
-            frame = env.render(camera)
-            assert frame.rgb.shape == (64, 64, 3) and frame.rgb.std() > 5  # a scene, not a blank
-            assert len(np.unique(frame.segmentation)) > 2  # table, robot and something on it
+        front, hand = env.render("agentview"), env.render("eye_in_hand")
+        seen = {name for name, i in env.scene.part_ids.items() if (front.segmentation == i).any()}
+        regions = {r.name: r.target for r in spec.regions}  # an object of interest may be a drawer: its cabinet
+        assert {regions.get(n, n) for n in spec.objects_of_interest} <= seen, (spec.objects_of_interest, seen)
+        assert hand.rgb.std() > 5 and (hand.segmentation > 0).mean() > 0.5  # a scene below the hand, not a blank
     finally:
         env.close()
 

@@ -38,7 +38,9 @@ class Placement:
     part: str
     pos: np.ndarray  # bottom centre, world
     yaw: float
-    support: str  # the part it stands on or in (overlaps are checked per support)
+    #: The site of the surface it stands on or in: overlaps are checked per surface, so a bowl in a cabinet's drawer
+    #: and one on its top do not meet (LIBERO's sampler tells them apart by height).
+    support: str
 
 
 def yaw_quat(yaw: float) -> np.ndarray:
@@ -134,15 +136,10 @@ class LayoutSampler:
             region = next(r for r in self.task.regions if r.name == where)
             yaw_lo, yaw_hi = region.yaw_ranges[rng.integers(len(region.yaw_ranges))] if region.yaw_ranges else (0, 0)
             yaw = _site_yaw(rot) + float(rng.uniform(yaw_lo, yaw_hi))
-            return Placement(name, pos, yaw, region.target)
+            return Placement(name, pos, yaw, self.model.site(place.support_site).name)
         _origin, rot = _site_frame(data, place.id)
         pos = resting_point(self.model, data, self.parts, place)
-        return Placement(name, pos, _site_yaw(rot), self._support_of(where))
-
-    def _support_of(self, where: str) -> str:
-        """The part a region or part name stands for, physically."""
-        region = next((r for r in self.task.regions if r.name == where), None)
-        return region.target if region is not None else where
+        return Placement(name, pos, _site_yaw(rot), self.model.site(place.id).name)
 
     def _sample_box(self, rng, x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
         if not self.widen:
@@ -180,16 +177,18 @@ class LayoutSampler:
 
 
 def _bases_meet(a: Placement, part_a: Part, b: Placement, part_b: Part) -> bool:
-    """Whether two bases touch: their discs do (robosuite's test), and neither outline keeps the other's disc off.
-
-    A disc holds its part's outline, so a disc clear of the other's outline means the bases are clear.
-    """
+    """Whether two bases touch: a round base is its disc, a box-shaped one its outline (touching counts, as in
+    robosuite's ``<=``). Discs that miss each other are the quick answer, since a disc holds its part's outline."""
     offset = a.pos[:2] - b.pos[:2]
     if np.linalg.norm(offset) > part_a.footprint + part_b.footprint:
         return False
-    if part_b.outline is not None and _rectangle_distance(offset, b.yaw, part_b.outline) > part_a.footprint:
-        return False
-    return part_a.outline is None or _rectangle_distance(-offset, a.yaw, part_a.outline) <= part_b.footprint
+    if part_a.outline is None and part_b.outline is None:
+        return True
+    if part_a.outline is None:
+        return _rectangle_distance(offset, b.yaw, part_b.outline) <= part_a.footprint
+    if part_b.outline is None:
+        return _rectangle_distance(-offset, a.yaw, part_a.outline) <= part_b.footprint
+    return _rectangles_meet(_corners(a, part_a.outline), _corners(b, part_b.outline))
 
 
 def _rectangle_distance(offset: np.ndarray, yaw: float, outline: tuple[float, float, float, float]) -> float:
@@ -198,6 +197,24 @@ def _rectangle_distance(offset: np.ndarray, yaw: float, outline: tuple[float, fl
     x, y = c * offset[0] + s * offset[1], -s * offset[0] + c * offset[1]
     x0, y0, x1, y1 = outline
     return float(np.hypot(max(x0 - x, 0.0, x - x1), max(y0 - y, 0.0, y - y1)))
+
+
+def _corners(placement: Placement, outline: tuple[float, float, float, float]) -> np.ndarray:
+    x0, y0, x1, y1 = outline
+    c, s = np.cos(placement.yaw), np.sin(placement.yaw)
+    local = np.array([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+    return local @ np.array([[c, s], [-s, c]]) + placement.pos[:2]
+
+
+def _rectangles_meet(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating axes: two rectangles (corners in order) are apart iff their projections part on some edge normal."""
+    for corners in (a, b):
+        for edge in (corners[1] - corners[0], corners[3] - corners[0]):
+            axis = np.array([-edge[1], edge[0]])
+            pa, pb = a @ axis, b @ axis
+            if pa.max() < pb.min() or pb.max() < pa.min():
+                return False
+    return True
 
 
 class _NoRoom(Exception):

@@ -37,7 +37,9 @@ FIXTURES: dict[str, PartBuilder] = {
     "flat_stove": _STOVE,
     "stove": _STOVE,
     "microwave": fx.Microwave(),
-    "wooden_two_layer_shelf": fx.Shelf(),
+    # 26 cm wide: KITCHEN_SCENE9 stands a frying pan's edge 12 cm from the shelf's centre line, and it must still
+    # take the pan in a bay (a guess between the two; LIBERO's meshes are not in its package)
+    "wooden_two_layer_shelf": fx.Shelf(width=0.26),
     "wine_rack": fx.WineRack(),
     "desk_caddy": fx.DeskCaddy(),
 }
@@ -50,7 +52,6 @@ _SAUCE = ob.Bottle(0.028, 0.12, 0.012, 0.03, 0.28)
 _CHEESE = ob.carton((0.10, 0.055, 0.035), (0.85, 0.88, 0.95, 1.0), 0.1)
 _BOOK = ob.book(rgba=geometry.DARK)
 _POT = ob.pot()
-_PAN = ob.frying_pan()
 _TRAY = ob.tray()
 
 #: Movable objects: free bodies the robot picks up and places.
@@ -64,6 +65,8 @@ OBJECTS: dict[str, PartBuilder] = {
     # bowls, plates, cups
     "bowl": _WHITE_BOWL,
     "white_bowl": _WHITE_BOWL,
+    # libero_spatial puts the bowl's centre 11 cm from the plate's (2 cm regions): 9.6 cm bowl, 11 cm plate (guesses
+    # within that; LIBERO's meshes are not in its package)
     "akita_black_bowl": ob.bowl(0.048, rgba=geometry.DARK),
     "glazed_rim_porcelain_ramekin": ob.bowl(0.04, 0.045, (0.85, 0.80, 0.70, 1.0), 0.1, "ramekin"),
     "plate": ob.plate(0.055),
@@ -95,8 +98,8 @@ OBJECTS: dict[str, PartBuilder] = {
     "yellow_book": ob.book(rgba=geometry.YELLOW),
     # cookware
     "pot": _POT,
-    "pan": _PAN,
-    "chefmate_8_frypan": _PAN,
+    "pan": ob.frying_pan(),
+    "chefmate_8_frypan": ob.frying_pan(0.09),  # 18 cm: KITCHEN_SCENE9's shelf and bowl leave no room for more
     "moka_pot": ob.MokaPot(),
     # containers
     "basket": ob.basket(),

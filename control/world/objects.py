@@ -238,7 +238,8 @@ class HandledPot:
         hint = GraspHint((c.half_x + 0.5 * self.handle_length, 0.0, z), self.handle_width, 0.0)
         top = _container_top(body, name, c)
         footprint = c.outer_radius + self.handle_length
-        return _finish(body, name, self.category, geoms, self.mass, hint, top, footprint, c.height)
+        outline = (-c.outer_radius, -c.outer_radius, c.half_x + self.handle_length, c.outer_radius)  # pan + handle
+        return _finish(body, name, self.category, geoms, self.mass, hint, top, footprint, c.height, None, outline)
 
 
 @dataclass(frozen=True)

@@ -45,9 +45,10 @@ class Part:
     articulations: dict[str, Articulation] = field(default_factory=dict)  # region/part name -> articulation
     grasp_sites: dict[str, str] = field(default_factory=dict)  # hints for scripted experts
     extra: dict[str, float] = field(default_factory=dict)  # builder-specific numbers (e.g. grasp width)
-    #: The base of a box-shaped part (every fixture, cartons, books, baskets), (x_min, y_min, x_max, y_max) in its
-    #: own frame: the disc around a cabinet or a cookie box reaches where the box is not, and would keep neighbours
-    #: further off than LIBERO's scenes put them. None: the part is round, its ``footprint`` disc is its base.
+    #: The base of a box-shaped part (every fixture, cartons, books, baskets; a pan with its handle), as
+    #: (x_min, y_min, x_max, y_max) in its own frame: the disc around a cabinet or a cookie box reaches where the
+    #: box is not, and would keep neighbours further off than LIBERO's scenes put them. None: the part is round,
+    #: its ``footprint`` disc is its base.
     outline: tuple[float, float, float, float] | None = None
 
 
