@@ -53,6 +53,12 @@ ours *against a baseline measured in the same run*:
   with its servo targets held: the impedance law runs in MuJoCo's actuators), so the cost of
   IK, safety filter and observation is visible. Target: RTF >= 20x.
 
+* Reset of a LIBERO kitchen scene (``libero_90/KITCHEN_SCENE3_turn_on_the_stove``, from the ``libero``
+  package's file): ours, ``PandaEnv(get_task(name))`` + ``reset(0)`` (the scene composed and compiled from the
+  task, the layout sampled, 0.3 s settled), and a ``reset(seed)`` alone on the built env, against the floor:
+  ``mujoco.MjModel.from_xml_string`` + ``MjData`` + ``mj_forward`` on the same compiled XML. Best of the repeats.
+  No target: it says what a task's first reset costs beyond loading its model.
+
 The exit code is 0 whatever the results (this is a report) unless something fails.
 """
 
@@ -553,6 +559,45 @@ def loop_table(results: list[LoopResult], repeats: int) -> Table:
 # --- report ----------------------------------------------------------------------------------
 
 
+LIBERO_SCENE = "libero_90/KITCHEN_SCENE3_turn_on_the_stove"
+
+
+def bench_libero_reset(repeats: int) -> str:
+    """One line: a LIBERO kitchen scene built and reset by us, against compiling its XML + ``mj_forward``."""
+    from roboreel.control.env import PandaEnv
+    from roboreel.control.tasks.registry import get_task
+    from roboreel.control.tasks.spec import TaskSpecError
+    from roboreel.control.world.scene import build_scene
+
+    try:
+        task = get_task(LIBERO_SCENE)
+    except TaskSpecError as error:
+        return f"LIBERO scene reset: not measured ({error})"
+    build, reset, env_ms, floor = [], [], [], []
+    for repeat in range(repeats):
+        start = time.perf_counter()
+        xml = build_scene(task).xml
+        build.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        env = PandaEnv(task)
+        env_ms.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        env.reset(repeat)
+        reset.append(time.perf_counter() - start)
+        env.close()
+        start = time.perf_counter()
+        model = mujoco.MjModel.from_xml_string(xml)
+        mujoco.mj_forward(model, mujoco.MjData(model))
+        floor.append(time.perf_counter() - start)
+    build_ms, reset_ms, floor_ms = 1e3 * min(build), 1e3 * min(reset), 1e3 * min(floor)
+    return (
+        f"LIBERO scene reset ({LIBERO_SCENE}): ours build_scene {build_ms:.1f} ms + reset(seed) {reset_ms:.1f} ms "
+        f"(layout, 0.3 s settle) = {build_ms + reset_ms:.1f} ms, floor MjModel.from_xml_string + mj_forward on the "
+        f"same XML {floor_ms:.1f} ms: ours / floor {(build_ms + reset_ms) / floor_ms:.1f}x; PandaEnv(task) "
+        f"{1e3 * min(env_ms):.0f} ms, once per env (PLACO's Panda)"
+    )
+
+
 def run(sizes: Sizes, console: Console) -> None:
     console.print(
         f"python {platform.python_version()}, placo {version('placo')}, mujoco {version('mujoco')}, "
@@ -607,6 +652,8 @@ def run(sizes: Sizes, console: Console) -> None:
         "baselines, which replay the env's recorded states, restored before each policy step, untimed).",
         highlight=False,
     )
+
+    console.print(bench_libero_reset(sizes.env_repeats + 2), highlight=False)
 
     console.print("\n[bold]Targets[/bold]")
     bare_ik = ik[1]
