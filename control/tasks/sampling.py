@@ -4,13 +4,14 @@ Fixtures are placed first (they are mocap bodies), the state is propagated so th
 sites are where they will be, then objects are placed on areas (uniform in the region's
 boxes and yaw ranges), on other objects (stacked, bottom first), or inside region sites.
 
-Overlaps are rejected as LIBERO's samplers (robosuite's) reject them, no stricter: an object
-whose disc meets another part's disc on the same support (``dist <= r1 + r2``, no margin), unless
-the box-shaped one's base (its ``outline``) keeps the other's disc off: the disc around a cabinet
-or a cookie box reaches where the box is not. Fixtures themselves are placed unchecked,
-as LIBERO places them (``ensure_valid_placement=False``): the file lays them out. A layout
-that cannot be completed is retried from scratch, and after that a clear error says which
-part found no room where.
+Overlaps are rejected as LIBERO's samplers (robosuite's) reject them, no stricter. Parts meet
+when their bases do on the same surface (the site they stand on or in: a drawer is not the
+cabinet's top), touching counted as in robosuite's ``dist <= r1 + r2``, with no margin. A round
+part's base is its disc; a box-shaped one's is its ``outline`` (boxes meet by separating axes),
+since the disc around a cabinet or a cookie box reaches where the box is not, and LIBERO's scenes
+put neighbours there. Fixtures themselves are placed unchecked, as LIBERO places them
+(``ensure_valid_placement=False``): the file lays them out. A layout that cannot be completed is
+retried from scratch, and after that a clear error says which part found no room where.
 """
 
 from __future__ import annotations
