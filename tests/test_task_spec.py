@@ -170,8 +170,13 @@ def test_undeclared_name_is_an_error_with_its_line_and_a_suggestion():
 
 
 def test_region_target_and_object_of_interest_must_be_declared():
+    used = minimal_with("(:target cabinet_1)", "(:target shelf_1)")
+    used = used.replace("(On bowl_1 plate_1)", "(In bowl_1 shelf_1_top_region)")
     with pytest.raises(TaskSpecError, match="targets 'shelf_1'"):
-        parse_bddl(minimal_with("(:target cabinet_1)", "(:target shelf_1)"))
+        parse_bddl(used)
+    # unused, as libero_goal's bowl-drainer regions without a bowl drainer: dropped, as LIBERO ignores them
+    spec = parse_bddl(minimal_with("(:target cabinet_1)", "(:target shelf_1)"))
+    assert [r.name for r in spec.regions] == ["table_bowl_region"]
     with pytest.raises(TaskSpecError, match="object of interest 'mug_1'"):
         parse_bddl(minimal_with("(:init", "(:obj_of_interest mug_1) (:init"))
 

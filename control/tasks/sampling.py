@@ -3,9 +3,15 @@
 Fixtures are placed first (they are mocap bodies), the state is propagated so their
 sites are where they will be, then objects are placed on areas (uniform in the region's
 boxes and yaw ranges), on other objects (stacked, bottom first), or inside region sites.
-A candidate whose footprint overlaps an already placed part on the same support is
-rejected; a layout that cannot be completed is retried from scratch, and after that a
-clear error says which part found no room where.
+
+Overlaps are rejected as LIBERO's samplers (robosuite's) reject them, no stricter. Parts meet
+when their bases do on the same surface (the site they stand on or in: a drawer is not the
+cabinet's top), touching counted as in robosuite's ``dist <= r1 + r2``, with no margin. A round
+part's base is its disc; a box-shaped one's is its ``outline`` (boxes meet by separating axes),
+since the disc around a cabinet or a cookie box reaches where the box is not, and LIBERO's scenes
+put neighbours there. Fixtures themselves are placed unchecked, as LIBERO places them
+(``ensure_valid_placement=False``): the file lays them out. A layout that cannot be completed is
+retried from scratch, and after that a clear error says which part found no room where.
 """
 
 from __future__ import annotations
@@ -21,7 +27,6 @@ from .spec import Predicate, TaskSpec, TaskSpecError
 
 TRIES_PER_PART = 200
 LAYOUT_TRIES = 50
-MARGIN = 0.01  # m between footprints
 PLACEMENT_SPREAD = 0.08  # m: how far outside its demo region the "placement" variant samples
 
 
@@ -34,7 +39,9 @@ class Placement:
     part: str
     pos: np.ndarray  # bottom centre, world
     yaw: float
-    support: str  # the part it stands on or in (overlaps are checked per support)
+    #: The site of the surface it stands on or in: overlaps are checked per surface, so a bowl in a cabinet's drawer
+    #: and one on its top do not meet (LIBERO's sampler tells them apart by height).
+    support: str
 
 
 def yaw_quat(yaw: float) -> np.ndarray:
@@ -130,15 +137,10 @@ class LayoutSampler:
             region = next(r for r in self.task.regions if r.name == where)
             yaw_lo, yaw_hi = region.yaw_ranges[rng.integers(len(region.yaw_ranges))] if region.yaw_ranges else (0, 0)
             yaw = _site_yaw(rot) + float(rng.uniform(yaw_lo, yaw_hi))
-            return Placement(name, pos, yaw, region.target)
+            return Placement(name, pos, yaw, self.model.site(place.support_site).name)
         _origin, rot = _site_frame(data, place.id)
         pos = resting_point(self.model, data, self.parts, place)
-        return Placement(name, pos, _site_yaw(rot), self._support_of(where))
-
-    def _support_of(self, where: str) -> str:
-        """The part a region or part name stands for, physically."""
-        region = next((r for r in self.task.regions if r.name == where), None)
-        return region.target if region is not None else where
+        return Placement(name, pos, _site_yaw(rot), self.model.site(place.id).name)
 
     def _sample_box(self, rng, x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
         if not self.widen:
@@ -150,13 +152,12 @@ class LayoutSampler:
                 return point
 
     def _overlaps(self, candidate: Placement, part: Part, placed: list[Placement]) -> bool:
-        for other in placed:
-            if other.support != candidate.support:
-                continue  # only parts sharing a surface can collide at layout
-            gap = np.linalg.norm(candidate.pos[:2] - other.pos[:2])
-            if gap < part.footprint + self.parts[other.part].footprint + MARGIN:
-                return True
-        return False
+        if not part.movable:
+            return False  # fixtures: where the file puts them
+        return any(  # only parts sharing a surface can collide at layout
+            other.support == candidate.support and _bases_meet(candidate, part, other, self.parts[other.part])
+            for other in placed
+        )
 
     def _set_pose(self, data: mujoco.MjData, placement: Placement) -> None:
         part = self.parts[placement.part]
@@ -174,6 +175,47 @@ class LayoutSampler:
                 raise TaskSpecError(f"fixture {part.name} is not a mocap body; it cannot be placed at reset")
             data.mocap_pos[mocap] = placement.pos
             data.mocap_quat[mocap] = quat
+
+
+def _bases_meet(a: Placement, part_a: Part, b: Placement, part_b: Part) -> bool:
+    """Whether two bases touch: a round base is its disc, a box-shaped one its outline (touching counts, as in
+    robosuite's ``<=``). Discs that miss each other are the quick answer, since a disc holds its part's outline."""
+    offset = a.pos[:2] - b.pos[:2]
+    if np.linalg.norm(offset) > part_a.footprint + part_b.footprint:
+        return False
+    if part_a.outline is None and part_b.outline is None:
+        return True
+    if part_a.outline is None:
+        return _rectangle_distance(offset, b.yaw, part_b.outline) <= part_a.footprint
+    if part_b.outline is None:
+        return _rectangle_distance(-offset, a.yaw, part_a.outline) <= part_b.footprint
+    return _rectangles_meet(_corners(a, part_a.outline), _corners(b, part_b.outline))
+
+
+def _rectangle_distance(offset: np.ndarray, yaw: float, outline: tuple[float, float, float, float]) -> float:
+    """How far a point ``offset`` from a part's origin lies from the part's ``outline`` turned by ``yaw`` (0 inside)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    x, y = c * offset[0] + s * offset[1], -s * offset[0] + c * offset[1]
+    x0, y0, x1, y1 = outline
+    return float(np.hypot(max(x0 - x, 0.0, x - x1), max(y0 - y, 0.0, y - y1)))
+
+
+def _corners(placement: Placement, outline: tuple[float, float, float, float]) -> np.ndarray:
+    x0, y0, x1, y1 = outline
+    c, s = np.cos(placement.yaw), np.sin(placement.yaw)
+    local = np.array([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+    return local @ np.array([[c, s], [-s, c]]) + placement.pos[:2]
+
+
+def _rectangles_meet(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating axes: two rectangles (corners in order) are apart iff their projections part on some edge normal."""
+    for corners in (a, b):
+        for edge in (corners[1] - corners[0], corners[3] - corners[0]):
+            axis = np.array([-edge[1], edge[0]])
+            pa, pb = a @ axis, b @ axis
+            if pa.max() < pb.min() or pb.max() < pa.min():
+                return False
+    return True
 
 
 class _NoRoom(Exception):
