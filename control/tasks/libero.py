@@ -15,6 +15,7 @@ import os
 from pathlib import Path
 
 from .bddl import load_bddl
+from .builtin import SUITE_OBJECTS
 from .spec import TaskSpec, TaskSpecError
 
 ENV_VAR = "ROBOREEL_LIBERO"
@@ -43,21 +44,8 @@ ORDER: dict[str, tuple[str, ...]] = {
             "on_the_wooden_cabinet",
         )
     ),
-    "libero_object": tuple(
-        _IN_BASKET.format(thing)
-        for thing in (
-            "alphabet_soup",
-            "cream_cheese",
-            "salad_dressing",
-            "bbq_sauce",
-            "ketchup",
-            "tomato_sauce",
-            "butter",
-            "milk",
-            "chocolate_pudding",
-            "orange_juice",
-        )
-    ),
+    # the ten objects of our suite_object, which is built after it, in LIBERO's order
+    "libero_object": tuple(_IN_BASKET.format(thing) for thing in SUITE_OBJECTS),
     "libero_goal": (
         "open_the_middle_drawer_of_the_cabinet",
         "put_the_bowl_on_the_stove",
