@@ -107,6 +107,10 @@ class WorldModel:
     def links(self, parts: Iterable[str]) -> dict[int, str]:
         """Body id -> frame of each body inside a part that a joint of its own moves (a drawer, a door, a knob):
         ``object_states`` poses only the part, so these are posed from the simulator's joints (:meth:`link_poses`)."""
+        return {body: frame for body, (_, frame) in self._links(parts).items()}
+
+    def _links(self, parts: Iterable[str]) -> dict[int, tuple[int, str]]:
+        """Body id -> (its part's root body, its frame), for the bodies :meth:`links` names."""
         m, mujoco = self.model, self._mujoco
         roots = self._roots(parts)
         out = {}
@@ -118,24 +122,18 @@ class WorldModel:
                 root = int(m.body_parentid[root])
             if root in roots:
                 name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body) or f"body_{body}"
-                out[body] = f"{roots[root]}/{name}"
+                out[body] = (root, f"{roots[root]}/{name}")
         return out
 
     def link_poses(self, parts: Iterable[str], qpos: np.ndarray) -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
         """Link frame -> (its part's frame, translations, quaternions xyzw) for each row of ``qpos`` (n, nq): the
         moving bodies of the parts, relative to their part, as the simulator's joints put them."""
         m, mujoco = self.model, self._mujoco
-        roots, links = self._roots(parts), self.links(parts)
+        roots, links = self._roots(parts), self._links(parts)
         if not links:
             return {}
         if qpos.shape[1] != m.nq:
             raise ValueError(f"the states hold {qpos.shape[1]} joint positions, the model {m.nq}")
-        parent = {}
-        for body in links:
-            root = int(m.body_parentid[body])
-            while root not in roots:
-                root = int(m.body_parentid[root])
-            parent[body] = root
         data = mujoco.MjData(m)
         xyz = {b: np.empty((len(qpos), 3)) for b in links}
         xyzw = {b: np.empty((len(qpos), 4)) for b in links}
@@ -143,12 +141,12 @@ class WorldModel:
         for row, values in enumerate(qpos):
             data.qpos[:] = values
             mujoco.mj_kinematics(m, data)
-            for body, root in parent.items():
+            for body, (root, _) in links.items():
                 root_rot = data.xmat[root].reshape(3, 3)
                 xyz[body][row] = root_rot.T @ (data.xpos[body] - data.xpos[root])
                 mujoco.mju_mat2Quat(wxyz, (root_rot.T @ data.xmat[body].reshape(3, 3)).flatten())
                 xyzw[body][row] = np.roll(wxyz, -1)
-        return {frame: (roots[parent[body]], xyz[body], xyzw[body]) for body, frame in links.items()}
+        return {frame: (roots[root], xyz[body], xyzw[body]) for body, (root, frame) in links.items()}
 
     def _visible(self) -> list[int]:
         m = self.model
