@@ -30,7 +30,7 @@ test: $(STAMP)
 # The main job on the embedded default: record 50 scripted pick_place_cube demonstrations through the recorder (the
 # robot in lock-step with the expert, as fast as both go; DART noise on what the robot executes, the expert's own
 # commands kept as labels, so the policy sees the expert recover), index and check them, train the small-data BC-RNN
-# recipe (learn/configs/bc_rnn_lowdim_small.yaml: one 256-unit LSTM, GMM head, 6,000 steps, the checkpoint chosen by
+# recipe (learn/configs/bc_rnn_lowdim.yaml: one 256-unit LSTM, GMM head, 6,000 steps, the checkpoint chosen by
 # selection rollouts, 10 per checkpoint here instead of 20 to keep the demo within 10 minutes) on them, evaluate it on 20 recorded rollouts, write rerun views of one demonstration and one
 # rollout, re-simulate the demonstration.
 DEMO_EPISODES ?= 50
@@ -41,7 +41,7 @@ demo: $(STAMP)
 		--out $(DEMO_DIR)/demos
 	$(VENV)/bin/reel ls $(DEMO_DIR)/demos
 	$(VENV)/bin/reel log check $(DEMO_DIR)/demos/*.mcap | tail -1
-	$(VENV)/bin/reel train --config learn/configs/bc_rnn_lowdim_small.yaml --set data=$(DEMO_DIR)/demos \
+	$(VENV)/bin/reel train --config learn/configs/bc_rnn_lowdim.yaml --set data=$(DEMO_DIR)/demos \
 		--set out=$(DEMO_DIR)/run --set rollout.episodes=10
 	$(VENV)/bin/reel eval $(DEMO_DIR)/run --task pick_place_cube --episodes 20 --seeds 0
 	$(VENV)/bin/reel view $$(ls $(DEMO_DIR)/demos/*.mcap | head -1) -o $(DEMO_DIR)/demo.rrd | tail -1

@@ -21,9 +21,9 @@ quickly enough for 20 Hz control. Each number is measured in this run:
 * **Round trip of the low-dim BC-RNN policy node**, p50 and p99 in milliseconds: from the
   robot publishing an observation to it receiving the answer, measured by the robot node
   itself, with ``reel policy RUN`` answering for a checkpoint of
-  ``learn/configs/bc_rnn_lowdim.yaml`` (the recipe's full-size network, 2 x 400 LSTM over a
+  ``learn/configs/bc_rnn_lowdim_robomimic.yaml`` (the recipe's full-size network, 2 x 400 LSTM over a
   history of 10; it is trained only a few steps here: acting costs the same). Target: p99
-  <= 5 ms. The robot's missed steps in both runs must be 0.
+  <= 5 ms. The robot's missed steps in both measured windows must be 0.
 
 The exit code is 0 whatever the results (this is a report) unless something fails.
 """
@@ -107,6 +107,13 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _stop(procs: list[subprocess.Popen]) -> None:
+    for proc in reversed(procs):
+        if proc.poll() is None:
+            proc.terminate()
+            proc.wait(10)
+
+
 def over_zenoh(directory: Path, router: str, policy: str, seconds: float) -> dict:
     """Robot and policy node as two processes through ``router``: the robot's steps/s, round trip, missed steps."""
     procs = [_spawn(directory, "robot", "robot", "--task", TASK, "--speed", "0", "--router", router)]
@@ -117,21 +124,23 @@ def over_zenoh(directory: Path, router: str, policy: str, seconds: float) -> dic
             info()  # the robot is up
             procs.append(_spawn(directory, "policy", "policy", policy, "--router", router))
             deadline = time.monotonic() + 180
-            while info()["commanders"] < 1 or info()["answer_latency_ms"]["count"] < 20:
+            while (state := info())["commanders"] < 1 or state["answer_latency_ms"]["count"] < 20:
                 if time.monotonic() > deadline:
-                    raise RuntimeError(f"the policy node did not attach: {(directory / 'policy.log').read_text()}")
+                    _stop(procs)  # their summaries say what they saw
+                    logs = "\n".join(f"{p.name}:\n{p.read_text()}" for p in sorted(directory.glob("*.log")))
+                    raise RuntimeError(f"the policy node did not attach; the robot's info: {json.dumps(state)}\n{logs}")
                 time.sleep(0.2)
-            first, began = info()["control_steps"], time.perf_counter()
+            first, began = info(), time.perf_counter()
             time.sleep(seconds)
             last = info()
-            steps_per_s = (last["control_steps"] - first) / (time.perf_counter() - began)
+            steps_per_s = (last["control_steps"] - first["control_steps"]) / (time.perf_counter() - began)
+            # in the measured window: joining a free-running robot midway, a commander may miss the step it joined in
+            missed = last["missed_steps"] - first["missed_steps"]
         finally:
             session.close()
     finally:
-        for proc in reversed(procs):
-            proc.terminate()
-            proc.wait(10)
-    return {"steps_per_s": steps_per_s, "latency": last["answer_latency_ms"], "missed": last["missed_steps"]}
+        _stop(procs)
+    return {"steps_per_s": steps_per_s, "latency": last["answer_latency_ms"], "missed": missed}
 
 
 def train_bc_rnn(directory: Path, demos: int, steps: int) -> Path:
@@ -139,7 +148,7 @@ def train_bc_rnn(directory: Path, demos: int, steps: int) -> Path:
     out, run = directory / "demos", directory / "bc_rnn"
     subprocess.run([*REEL, "record", "--task", TASK, "--device", "scripted", "--episodes", str(demos), "--out",
                     str(out)], check=True, capture_output=True)  # fmt: skip
-    config = ROOT.parent / "learn" / "configs" / "bc_rnn_lowdim.yaml"
+    config = ROOT.parent / "learn" / "configs" / "bc_rnn_lowdim_robomimic.yaml"
     subprocess.run([*REEL, "train", "--config", str(config), "--set", f"data={out}", "--set", f"out={run}",
                     "--set", f"optim.steps={steps}", "--set", "data.val_fraction=0"], check=True,
                    capture_output=True)  # fmt: skip

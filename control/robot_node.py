@@ -405,8 +405,11 @@ class RobotNode:
     def _next_command(self, stop: threading.Event) -> tuple[bool, _Pending | None]:
         """(ready to step, the command to apply). Free-running: the newest command not applied yet, if any. In
         lock-step: the command answering the latest observation, waited for up to the timeout (None then: a
-        missed step); not ready when a service request or ``stop`` interrupts the wait."""
-        deadline = time.monotonic() + self.config.command_timeout
+        missed step); not ready when a service request or ``stop`` interrupts the wait. The timeout runs from when
+        the observation was published, not from this call: a caller polling a service between the robot's steps
+        would otherwise restart it with every request, and a robot whose commander never answers would wait forever
+        instead of missing a step."""
+        deadline = (self._observed_ns / 1e9 or time.perf_counter()) + self.config.command_timeout
         with self._wake:
             while True:
                 pending = self._pending
@@ -417,7 +420,7 @@ class RobotNode:
                     return True, None
                 if not self._requests.empty() or stop.is_set():
                     return False, None
-                left = deadline - time.monotonic()
+                left = deadline - time.perf_counter()
                 if left <= 0:
                     self._missed()
                     return True, None

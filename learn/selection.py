@@ -1,7 +1,7 @@
 """Choosing the checkpoint a run acts with by how often it succeeds, as robomimic does.
 
 The loss does not say which checkpoint is good, and the last is often not the best: one
-run of ``bc_rnn_lowdim_small.yaml`` on 50 demonstrations of ``pick_place_cube`` succeeded in
+run of ``bc_rnn_lowdim.yaml`` on 50 demonstrations of ``pick_place_cube`` succeeded in
 90%, 100%, 65% and 65% of the same 20 rollouts with its checkpoints at steps 3,000, 4,000,
 5,000 and 6,000 (``experiments/results/bc_lowdim.md``). robomimic therefore rolls policies
 out while training and reports the best checkpoint. Here a run with ``rollout.every`` set

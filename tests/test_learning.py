@@ -168,10 +168,11 @@ def test_configs_load_with_typed_overrides_and_reject_unknown_keys(tmp_path):
     config = TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim.yaml", ["data=somewhere", "out=RUN", "optim.steps=7"])
     assert config.data.episodes == "somewhere" and config.out == "RUN" and config.optim.steps == 7
     assert config.algo == "bc_rnn" and config.data.history == 10 and config.model.modes == 5
-    assert config.model.rnn_hidden == 400 and config.model.hidden == () and config.optim.lr == 1e-3
-    small = TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim_small.yaml")
-    assert (small.model.rnn_hidden, small.model.rnn_layers, small.optim.steps) == (256, 1, 6000)
-    assert small.data == TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim.yaml").data, "the same observations"
+    assert (config.model.rnn_hidden, config.model.rnn_layers) == (256, 1) and config.model.hidden == ()
+    assert config.optim.lr == 1e-3 and config.rollout.every == 1000, "checkpoints chosen by selection rollouts"
+    large = TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim_robomimic.yaml")
+    assert (large.model.rnn_hidden, large.model.rnn_layers, large.optim.steps) == (400, 2, 10000)
+    assert large.data == TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim.yaml").data, "the same observations"
     image = TrainConfig.load(ROOT / "learn/configs/bc_transformer_image.yaml")
     assert image.algo == "bc_transformer" and image.data.cameras == ("agentview", "eye_in_hand")
     assert image.model.heads == 6 and image.model.layers == 4 and image.model.hidden == (1024, 1024)

@@ -100,15 +100,43 @@ def test_the_robot_waits_for_its_commander_and_counts_a_missed_step_after_the_ti
         time.sleep(0.8)  # silent: the robot steps on after each timeout, holding its targets
         assert 2 <= robot.stats.missed_steps <= 3 and robot.stats.control_steps == 6 + robot.stats.missed_steps
         assert [log.message.name for log in logs] == [MISSED_STEP] * robot.stats.missed_steps
-        token.undeclare()  # no commander: the robot free-runs
-        time.sleep(0.5)
-        assert robot.stats.control_steps > 20
+        token.undeclare()  # no commander: the robot free-runs, with nobody answering
+        deadline = time.monotonic() + 10
+        while robot.stats.control_steps <= 50 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert robot.stats.control_steps > 50 and robot.stats.missed_steps <= 4, "free-running misses no steps"
     finally:
         stop.set()
         thread.join(10)
         for sub in subscriptions:
             sub.close()
         publishers.close()
+        robot.close()
+        session.close()
+
+
+def test_service_calls_between_steps_do_not_postpone_a_missed_step():
+    """A commander that never answers, and a client asking the robot's ``info`` faster than the timeout (as a
+    benchmark waiting for the commander does): the robot still misses a step per timeout instead of waiting forever,
+    since the timeout runs from the observation, not from the last request."""
+    session = open_session()
+    robot = RobotNode(session, RobotNodeConfig(task=TASK, speed=0.0, command_timeout=0.3))
+    token = session.liveliness().declare_token(commander_key("panda", "silent"))
+    stop = threading.Event()
+    thread = threading.Thread(target=robot.run, args=(stop,), daemon=True)
+    try:
+        thread.start()
+        call(session, "panda/service/info", b"{}", timeout=30)  # the robot is up
+        began = robot.stats.missed_steps
+        deadline = time.monotonic() + 1.5
+        while time.monotonic() < deadline:
+            call(session, "panda/service/info", b"{}", timeout=5)
+            time.sleep(0.05)
+        assert robot.stats.missed_steps - began >= 3, "about one missed step per 0.3 s timeout"
+    finally:
+        token.undeclare()
+        stop.set()
+        thread.join(10)
         robot.close()
         session.close()
 

@@ -48,9 +48,9 @@ def test_one_lstm_step_of_many_states_fed_one_input_is_nn_lstms_step(layers):
 
 
 def _recipe_checkpoint(rng: np.random.Generator) -> Checkpoint:
-    """``bc_rnn_lowdim.yaml``'s network at full size (2 x 400 LSTM, history 10, GMM head taking the mode), untrained,
+    """``bc_rnn_lowdim_robomimic.yaml``'s network (2 x 400 LSTM, history 10, GMM head taking the mode), untrained,
     with statistics of observations drawn like ``_frame``'s: acting computes the same whatever the weights."""
-    config = TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim.yaml", ["data=unused"])
+    config = TrainConfig.load(ROOT / "learn/configs/bc_rnn_lowdim_robomimic.yaml", ["data=unused"])
     shapes = Shapes(low_dims=LOW_DIMS, cameras=(), action_dim=ACTION_DIM)
     torch.manual_seed(0)
     model = get_algorithm(config.algo).build(config, shapes).eval()

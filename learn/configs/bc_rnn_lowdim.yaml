@@ -1,9 +1,11 @@
-# Low-dimensional BC-RNN with a GMM head (robomimic's recipe): gripper, TCP and object poses, objects from the TCP,
-# a history of 10 steps, 5 mixture modes, acting with the most likely mode. No joint positions (robomimic's low-dim
-# observations have none either): with them, 84% of 50 held-out rollouts on pick_place_cube; without, 90%. On 50
-# demonstrations recorded at --speed 4: 90.0% (pick_place_cube), 83.3% (stack_blocks), experiments/results/bc_lowdim.md.
-# Checkpoints are chosen by selection rollouts (rollout: below, learn/selection.py); for scripted experts record with
-# DART noise (reel record --perturb-*), which took the small recipe from 38% to 97% on pick_place_cube.
+# Low-dimensional BC-RNN with a GMM head, the shipped recipe: gripper, TCP and object poses, objects from the TCP, a
+# history of 10 steps, 5 mixture modes acting with the most likely one, one LSTM layer of 256, 6,000 steps, the
+# checkpoint chosen by selection rollouts (rollout: below, learn/selection.py). On 50 DART-perturbed demonstrations
+# recorded at the default speed (reel record --perturb-position 0.003 --perturb-rotation 0.01 --perturb-correlation 0.5),
+# 150 held-out rollouts each: pick_place_cube 97.3%, stack_blocks 94.0% (experiments/results/bc_lowdim.md); the same
+# seeds recorded clean, 38.0%. It also serves the data sets a person records in an afternoon and `make demo` (30
+# demonstrations): robomimic's 2 x 400 network (bc_rnn_lowdim_robomimic.yaml) overfits them, and on 50 demonstrations
+# of stack_blocks it reaches 59.3%.
 #   reel train --config learn/configs/bc_rnn_lowdim.yaml --set data=DIR --set out=RUN
 data:
   episodes: demos
@@ -17,8 +19,8 @@ algo: bc_rnn
 model:  # bc_rnn's settings (learn/algos/bc_rnn/config.py)
   head: gmm
   modes: 5
-  rnn_hidden: 400
-  rnn_layers: 2
+  rnn_hidden: 256
+  rnn_layers: 1
   hidden: []
   gmm_acting: mode
   sequence_loss: false
@@ -29,9 +31,9 @@ rollout:  # the checkpoint it acts with is chosen by success in rollouts, not by
 optim:
   lr: 0.001
   weight_decay: 0.0
-  steps: 10000
+  steps: 6000
   batch_size: 100
   grad_clip: 10.0
 out: runs/bc_rnn_lowdim
-checkpoint_every: 2000
+checkpoint_every: 1000
 log_every: 50
