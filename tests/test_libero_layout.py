@@ -15,7 +15,7 @@ def _task(regions: dict[str, tuple[float, float]], objects: dict[str, str]) -> d
     return {
         "name": "beside",
         "language": "nothing to do",
-        "fixtures": {"main_table": "table", "wooden_cabinet_1": "wooden_cabinet"},
+        "fixtures": {"main_table": "table", "wooden_cabinet_1": "cabinet"},
         "objects": objects,
         "regions": {
             "cabinet_region": {"target": "main_table", "ranges": [[-0.001, -0.001, 0.001, 0.001]]},

@@ -102,3 +102,33 @@ def test_unknown_category_still_lists_the_known_ones(tmp_path):
 
     with pytest.raises(Exception, match=r"unknown object category 'saucer'.*known categories: .*akita_black_bowl"):
         build_scene(get_task(str(bad)))
+
+
+def test_in_a_floor_scene_the_robot_stands_on_the_ground_and_reaches_the_floor():
+    """libero_object's objects lie on the floor: a robot on a table-height pedestal could not reach them (its
+    workspace box starts at its base), so in LIBERO's floor scenes it stands on the ground, 0.6 m back."""
+    from roboreel.control.env import PandaEnv
+    from roboreel.control.experts.planner import run_expert
+
+    env = PandaEnv(get_task(libero.suite_task_names("libero_object")[0]))
+    try:
+        assert env.base_pos.tolist() == [-0.6, 0.0, 0.0]
+        assert "robot_pedestal" not in {env.model.geom(i).name for i in range(env.model.ngeom)}
+        assert run_expert(env, 0).success, "the expert picks a carton off the floor and puts it in the basket"
+    finally:
+        env.close()
+
+
+def test_an_object_in_an_open_drawer_is_placed_where_the_drawer_was_opened_to():
+    """``(Open drawer)`` and ``(In bowl drawer)``: the drawer is opened before the bowl is put in, or the bowl is
+    left inside the carcass, under its top, where no hand reaches it."""
+    from roboreel.control.env import PandaEnv
+
+    task = "pick_up_the_black_bowl_in_the_top_drawer_of_the_wooden_cabinet_and_place_it_on_the_plate"
+    env = PandaEnv(get_task(f"libero_spatial/{task}"))
+    try:
+        for seed in range(3):
+            env.reset(seed)
+            assert all(env.init_values().values()), env.init_values()
+    finally:
+        env.close()

@@ -43,7 +43,7 @@ def expected_drawer_task() -> TaskSpec:
         objects=(Entity("akita_black_bowl_1", "akita_black_bowl"), Entity("plate_1", "plate")),
         regions=(
             table_region("wooden_cabinet_init_region", (-0.01, -0.31, 0.01, -0.29), 3.141592653589793),
-            table_region("akita_black_bowl_init_region", (-0.025, -0.025, 0.025, 0.025), 0.0),
+            table_region("akita_black_bowl_init_region", (-0.025, 0.075, 0.025, 0.125), 0.0),
             table_region("plate_init_region", (-0.025, 0.225, 0.025, 0.275), 0.0),
             cabinet_region("top_side"),
             cabinet_region("top_region"),

@@ -315,23 +315,39 @@ def test_libero_regions_exist(category: str, regions: tuple[str, ...]) -> None:
         model.site(part.regions[region])
 
 
-@pytest.mark.parametrize("category", ["wooden_cabinet", "white_cabinet"])
-def test_drawers_stay_closed_and_stay_open(category: str) -> None:
+@pytest.mark.parametrize(("category", "out"), [("cabinet", 0.12), ("wooden_cabinet", 0.15), ("white_cabinet", 0.15)])
+def test_drawers_stay_closed_and_stay_open(category: str, out: float) -> None:
     model, data, part, _ = _build(category)
     drawers = [part.articulations[r] for r in ("top_region", "middle_region", "bottom_region")]
     assert all(d.kind == "drawer" for d in drawers)
     _step(model, data)
     for drawer in drawers:
         assert _joint_value(model, data, drawer.joint) <= drawer.closed_at
-        _set_joint(model, data, drawer.joint, 0.12)
+        _set_joint(model, data, drawer.joint, out)
     _step(model, data)
     for drawer in drawers:
-        assert abs(_joint_value(model, data, drawer.joint) - 0.12) < 0.01
+        assert abs(_joint_value(model, data, drawer.joint) - out) < 0.01
         assert _joint_value(model, data, drawer.joint) >= drawer.open_at
 
 
+def test_libero_cabinets_are_libero_sized_and_face_minus_y_at_yaw_zero() -> None:
+    """LIBERO's cabinet asset: 24 x 19 x 22 cm, drawers out 16 cm, open from 14 cm, its front toward -y; its files'
+    yaws are written for that, so the same yaw must face the same way here."""
+    for category in ("wooden_cabinet", "white_cabinet"):
+        model, data, part, _ = _build(category, yaw=0.0)
+        drawer = part.articulations["top_region"]
+        assert drawer.open_at == pytest.approx(0.14) and part.height == pytest.approx(0.235)
+        assert model.jnt_range[model.joint(drawer.joint).id][1] == pytest.approx(0.16)
+        x0, y0, x1, y1 = part.outline
+        assert (x1 - x0, -y0) == pytest.approx((0.24, 0.095 + 0.032)) and y1 == pytest.approx(0.095)
+        site = model.site(part.regions["top_region"]).id
+        closed = data.site_xpos[site].copy()
+        _set_joint(model, data, drawer.joint, 0.1)
+        assert data.site_xpos[site] - closed == pytest.approx([0.0, -0.1, 0.0], abs=1e-6)
+
+
 def test_drawer_opens_toward_the_robot_and_its_region_moves_with_it() -> None:
-    model, data, part, _ = _build("wooden_cabinet")
+    model, data, part, _ = _build("cabinet")
     site = model.site(part.regions["top_region"]).id
     closed = data.site_xpos[site].copy()
     _set_joint(model, data, part.articulations["top_region"].joint, 0.12)
@@ -341,7 +357,7 @@ def test_drawer_opens_toward_the_robot_and_its_region_moves_with_it() -> None:
 
 @pytest.mark.parametrize("region", ["top_region", "middle_region", "bottom_region"])
 def test_object_dropped_into_an_open_drawer_ends_inside_it(region: str) -> None:
-    model, data, part, (cube,) = _build("wooden_cabinet", "cube")
+    model, data, part, (cube,) = _build("cabinet", "cube")
     drawer = part.articulations[region]
     _set_joint(model, data, drawer.joint, 0.12)
     # the front of the drawer (site +x) is the part that has come out of the carcass
@@ -356,7 +372,7 @@ def test_object_dropped_into_an_open_drawer_ends_inside_it(region: str) -> None:
 
 @pytest.mark.parametrize("region", ["top_region", "middle_region", "bottom_region"])
 def test_drawer_opens_with_a_front_grasp_and_closes_with_a_push(region: str) -> None:
-    model, data, part, _ = _build("wooden_cabinet", hand=True)
+    model, data, part, _ = _build("cabinet", hand=True)
     drawer, hand = part.articulations[region], _Hand(model, data)
     bar = data.site_xpos[model.site(drawer.handle_site).id].copy()
     hand.place(bar - _along_x(0.06), _quat(FRONT_GRASP), width=0.04)
@@ -373,7 +389,7 @@ def test_drawer_opens_with_a_front_grasp_and_closes_with_a_push(region: str) -> 
 
 
 def test_bowl_fits_a_drawer_pulled_out_far() -> None:
-    model, data, part, (bowl,) = _build("wooden_cabinet", "akita_black_bowl")
+    model, data, part, (bowl,) = _build("cabinet", "akita_black_bowl")
     _set_joint(model, data, part.articulations["top_region"].joint, 0.17)
     _set_free(model, data, bowl, _site_point(model, data, part.regions["top_region"], (0.35, 0.0, -0.7)))
     _step(model, data)

@@ -17,17 +17,20 @@ from ...schemas.command import Command
 from .. import panda
 from ..tasks.predicates import Area, Site, drawer_of, resting_point
 from ..world.parts import Articulation, Part
-from .context import SkillContext, SkillFailed, raised, yaw_of
+from .context import (
+    FINGERS_BELOW_TCP,
+    HAND_RADIUS,
+    PRESHAPE_MARGIN,
+    SkillContext,
+    SkillFailed,
+    preshape,
+    raised,
+    yaw_of,
+)
 from .motion import steps_for, yaw_matrix
 
 APPROACH = 0.12  # m above a grasp or place point
-LIFT = 0.16  # m above the table top, at least, when travelling
 PLACE_CLEARANCE = 0.015  # m between an object's bottom and the surface when it is let go
-# m kept between what hangs under the TCP and the tops of the parts it passes over: under a load the
-# servoed TCP sags a couple of centimetres below its target while it travels.
-CLEARANCE = 0.06
-FINGERS_BELOW_TCP = 0.025  # m from the TCP (the pads' centre) down to the open fingertips
-HAND_RADIUS = 0.05  # m: half the open hand's extent, for the parts an empty hand passes over
 TRAVEL_SPEEDUP = 1.0  # level travel at the style's speed: faster carries shook cubes loose and onto plate rims
 PICK_LIFT = 0.08  # m the hand rises after closing, to check the object came along (travel then rises further)
 # m per commanded step while lifting: a heavy load held far from the wrist (a pot with food, by its handle) makes
@@ -37,19 +40,22 @@ SLOW_ZONE = 0.04  # m above a grasp or drop point where the descent slows down
 SLOW_SPEED = 0.015  # m per commanded step in that last stretch
 MAX_STEP = 0.05  # m per policy step, the safety filter's translation limit
 RELEASE_STEPS = 6  # policy steps over which the fingers let go of a placed object
-PRESHAPE_MARGIN = 0.015  # m of opening beyond the grasped width, per finger
 PRESHAPE_CLEAR = 0.025  # m: preshape only where the part rises less than this above the grasp point
 DRAWER_MARGIN = 0.006  # m between an object set in a drawer and the cabinet's front
 FINGER_ROOM = 0.014  # m for the outer finger between an object and a drawer's front panel
 FINGER_PAD_HALF = 0.012  # m: half a finger's width along the axis it closes on
+FINGER_WIDTH_HALF = 0.011  # m: half a finger's width across that axis
+FINGER_THICKNESS = 0.02  # m: a finger's thickness along the axis it closes on, pad included
+OVERHEAD_MARGIN = 0.01  # m: how far the fingers may come down off where they were aimed (the servos lag)
+#: The hand's body (m): half its length along the fingers' axis, half its thickness across, and how far above the
+#: TCP it begins.
+HAND_HALF_LENGTH, HAND_HALF_THICKNESS, HAND_ABOVE_TCP = 0.105, 0.032, 0.03
 FINGER_CLEARANCE = 0.015  # m an open fingertip keeps from a neighbour's footprint, or the grasp is turned
+REACH = 0.78  # m from the robot's base, horizontally, that a grasp pointing down at table height is in reach
 
 
-def _preshape(width: float) -> float:
-    """The gripper command that opens the fingers just wider than ``width`` (plus a margin each side):
-    fingers that close a short way push a light object (a pot by its handle) less before they grip."""
-    opening = min(panda.FINGER_OPEN, width / 2 + PRESHAPE_MARGIN)
-    return -1.0 + 2.0 * (panda.FINGER_OPEN - opening) / (panda.FINGER_OPEN - panda.FINGER_SQUEEZE)
+def _unit(vector: np.ndarray) -> np.ndarray:
+    return vector / max(float(np.linalg.norm(vector)), 1e-9)
 
 
 class PickPlace:
@@ -62,7 +68,7 @@ class PickPlace:
         site = part.grasp_sites["grasp"]
         body = self.ctx.body_id(part)
         origin = self.ctx.d.xpos[body].copy()
-        turn = self._grasp_turn(part, self.ctx.site_pos(site) - origin, toward)
+        turn = self._rim_turn(part, origin, self.ctx.site_pos(site) - origin, toward)
         rot = yaw_matrix(turn) @ self.ctx.d.xmat[body].reshape(3, 3)
         gy = part.extra.get("grasp_yaw", 0.0) + float(self.ctx.rng.uniform(-0.12, 0.12))
         grasp_world = origin + yaw_matrix(turn) @ (self.ctx.site_pos(site) - origin)
@@ -75,10 +81,10 @@ class PickPlace:
         above = part.height - float(grasp_world[2] - origin[2])
         # Fingers preshaped around a section with nothing above it (a rim, a handle); a bottle's neck
         # has its cap above, which the fingers must pass wide open.
-        opening = _preshape(part.extra.get("grasp_width", 2 * panda.FINGER_OPEN)) if above < PRESHAPE_CLEAR else -1.0
+        opening = preshape(part.extra.get("grasp_width", 2 * panda.FINGER_OPEN)) if above < PRESHAPE_CLEAR else -1.0
         yield from self.ctx.mover.grip(opening, 2)
         tcp = self.ctx.env.tcp_pose()[:3, 3]
-        height = self._pass_over(tcp[:2], grasp[:2], FINGERS_BELOW_TCP, HAND_RADIUS, exclude=())
+        height = self.ctx.pass_over(tcp[:2], grasp[:2], FINGERS_BELOW_TCP, HAND_RADIUS, exclude=())
         yield from self._travel(grasp, max(height, grasp[2] + APPROACH), yaw)
         yield from self._descend(grasp, yaw)
         # The grasp point, not the origin, is checked: a pot held by its handle may tilt a little as it comes up.
@@ -108,15 +114,43 @@ class PickPlace:
             return yaw
         return max(choices, key=clearance)
 
-    @staticmethod
-    def _grasp_turn(part: Part, offset: np.ndarray, toward: np.ndarray | None) -> float:
-        """The turn (rad, about the vertical) of the grasp point around the part that best faces ``toward``:
-        a multiple of the part's grasp symmetry, 0 for parts without one."""
+    def _rim_turn(self, part: Part, origin: np.ndarray, offset: np.ndarray, toward: np.ndarray | None) -> float:
+        """The turn (a multiple of the part's grasp symmetry, 0 for parts without one) of the grasp point ``offset``
+        around the part at ``origin``. Of the points the arm reaches (``REACH`` from its base: a far rim at a
+        table's far side is beyond it) with nothing over them or over the open fingers (a drawer pulled out above):
+        the one facing ``toward``, or else the one with the most room to the parts around (not against a
+        cabinet's handles)."""
         step = part.extra.get("grasp_symmetry", 0.0)
-        if toward is None or not step:
+        if not step:
             return 0.0
-        wanted = float(np.arctan2(toward[1], toward[0]) - np.arctan2(offset[1], offset[0]))
-        return step * round(wanted / step)
+        points = {k * step: origin + yaw_matrix(k * step) @ offset for k in range(round(2 * np.pi / step))}
+        reach = {turn: float(np.linalg.norm(point[:2] - self.ctx.base[:2])) for turn, point in points.items()}
+        reached = [turn for turn in points if reach[turn] <= REACH] or [min(reach, key=reach.__getitem__)]
+
+        opening = min(panda.FINGER_OPEN, part.extra.get("grasp_width", 2 * panda.FINGER_OPEN) / 2 + PRESHAPE_MARGIN)
+        fingers = (opening + FINGER_THICKNESS + OVERHEAD_MARGIN, FINGER_WIDTH_HALF + OVERHEAD_MARGIN, 0.0)
+        hand = (HAND_HALF_LENGTH + OVERHEAD_MARGIN, HAND_HALF_THICKNESS + OVERHEAD_MARGIN, HAND_ABOVE_TCP)
+
+        def open_above(turn: float) -> bool:
+            """Nothing over where the hand comes down: the open fingers across the rim, and the hand's body above
+            them, 21 cm long across the rim too (a drawer pulled out beside a bowl)."""
+            radial = points[turn] - origin
+            radial[2] = 0.0
+            radial /= max(float(np.linalg.norm(radial)), 1e-9)
+            side = np.array([-radial[1], radial[0], 0.0])
+            return all(
+                self.ctx.open_above(points[turn] + k * length * radial + j * width * side + [0.0, 0.0, up], part)
+                for length, width, up in (fingers, hand)
+                for k in np.linspace(-1.0, 1.0, 5)
+                for j in np.linspace(-1.0, 1.0, 3)
+            )
+
+        if toward is None and 0.0 in reached and open_above(0.0) and self.ctx.point_clearance(points[0.0], (part,)) > 0:
+            return 0.0  # where the hint puts it, unless something is over it, in its way or out of reach
+        free = [turn for turn in reached if open_above(turn)] or reached
+        if toward is not None:  # the hand's length (along the fingers' axis, across the rim) along the drawer's front
+            return min(free, key=lambda turn: abs(float(_unit((points[turn] - origin)[:2]) @ toward[:2])))
+        return max(free, key=lambda turn: self.ctx.point_clearance(points[turn], (part,)))
 
     def place(self, part: Part, place: Site | Area, inside: bool) -> Iterator[Command]:
         drawer = drawer_of(self.ctx.m, self.ctx.env.scene.parts, place)
@@ -135,12 +169,12 @@ class PickPlace:
             jitter -= (jitter @ out) * out
         drop[:2] += jitter
         target_xy = drop[:2] - held[:2]
-        height = self._pass_over(origin[:2], target_xy, held[2], part.footprint, exclude=(part.name,))
+        height = self.ctx.pass_over(origin[:2], target_xy, held[2], part.footprint, exclude=(part.name,))
         yield from self._travel(drop, max(height, drop[2] + APPROACH * 0.8), yaw)
         yield from self._descend(drop, yaw)
         # Opened only a little wider than what they held: opened fully, the fingers reached out into a plate's
         # rim a few centimetres away, tipped the plate and flicked the cube off it.
-        yield from self.ctx.mover.release(RELEASE_STEPS, _preshape(part.extra.get("grasp_width", 0.0)))
+        yield from self.ctx.mover.release(RELEASE_STEPS, preshape(part.extra.get("grasp_width", 0.0)))
         yield from self._vertical(raised(drop, 0.1), yaw, speed=0.02, tolerance=0.02)
 
     def _travel(self, goal: np.ndarray, height: float, yaw: float) -> Iterator[Command]:
@@ -169,23 +203,6 @@ class PickPlace:
         """A slow straight move (a descent onto a grasp or drop point, a lift) with a budget for its length."""
         distance = float(np.linalg.norm(goal - self.ctx.env.tcp_pose()[:3, 3]))
         yield from self.ctx.mover.to(goal, yaw, speed=speed, tolerance=tolerance, max_steps=steps_for(distance, speed))
-
-    def _pass_over(
-        self, start: np.ndarray, end: np.ndarray, hanging: float, radius: float, exclude: tuple[str, ...]
-    ) -> float:
-        """TCP height (base frame) at which whatever hangs ``hanging`` below the TCP, ``radius`` wide, moving
-        from ``start`` to ``end`` (xy, base frame) clears every part whose footprint comes near that path."""
-        top = LIFT - hanging  # nothing to clear: the usual travel height
-        segment = end - start
-        length2 = float(segment @ segment) or 1.0
-        for other in self.ctx.env.scene.parts.values():
-            if other.name in exclude:
-                continue
-            pos = self.ctx.world_to_base(self.ctx.d.xpos[self.ctx.body_id(other)])
-            t = float(np.clip((pos[:2] - start) @ segment / length2, 0.0, 1.0))
-            if np.linalg.norm(pos[:2] - (start + t * segment)) < other.footprint + radius:
-                top = max(top, pos[2] + other.height)
-        return top + CLEARANCE + hanging
 
     def _drawer_point(self, place: Site, cabinet: Part, art: Articulation, part: Part) -> np.ndarray:
         """Where ``part``'s bottom goes in an open drawer: 1 cm above the floor of its pulled-out stretch, clear of

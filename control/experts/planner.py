@@ -17,6 +17,7 @@ from ...schemas.command import Command
 from ..env import PandaEnv
 from ..tasks.predicates import PredicateEvaluator, drawer_of, resolve_articulation, resolve_place
 from ..tasks.spec import Predicate, TaskSpec
+from ..world.parts import Articulation
 from . import drawers, knobs
 from .context import SkillContext, SkillFailed
 from .motion import MotionStyle, Mover
@@ -59,6 +60,8 @@ class ScriptedExpert:
             obj = parts[p.args[0]]
             place = resolve_place(env.model, env.task, parts, p.args[1], contain=p.name == "In")
             drawer = drawer_of(env.model, parts, place)
+            if drawer and not self._open_wide(drawer[1]):  # a goal may only say what ends in the drawer
+                yield from drawers.pull_open(self.ctx, drawer[1], True, wide=True)
             # Into a drawer, a bowl is best held by its outer side: the hand then stays clear of the cabinet.
             toward = self.ctx.drawer_out(drawer[1]) if drawer else None
             yield from self.pick_place.pick(obj, toward=toward)
@@ -74,6 +77,12 @@ class ScriptedExpert:
                 yield from knobs.turn(self.ctx, art, opening)
             else:
                 raise SkillFailed(f"no scripted skill operates a {art.kind} yet ({p})")
+
+    def _open_wide(self, drawer: Articulation) -> bool:
+        """Whether ``drawer`` is out far enough for something to go in it from above (``drawers.pull_open``'s wide)."""
+        joint = self.env.model.joint(drawer.joint)
+        end = float(self.env.model.jnt_range[joint.id][1])
+        return float(self.env.data.qpos[joint.qposadr[0]]) >= end - drawers.WIDE_ENOUGH
 
 
 @dataclass(frozen=True)

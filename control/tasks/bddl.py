@@ -29,6 +29,8 @@ _CANONICAL = {name.lower(): name for name in PREDICATES}
 #: Where LIBERO stands its (mounted) Panda: robosuite's table offset, -(0.16 + table length / 2), for its 1 m
 #: long tables. Regions in LIBERO's files are laid out for a robot that far back.
 LIBERO_ROBOT_X = -0.66
+#: In its floor scenes (``LIBERO_Floor_Manipulation``) the Panda stands on the ground, robosuite's "empty" offset.
+LIBERO_FLOOR_ROBOT_X = -0.6
 _TOKEN = re.compile(r"[()]|[^\s()]+")
 _SECTIONS = (
     "problem",
@@ -326,8 +328,9 @@ def _keyed(nodes: Sequence[Node], source: str, what: str) -> dict[str, Group]:
 def parse_bddl(text: str, source: str = "<string>") -> TaskSpec:
     """The task a LIBERO BDDL text describes; ``source`` names it in errors and in ``TaskSpec.source``."""
     sections = _sections(_define(_read(text, source), source), source)
+    problem = _one_word(sections["problem"], source)
     return build_task(
-        name=_one_word(sections["problem"], source),
+        name=problem,
         language=" ".join(word.text for word in _words(sections[":language"], source)),
         fixtures=_entities(sections[":fixtures"], source),
         objects=_entities(sections.get(":objects"), source),
@@ -336,7 +339,7 @@ def parse_bddl(text: str, source: str = "<string>") -> TaskSpec:
         init=[_predicate(node, source) for node in _rest(sections.get(":init"))],
         goal=[_predicate(node, source) for node in _goal_items(sections[":goal"], source)],
         source=source,
-        robot_x=LIBERO_ROBOT_X,
+        robot_x=LIBERO_FLOOR_ROBOT_X if problem == "LIBERO_Floor_Manipulation" else LIBERO_ROBOT_X,
     )
 
 

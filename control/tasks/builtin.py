@@ -111,7 +111,7 @@ def _cabinet_task(name: str, language: str, init_open: bool) -> TaskSpec:
         name,
         language,
         {},
-        {"wooden_cabinet_1": "wooden_cabinet"},
+        {"wooden_cabinet_1": "cabinet"},
         [CABINET_REGION, drawer_region],
         init,
         goal,
@@ -166,7 +166,7 @@ _GOAL_OBJECTS = {
     "porcelain_mug_1": "porcelain_mug",
     "basket_1": "basket",
 }
-_GOAL_FIXTURES = {"wooden_cabinet_1": "wooden_cabinet", "flat_stove_1": "flat_stove"}
+_GOAL_FIXTURES = {"wooden_cabinet_1": "cabinet", "flat_stove_1": "flat_stove"}
 _GOAL_REGIONS = [
     _region("akita_black_bowl_1_region", (-0.125, -0.155, -0.115, -0.145)),
     _region("plate_1_region", (-0.195, 0.035, -0.185, 0.045)),

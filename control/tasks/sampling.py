@@ -21,13 +21,17 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from ..world.parts import Part
+from ..world.parts import Part, outline_distance
 from .predicates import Area, Site, resolve_articulation, resolve_place, resting_point
 from .spec import Predicate, TaskSpec, TaskSpecError
 
 TRIES_PER_PART = 200
 LAYOUT_TRIES = 50
 PLACEMENT_SPREAD = 0.08  # m: how far outside its demo region the "placement" variant samples
+
+
+#: How far past its ``open_at`` an articulation an init predicate opens is set (m, or rad).
+INIT_OPEN_PAST = 0.005
 
 
 class LayoutError(TaskSpecError):
@@ -93,17 +97,19 @@ class LayoutSampler:
         for pred in fixtures:
             placed.append(self._place(data, pred, placed, rng))
             self._set_pose(data, placed[-1])
+        # Drawers and doors before the objects: something put In an open drawer goes where the drawer is open to.
+        for pred in self.joint_preds:
+            joint = self._joints[str(pred)]
+            art = joint.articulation
+            opening = pred.name in ("Open", "TurnOn")
+            end = float(self.model.jnt_range[self.model.joint(art.joint).id][1])
+            # Open just past where it counts as open (LIBERO's cabinets: 14 of 16 cm), no further into the room
+            data.qpos[joint.qpos] = min(art.open_at + INIT_OPEN_PAST, end) if opening else min(0.0, art.closed_at)
         mujoco.mj_forward(self.model, data)
         for pred in self._stack_order(objects):
             placed.append(self._place(data, pred, placed, rng))
             self._set_pose(data, placed[-1])
             mujoco.mj_forward(self.model, data)
-        for pred in self.joint_preds:
-            joint = self._joints[str(pred)]
-            art = joint.articulation
-            opening = pred.name in ("Open", "TurnOn")
-            data.qpos[joint.qpos] = art.open_at + 0.02 if opening else min(0.0, art.closed_at)
-        mujoco.mj_forward(self.model, data)
         return placed
 
     def _stack_order(self, preds: list[Predicate]) -> list[Predicate]:
@@ -186,18 +192,10 @@ def _bases_meet(a: Placement, part_a: Part, b: Placement, part_b: Part) -> bool:
     if part_a.outline is None and part_b.outline is None:
         return True
     if part_a.outline is None:
-        return _rectangle_distance(offset, b.yaw, part_b.outline) <= part_a.footprint
+        return outline_distance(offset, b.yaw, part_b.outline) <= part_a.footprint
     if part_b.outline is None:
-        return _rectangle_distance(-offset, a.yaw, part_a.outline) <= part_b.footprint
+        return outline_distance(-offset, a.yaw, part_a.outline) <= part_b.footprint
     return _rectangles_meet(_corners(a, part_a.outline), _corners(b, part_b.outline))
-
-
-def _rectangle_distance(offset: np.ndarray, yaw: float, outline: tuple[float, float, float, float]) -> float:
-    """How far a point ``offset`` from a part's origin lies from the part's ``outline`` turned by ``yaw`` (0 inside)."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    x, y = c * offset[0] + s * offset[1], -s * offset[0] + c * offset[1]
-    x0, y0, x1, y1 = outline
-    return float(np.hypot(max(x0 - x, 0.0, x - x1), max(y0 - y, 0.0, y - y1)))
 
 
 def _corners(placement: Placement, outline: tuple[float, float, float, float]) -> np.ndarray:

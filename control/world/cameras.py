@@ -36,8 +36,10 @@ def look_at_quat(eye: np.ndarray, target: np.ndarray, up: np.ndarray = _UP) -> n
 
 def add_cameras(spec: mujoco.MjSpec, hand_body: str, look_at: np.ndarray, jitter: np.ndarray | None = None) -> None:
     """Add agentview (front, facing the robot), side and eye_in_hand; ``jitter`` rotates the fixed ones (rad)."""
-    placements = {"agentview": np.array([1.0, 0.0, 1.45]), "side": np.array([0.05, 1.0, 1.35])}
-    for name, eye in placements.items():
+    # From where they look at: a floor scene's cameras stand as far above the floor as a table scene's above the table.
+    placements = {"agentview": np.array([1.0, 0.0, 0.65]), "side": np.array([0.05, 1.0, 0.55])}
+    for name, offset in placements.items():
+        eye = look_at + offset
         if jitter is not None:
             eye = look_at + _rotate_z(eye - look_at, float(jitter[0])) + np.array([0, 0, jitter[1]])
         spec.worldbody.add_camera(name=name, pos=eye.tolist(), quat=look_at_quat(eye, look_at).tolist(), fovy=FOVY)

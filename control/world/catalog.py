@@ -10,6 +10,7 @@ shapes. This table is the only place a new category needs adding.
 from __future__ import annotations
 
 import difflib
+import math
 
 from roboreel.control.world import fixtures as fx
 from roboreel.control.world import geometry
@@ -20,7 +21,13 @@ from roboreel.schemas.errors import RoboreelError
 _BROWN = (0.45, 0.28, 0.15, 1.0)
 _CREAM = (0.95, 0.92, 0.80, 1.0)
 
-_WOODEN_CABINET = fx.Cabinet("cabinet", geometry.WOOD)
+_CABINET = fx.Cabinet("cabinet", geometry.WOOD)
+#: LIBERO's wooden and white cabinets, from its asset's collision boxes: 24 cm wide, 19 cm deep, 22 cm tall, three
+#: drawers that come out 16 cm and count as open from 14 cm (``WoodenCabinet.is_open``), facing -y. Ours are 1.3 cm
+#: taller (6.5 cm bays, so a 5 cm bowl rides in a closing drawer). Handles stand 2.5 cm proud, as LIBERO's: a bowl
+#: 5 cm from an open drawer's front (KITCHEN_SCENE4) is not in their way.
+_LIBERO_CABINET = dict(width=0.24, depth=0.19, bay=0.065, board=0.01, plinth=0.0, travel=0.16, open_at=0.14,
+                       closed_at=0.005, front_yaw=-math.pi / 2, standoff=0.025)  # fmt: skip
 _STOVE = fx.Stove()
 _KITCHEN_TABLE = fx.Table("table", (0.80, 1.20), geometry.LIGHT_WOOD)
 
@@ -31,9 +38,9 @@ FIXTURES: dict[str, PartBuilder] = {
     "living_room_table": fx.Table("table", (0.70, 1.00), (0.42, 0.30, 0.22, 1.0), geometry.DARK),
     "study_table": fx.Table("table", (0.70, 1.10), (0.85, 0.85, 0.82, 1.0), geometry.METAL),
     "floor": fx.Floor(),
-    "wooden_cabinet": _WOODEN_CABINET,
-    "white_cabinet": fx.Cabinet("cabinet", geometry.WHITE, geometry.DARK),
-    "cabinet": _WOODEN_CABINET,
+    "wooden_cabinet": fx.Cabinet("cabinet", geometry.WOOD, **_LIBERO_CABINET),
+    "white_cabinet": fx.Cabinet("cabinet", geometry.WHITE, geometry.DARK, **_LIBERO_CABINET),
+    "cabinet": _CABINET,
     "flat_stove": _STOVE,
     "stove": _STOVE,
     "microwave": fx.Microwave(),

@@ -63,6 +63,7 @@ from roboreel.control.world.geometry import (
     point_site,
     region_site,
     top_site,
+    yaw_quat,
 )
 from roboreel.control.world.parts import Articulation, Part
 
@@ -111,6 +112,15 @@ def _fixture(
     )
 
 
+def turned_outline(outline: tuple[float, float, float, float], yaw: float) -> tuple[float, float, float, float]:
+    """An outline (x0, y0, x1, y1) of geometry built turned by ``yaw`` (a multiple of pi/2) about the part's origin."""
+    quarter = round(yaw / (math.pi / 2)) % 4
+    x0, y0, x1, y1 = outline
+    for _ in range(quarter):  # a quarter turn: (x, y) -> (-y, x)
+        x0, y0, x1, y1 = -y1, x0, -y0, x1
+    return (x0, y0, x1, y1)
+
+
 def _centred(hx: float, hy: float) -> tuple[float, float, float, float]:
     return (-hx, -hy, hx, hy)
 
@@ -122,17 +132,23 @@ def _top_and_side(body: mujoco.MjsBody, name: str, half_xy: tuple[float, float],
 
 
 def add_bar(
-    body: mujoco.MjsBody, site_name: str, centre: Vec3, along: str, standoff_axis: str, rgba: RGBA
+    body: mujoco.MjsBody,
+    site_name: str,
+    centre: Vec3,
+    along: str,
+    standoff_axis: str,
+    rgba: RGBA,
+    standoff: float = BAR_STANDOFF,
 ) -> list[mujoco.MjsGeom]:
-    """A handle bar along ``along`` centred at ``centre``, on two posts reaching back ``BAR_STANDOFF`` along
+    """A handle bar along ``along`` centred at ``centre``, on two posts reaching back ``standoff`` along
     -``standoff_axis`` to the surface it is mounted on; a site named ``site_name`` marks the bar's centre."""
     geoms = [capsule(body, BAR_RADIUS, BAR_HALF, centre, along, rgba)]
     a, s = "xyz".index(along), "xyz".index(standoff_axis)
     for sign in (-1.0, 1.0):
         pos, half = list(centre), [0.005, 0.005, 0.005]
         pos[a] += sign * (BAR_HALF - 0.01)
-        pos[s] -= BAR_STANDOFF / 2
-        half[s] = BAR_STANDOFF / 2
+        pos[s] -= standoff / 2
+        half[s] = standoff / 2
         geoms.append(box(body, half, pos, rgba))
     point_site(body, site_name, centre)
     return geoms
@@ -236,6 +252,13 @@ class Cabinet:
     board: float = 0.015
     plinth: float = 0.06  # height of the kick space under the bottom drawer
     drawer_mass: float = 0.5
+    travel: float = DRAWER_TRAVEL
+    open_at: float = DRAWER_OPEN_AT
+    closed_at: float = DRAWER_CLOSED_AT
+    #: Where the drawers face in the fixture's own frame, from +x (rad). LIBERO's cabinet assets face -y, and its
+    #: files' yaws are written for that: -pi/2 makes the same yaw face the same way here.
+    front_yaw: float = 0.0
+    standoff: float = BAR_STANDOFF  # how far a handle bar's centre stands off its drawer's front
 
     @property
     def shelving(self) -> Shelving:
@@ -249,7 +272,8 @@ class Cabinet:
     def __call__(
         self, spec: mujoco.MjSpec, name: str, pos: tuple[float, float, float], yaw: float, rgba: tuple | None = None
     ) -> Part:
-        body = add_root(spec, name, pos, yaw, movable=False)
+        root = add_root(spec, name, pos, yaw, movable=False)
+        body = root.add_body(name=f"{name}_front", quat=list(yaw_quat(self.front_yaw))) if self.front_yaw else root
         colour = colour_or(rgba, self.rgba)
         carcass = self.shelving
         add_shelving(body, carcass, colour)
@@ -261,10 +285,11 @@ class Cabinet:
             )
             extra[f"{region}_handle_width"] = 2 * BAR_RADIUS
         top, sides = _top_and_side(body, name, (self.depth / 2, self.width / 2), carcass.height)
+        outline = (-self.depth / 2, -self.width / 2, self.depth / 2 + self.standoff + BAR_RADIUS, self.width / 2)
         return _fixture(
             name,
             self.category,
-            (-self.depth / 2, -self.width / 2, self.depth / 2 + BAR_STANDOFF + BAR_RADIUS, self.width / 2),  # handles
+            turned_outline(outline, self.front_yaw),  # handles included
             carcass.height,
             top,
             {**regions, **sides},
@@ -276,7 +301,7 @@ class Cabinet:
         """Add drawer ``prefix`` (region site ``region`` inside it) to the bay starting at height ``z0``."""
         front, gap, back_x = 0.015, 0.003, -self.depth / 2 + self.board + 0.005
         body = cabinet.add_body(name=prefix, pos=[0.0, 0.0, z0])
-        joint = _joint(body, f"{prefix}_joint", _SLIDE, (1.0, 0.0, 0.0), DRAWER_TRAVEL, 10.0, 2.0, 0.05)
+        joint = _joint(body, f"{prefix}_joint", _SLIDE, (1.0, 0.0, 0.0), self.travel, 10.0, 2.0, 0.05)
         front_x = self.depth / 2 - front
         box_c = Container((front_x - back_x) / 2, self.width / 2 - self.board - 2 * gap, self.bay - 0.015, 0.008, 0.008)
         centre_x = (front_x + back_x) / 2
@@ -284,12 +309,12 @@ class Cabinet:
         panel_half = (front / 2, self.width / 2 - self.board - gap, self.bay / 2 - gap)
         geoms.append(box(body, panel_half, (front_x + front / 2, 0.0, self.bay / 2), colour))
         handle = f"{prefix}_handle"
-        bar = (self.depth / 2 + BAR_STANDOFF, 0.0, self.bay / 2)
-        geoms += add_bar(body, handle, bar, "y", "x", self.handle_rgba)
+        bar = (self.depth / 2 + self.standoff, 0.0, self.bay / 2)
+        geoms += add_bar(body, handle, bar, "y", "x", self.handle_rgba, self.standoff)
         distribute_mass(geoms, self.drawer_mass)
         half, centre = box_c.inner_region()
         region_site(body, region, half, (centre_x, 0.0, centre[2] + gap))
-        return Articulation(joint, "drawer", DRAWER_OPEN_AT, DRAWER_CLOSED_AT, handle)
+        return Articulation(joint, "drawer", self.open_at, self.closed_at, handle, self.standoff)
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
 import mujoco
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -30,6 +31,7 @@ class Articulation:
     open_at: float  # Open / TurnOn hold when the joint value is >= this
     closed_at: float  # Close / TurnOff hold when the joint value is <= this
     handle_site: str = ""  # where a gripper grasps or pushes it
+    handle_standoff: float = 0.05  # m from the handle's centre back to the surface it is mounted on
 
 
 @dataclass(frozen=True)
@@ -50,6 +52,15 @@ class Part:
     #: box is not, and would keep neighbours further off than LIBERO's scenes put them. None: the part is round,
     #: its ``footprint`` disc is its base.
     outline: tuple[float, float, float, float] | None = None
+
+
+def outline_distance(offset: np.ndarray, yaw: float, outline: tuple[float, float, float, float]) -> float:
+    """How far a point ``offset`` (xy, world axes) from a part's origin lies from the part's ``outline`` turned by
+    ``yaw`` (0 inside)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    x, y = c * offset[0] + s * offset[1], -s * offset[0] + c * offset[1]
+    x0, y0, x1, y1 = outline
+    return float(np.hypot(max(x0 - x, 0.0, x - x1), max(y0 - y, 0.0, y - y1)))
 
 
 class PartBuilder(Protocol):

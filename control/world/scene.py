@@ -70,11 +70,11 @@ class Scene:
     geom_part_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
 
 
-def _table_fixture(task: SceneSpec) -> str | None:
-    """The fixture that supports the others: the first one whose category is a table (or the floor)."""
+def _support_category(task: SceneSpec) -> str | None:
+    """The category of the fixture that supports the others: the first table (or the floor)."""
     for fixture in task.fixtures:
         if "table" in fixture.category or fixture.category == "floor":
-            return fixture.name
+            return fixture.category
     return None
 
 
@@ -94,19 +94,23 @@ def build_scene(task: SceneSpec, look: Look = Look(), extra_objects: tuple[tuple
     spec.worldbody.add_geom(
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1], rgba=[0.35, 0.35, 0.38, 1]
     )
-    base = (ROBOT_X if task.robot_x is None else task.robot_x, 0.0, TABLE_TOP)
-    pedestal_h = base[2] / 2
-    spec.worldbody.add_geom(
-        name="robot_pedestal",
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[0.12, 0.12, pedestal_h],
-        pos=[base[0], base[1], pedestal_h],
-        rgba=[0.2, 0.2, 0.2, 1],
-    )
+    support = _support_category(task)
+    # The robot stands level with what it works on: on a pedestal at a table, on the ground where the floor is the
+    # support (LIBERO's floor scenes), so its workspace box (z = 0 at the base) starts at that surface.
+    on_floor = support == "floor"
+    base = (ROBOT_X if task.robot_x is None else task.robot_x, 0.0, 0.0 if on_floor else TABLE_TOP)
+    if not on_floor:
+        pedestal_h = base[2] / 2
+        spec.worldbody.add_geom(
+            name="robot_pedestal",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.12, 0.12, pedestal_h],
+            pos=[base[0], base[1], pedestal_h],
+            rgba=[0.2, 0.2, 0.2, 1],
+        )
     robot = RobotNames()
     add_panda(spec, base, robot)
     parts: dict[str, Part] = {}
-    support = _table_fixture(task)
     entities = [(e.name, e.category) for e in task.entities] + list(extra_objects)
     if support is None:  # tasks name their table; a spec without one still gets a surface
         entities.insert(0, ("main_table", "table"))
@@ -120,7 +124,7 @@ def build_scene(task: SceneSpec, look: Look = Look(), extra_objects: tuple[tuple
     add_cameras(
         spec,
         robot.hand_body,
-        np.array([0.0, 0.0, TABLE_TOP]),
+        np.array([0.0, 0.0, base[2]]),
         np.array(look.camera_jitter) if look.camera_jitter else None,
     )
     model = spec.compile()
