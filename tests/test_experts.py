@@ -48,6 +48,12 @@ def test_libero_drawer_example_expert_opens_the_drawer_and_puts_the_bowl_in():
     assert rate >= 0.85, f"{rate:.0%}, failures: {failures}"
 
 
+def test_the_door_skill_closes_liberos_microwave_by_pushing_its_face_round_the_hinge():
+    """LIBERO's KITCHEN_SCENE6 (its file, from the ``libero`` package): the door starts open; 10 of 10 when measured."""
+    rate, failures = _rate("libero_90/KITCHEN_SCENE6_close_the_microwave", range(5))
+    assert rate >= 0.8, f"{rate:.0%}, failures: {failures}"
+
+
 def test_demonstrations_differ_between_seeds_and_use_the_policy_action_space():
     env = PandaEnv(get_task("pick_place_cube"))
     traces = []
@@ -61,7 +67,6 @@ def test_demonstrations_differ_between_seeds_and_use_the_policy_action_space():
         assert {space for space, _ in actions} == {"ee_delta"}
         traces.append(np.array([v for _, v in actions]))
     assert traces[0].shape != traces[1].shape or not np.allclose(traces[0], traces[1])
-
 
 
 def test_a_carried_carton_passes_over_the_basket_wall():
@@ -87,6 +92,7 @@ def test_a_carried_carton_passes_over_the_basket_wall():
     assert result.success, result.failure
     assert clearances, "the carton never came near the basket's wall"
     assert min(clearances) > 0.0, f"the carton's bottom went {-min(clearances):.3f} m below the wall's top"
+
 
 def test_a_cube_beside_a_bowl_is_gripped_across_the_faces_that_keep_the_fingers_off_it():
     """Seed 20 of put_cube_on_plate stands the bowl's rim 4 cm from the cube, where the hinted grasp opened a

@@ -466,18 +466,40 @@ def test_stove_knob_turns_on_when_its_lever_is_pushed(yaw: float) -> None:
     assert _joint_value(model, data, knob.joint) > knob.open_at
 
 
+def _door_normal(model: mujoco.MjModel, data: mujoco.MjData, part: Part) -> np.ndarray:
+    """The microwave door's outward normal (horizontal, world): the door body's +x."""
+    door = model.joint(part.articulations["door"].joint).bodyid[0]
+    normal = data.xmat[door].reshape(3, 3)[:, 0].copy()
+    normal[2] = 0.0
+    return normal / np.linalg.norm(normal)
+
+
+def test_microwave_is_libero_sized_and_faces_minus_y_at_yaw_zero() -> None:
+    """LIBERO's microwave asset: 34.5 x 22 x 19 cm, its door toward -y, open from 75 of its 120 degrees."""
+    model, data, part, _ = _build("microwave", yaw=0.0)
+    door = part.articulations["door"]
+    assert _door_normal(model, data, part) == pytest.approx([0.0, -1.0, 0.0], abs=1e-9)
+    assert part.height == pytest.approx(0.19) and door.open_at == pytest.approx(1.3)
+    assert model.jnt_range[model.joint(door.joint).id][1] == pytest.approx(2.094)
+    x0, _, x1, _ = part.outline
+    assert x1 - x0 == pytest.approx(0.345)
+
+
 def test_microwave_door_opens_when_its_handle_is_pulled_along_its_arc() -> None:
     model, data, part, _ = _build("microwave", hand=True)
     door, hand = part.articulations["door"], _Hand(model, data)
     bar = data.site_xpos[model.site(door.handle_site).id].copy()
-    pointing_x = np.column_stack([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # fingers close along y
-    hand.place(bar - _along_x(0.06), _quat(pointing_x), width=0.04)
+    normal = _door_normal(model, data, part)
+    tangent = np.cross([0.0, 0.0, 1.0], normal)
+    pointing = np.column_stack([np.cross(tangent, -normal), tangent, -normal])  # at the door, fingers along it
+    hand.place(bar + normal * 0.06, _quat(pointing), width=0.04)
     hand.move(bar, 0.4)
     hand.move(bar, 0.3, width=-0.02)
-    hinge = data.xpos[model.body(f"{part.name}_door").id]
+    joint = model.joint(door.joint).id
+    hinge, about_z = data.xanchor[joint].copy(), data.xaxis[joint][2]
     arm = (bar - hinge)[:2]
-    for angle in np.linspace(0.0, -1.2, 25)[1:]:  # seen from above the door swings clockwise with yaw pi
-        c, s = math.cos(angle), math.sin(angle)
+    for q in np.linspace(0.0, 1.6, 33)[1:]:  # the joint's positive direction opens it: about world z by q * about_z
+        c, s = math.cos(q * about_z), math.sin(q * about_z)
         swung = np.array([c * arm[0] - s * arm[1], s * arm[0] + c * arm[1]])
         hand.move(np.array([*(hinge[:2] + swung), bar[2]]), 0.08)
     assert _joint_value(model, data, door.joint) > door.open_at
@@ -489,11 +511,12 @@ def test_microwave_door_stays_closed_and_stays_open() -> None:
     _step(model, data)
     assert _joint_value(model, data, door.joint) <= door.closed_at
     handle = model.site(door.handle_site).id
-    closed_x = data.site_xpos[handle][0]
-    _set_joint(model, data, door.joint, 1.2)
-    assert data.site_xpos[handle][0] < closed_x - 0.1, "with yaw pi the door should swing toward -x"
+    normal = _door_normal(model, data, part)
+    closed = data.site_xpos[handle].copy()
+    _set_joint(model, data, door.joint, 1.5)
+    assert (data.site_xpos[handle] - closed) @ normal > 0.1, "the door swings out, away from the cavity"
     _step(model, data)
-    assert abs(_joint_value(model, data, door.joint) - 1.2) < 0.01
+    assert abs(_joint_value(model, data, door.joint) - 1.5) < 0.01
 
 
 def test_unknown_category_lists_the_known_ones() -> None:

@@ -48,7 +48,7 @@ def _roll(ctx: SkillContext, art: Articulation, out: np.ndarray) -> float:
     return float(np.arccos(np.clip(room / HAND_HALF, np.cos(MAX_ROLL), 1.0)))
 
 
-def _over_to(ctx: SkillContext, point: np.ndarray, rot: np.ndarray) -> Iterator[Command]:
+def over_to(ctx: SkillContext, point: np.ndarray, rot: np.ndarray) -> Iterator[Command]:
     """To ``point`` (base frame) in front of a handle, with orientation ``rot``: up over whatever stands between
     (a bottle in the way, knocked over, would lie in front of the drawer), across at that height, then down."""
     tcp = ctx.env.tcp_pose()[:3, 3]
@@ -107,7 +107,7 @@ def pull_open(ctx: SkillContext, art: Articulation, opening: bool, *, wide: bool
     for _ in range(ATTEMPTS):
         standoff = float(ctx.rng.uniform(0.07, 0.09))
         yield from ctx.mover.grip(around if opening else 1.0, 2)
-        yield from _over_to(ctx, handle() + contact + out * standoff, rot)
+        yield from over_to(ctx, handle() + contact + out * standoff, rot)
         yield from ctx.mover.to_pose(handle() + contact, rot, speed=0.012, max_steps=50, tolerance=0.004)
         if opening:
             yield from ctx.mover.grip(1.0)

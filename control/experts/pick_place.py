@@ -106,13 +106,33 @@ class PickPlace:
         reach = panda.FINGER_OPEN + FINGER_PAD_HALF
         choices = [yaw + k * step for k in range(round(np.pi / step))]
 
-        def clearance(option: float) -> float:
-            axis = rot @ np.array([-np.sin(option), np.cos(option), 0.0])
-            return self.ctx.axis_clearance(grasp, axis, reach, (part,))
+        def axis(option: float) -> np.ndarray:
+            return rot @ np.array([-np.sin(option), np.cos(option), 0.0])
 
-        if clearance(yaw) >= FINGER_CLEARANCE:
+        def clearance(option: float) -> float:
+            return self.ctx.axis_clearance(grasp, axis(option), reach, (part,))
+
+        if clearance(yaw) >= FINGER_CLEARANCE and self._hand_fits(part, grasp, axis(yaw)):
             return yaw
-        return max(choices, key=clearance)
+        # the hand is 21 cm long along the fingers' axis: turned so, it comes down on a tall can beside a carton
+        fitting = [option for option in choices if self._hand_fits(part, grasp, axis(option))]
+        return max(fitting or choices, key=clearance)
+
+    def _hand_fits(self, part: Part, grasp: np.ndarray, axis: np.ndarray) -> bool:
+        """Whether nothing but ``part`` is over where the hand comes down to ``grasp`` (world) with its fingers
+        closing along ``axis``: the open fingers either side, and the hand's body above them, 21 cm long that way
+        (a drawer pulled out beside a bowl, a tall can beside a carton)."""
+        opening = min(panda.FINGER_OPEN, part.extra.get("grasp_width", 2 * panda.FINGER_OPEN) / 2 + PRESHAPE_MARGIN)
+        fingers = (opening + FINGER_THICKNESS + OVERHEAD_MARGIN, FINGER_WIDTH_HALF + OVERHEAD_MARGIN, 0.0)
+        hand = (HAND_HALF_LENGTH + OVERHEAD_MARGIN, HAND_HALF_THICKNESS + OVERHEAD_MARGIN, HAND_ABOVE_TCP)
+        along = _unit(np.array([axis[0], axis[1], 0.0]))
+        side = np.array([-along[1], along[0], 0.0])
+        return all(
+            self.ctx.open_above(grasp + k * length * along + j * width * side + [0.0, 0.0, up], part)
+            for length, width, up in (fingers, hand)
+            for k in np.linspace(-1.0, 1.0, 5)
+            for j in np.linspace(-1.0, 1.0, 3)
+        )
 
     def _rim_turn(self, part: Part, origin: np.ndarray, offset: np.ndarray, toward: np.ndarray | None) -> float:
         """The turn (a multiple of the part's grasp symmetry, 0 for parts without one) of the grasp point ``offset``
@@ -127,23 +147,8 @@ class PickPlace:
         reach = {turn: float(np.linalg.norm(point[:2] - self.ctx.base[:2])) for turn, point in points.items()}
         reached = [turn for turn in points if reach[turn] <= REACH] or [min(reach, key=reach.__getitem__)]
 
-        opening = min(panda.FINGER_OPEN, part.extra.get("grasp_width", 2 * panda.FINGER_OPEN) / 2 + PRESHAPE_MARGIN)
-        fingers = (opening + FINGER_THICKNESS + OVERHEAD_MARGIN, FINGER_WIDTH_HALF + OVERHEAD_MARGIN, 0.0)
-        hand = (HAND_HALF_LENGTH + OVERHEAD_MARGIN, HAND_HALF_THICKNESS + OVERHEAD_MARGIN, HAND_ABOVE_TCP)
-
-        def open_above(turn: float) -> bool:
-            """Nothing over where the hand comes down: the open fingers across the rim, and the hand's body above
-            them, 21 cm long across the rim too (a drawer pulled out beside a bowl)."""
-            radial = points[turn] - origin
-            radial[2] = 0.0
-            radial /= max(float(np.linalg.norm(radial)), 1e-9)
-            side = np.array([-radial[1], radial[0], 0.0])
-            return all(
-                self.ctx.open_above(points[turn] + k * length * radial + j * width * side + [0.0, 0.0, up], part)
-                for length, width, up in (fingers, hand)
-                for k in np.linspace(-1.0, 1.0, 5)
-                for j in np.linspace(-1.0, 1.0, 3)
-            )
+        def open_above(turn: float) -> bool:  # fingers close across the rim: along the radius
+            return self._hand_fits(part, points[turn], points[turn] - origin)
 
         if toward is None and 0.0 in reached and open_above(0.0) and self.ctx.point_clearance(points[0.0], (part,)) > 0:
             return 0.0  # where the hint puts it, unless something is over it, in its way or out of reach

@@ -18,7 +18,7 @@ from ..env import PandaEnv
 from ..tasks.predicates import PredicateEvaluator, drawer_of, resolve_articulation, resolve_place
 from ..tasks.spec import Predicate, TaskSpec
 from ..world.parts import Articulation
-from . import drawers, knobs
+from . import doors, drawers, knobs
 from .context import SkillContext, SkillFailed
 from .motion import MotionStyle, Mover
 from .pick_place import PickPlace
@@ -75,6 +75,8 @@ class ScriptedExpert:
                 yield from drawers.pull_open(self.ctx, art, opening, wide=wide)
             elif art.kind in ("knob", "button"):
                 yield from knobs.turn(self.ctx, art, opening)
+            elif art.kind == "door":
+                yield from doors.swing(self.ctx, art, opening)
             else:
                 raise SkillFailed(f"no scripted skill operates a {art.kind} yet ({p})")
 

@@ -30,6 +30,11 @@ _LIBERO_CABINET = dict(width=0.24, depth=0.19, bay=0.065, board=0.01, plinth=0.0
                        closed_at=0.005, front_yaw=-math.pi / 2, standoff=0.025)  # fmt: skip
 _STOVE = fx.Stove()
 _KITCHEN_TABLE = fx.Table("table", (0.80, 1.20), geometry.LIGHT_WOOD)
+#: LIBERO's microwave, from its asset's collision boxes: 34.5 cm wide, 22 cm deep, 19 cm tall, its control panel
+#: 8.5 cm of the width, facing -y; the door opens to 120 degrees and counts as open from 75 (``Microwave.is_open``),
+#: its handle bar 4 cm proud near the free edge.
+_LIBERO_MICROWAVE = dict(width=0.345, depth=0.22, height=0.19, panel=0.085, swing=2.094, open_at=1.3, closed_at=0.005,
+                         standoff=0.04, front_yaw=-math.pi / 2)  # fmt: skip
 
 #: Fixtures: mocap bodies that stay where a reset puts them.
 FIXTURES: dict[str, PartBuilder] = {
@@ -43,7 +48,7 @@ FIXTURES: dict[str, PartBuilder] = {
     "cabinet": _CABINET,
     "flat_stove": _STOVE,
     "stove": _STOVE,
-    "microwave": fx.Microwave(),
+    "microwave": fx.Microwave(**_LIBERO_MICROWAVE),
     # 26 cm wide: KITCHEN_SCENE9 stands a frying pan's edge 12 cm from the shelf's centre line, and it must still
     # take the pan in a bay (a guess between the two; LIBERO's meshes are not in its package)
     "wooden_two_layer_shelf": fx.Shelf(width=0.26),

@@ -387,11 +387,18 @@ class Microwave:
     board: float = 0.015
     panel: float = 0.10  # control panel width (y)
     door: float = 0.02  # door thickness
+    swing: float = 1.9  # rad the door opens to
+    open_at: float = 1.0
+    closed_at: float = 0.05
+    standoff: float = BAR_STANDOFF  # how far the handle bar's centre stands off the door
+    #: Where the door faces in the fixture's own frame, from +x (rad); LIBERO's microwave faces -y (see ``Cabinet``).
+    front_yaw: float = 0.0
 
     def __call__(
         self, spec: mujoco.MjSpec, name: str, pos: tuple[float, float, float], yaw: float, rgba: tuple | None = None
     ) -> Part:
-        body = add_root(spec, name, pos, yaw, movable=False)
+        root = add_root(spec, name, pos, yaw, movable=False)
+        body = root.add_body(name=f"{name}_front", quat=list(yaw_quat(self.front_yaw))) if self.front_yaw else root
         colour = colour_or(rgba, self.rgba)
         b, hx, hy = self.board, self.depth / 2, self.width / 2
         carcass = Shelving(hx, hy, (0.0, self.height - b), b)
@@ -415,7 +422,7 @@ class Microwave:
         return _fixture(
             name,
             "microwave",
-            (-hx, -hy, hx + self.door + BAR_STANDOFF + BAR_RADIUS, hy),  # door closed, handle included
+            turned_outline((-hx, -hy, hx + self.door + self.standoff + BAR_RADIUS, hy), self.front_yaw),  # handle in
             self.height,
             top,
             {"heating_region": heat, **sides},
@@ -427,7 +434,7 @@ class Microwave:
         """A door of ``length`` (y) from the hinge at the front -y corner; opens with positive angle."""
         thick = self.door
         body = microwave.add_body(name=f"{name}_door", pos=[self.depth / 2, -self.width / 2, 0.0])
-        joint = _joint(body, f"{name}_door_joint", _HINGE, (0.0, 0.0, -1.0), 1.9, 0.3, 0.3, 0.01)
+        joint = _joint(body, f"{name}_door_joint", _HINGE, (0.0, 0.0, -1.0), self.swing, 0.3, 0.3, 0.01)
         geoms = [
             box(
                 body,
@@ -437,9 +444,10 @@ class Microwave:
             )
         ]
         handle = f"{name}_door_handle"
-        geoms += add_bar(body, handle, (thick + BAR_STANDOFF, length - 0.03, self.height / 2), "z", "x", METAL)
+        bar = (thick + self.standoff, length - 0.03, self.height / 2)
+        geoms += add_bar(body, handle, bar, "z", "x", METAL, self.standoff)
         distribute_mass(geoms, 0.8)
-        return Articulation(joint, "door", 1.0, 0.05, handle)
+        return Articulation(joint, "door", self.open_at, self.closed_at, handle, self.standoff)
 
 
 @dataclass(frozen=True)
