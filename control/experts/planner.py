@@ -1,8 +1,8 @@
 """A scripted expert for any task: the goal predicates, in order, each done by one skill.
 
-``On``/``In`` become pick-and-place, ``Open``/``Close`` a drawer pull or push,
-``TurnOn``/``TurnOff`` a push of the knob's lever, ``Up`` a pick and hold. A predicate
-already true is skipped. Tasks whose goal is a final state reached through a sequence
+``On``/``In`` become pick-and-place (into a drawer: opened first if it is not), ``Open``/``Close``
+a drawer pull or push or a door swung round its hinge, ``TurnOn``/``TurnOff`` a push of the knob's
+lever, ``Up`` a pick and hold. A predicate already true is skipped. Tasks whose goal is a final state reached through a sequence
 (``kitchen``) carry an explicit plan.
 """
 
