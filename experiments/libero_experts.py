@@ -5,8 +5,8 @@ holds that suite's answer for the same seeds), then one Markdown table per suite
 failures grouped by cause) into ``experiments/results/libero_experts.md``. A suite's answer is saved as it
 finishes, so a run stopped midway resumes with the suites left.
 
-    python experiments/libero_experts.py --seeds 20 --jobs 2
-    python experiments/libero_experts.py --suites libero_90 --seeds 5
+    python experiments/libero_experts.py --seeds 20 --seeds90 5 --jobs 2
+    python experiments/libero_experts.py --suites libero_goal --seeds 20
 """
 
 from __future__ import annotations
@@ -30,8 +30,9 @@ def check(suite: str, seeds: int, jobs: int, work: Path) -> dict:
     saved = work / f"{suite}-seeds{seeds}.json"
     if saved.exists():
         return json.loads(saved.read_text())
+    # --min-rate 0: a suite below the target is a result to tabulate, not an error
     answer = json.loads(reel("task", "expert-check", suite, "--seeds", str(seeds), "--jobs", str(jobs), "--json",
-                             capture=True))  # fmt: skip
+                             "--min-rate", "0", capture=True))  # fmt: skip
     work.mkdir(parents=True, exist_ok=True)
     saved.write_text(json.dumps(answer))
     return answer
@@ -62,17 +63,27 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n", 1)[0])
     parser.add_argument("--suites", nargs="+", default=list(SUITES), choices=SUITES)
     parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--seeds90", type=int, help="seeds for libero_90 (its 90 tasks take 9x a 10-task suite)")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work" / "libero_experts")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "libero_experts.md")
     args = parser.parse_args(argv)
-    lines = [f"# The scripted expert on LIBERO's suites, {args.seeds} seeds a task", "",
-             f"`python experiments/libero_experts.py --suites {' '.join(args.suites)} --seeds {args.seeds}` "
-             f"(`reel task expert-check SUITE --seeds {args.seeds} --json` per suite). A cause's numbers are "
-             "replaced by N so that seeds failing the same way group.", ""]  # fmt: skip
+    seeds = {suite: args.seeds90 if suite == "libero_90" and args.seeds90 else args.seeds for suite in args.suites}
+    head = ["# The scripted expert on LIBERO's suites", "",
+            f"`python experiments/libero_experts.py --suites {' '.join(args.suites)} --seeds {args.seeds}"
+            + (f" --seeds90 {args.seeds90}" if args.seeds90 else "") + "`: `reel task expert-check SUITE --seeds N "
+            "--json` per suite. In the failures column a cause's numbers are N, so that seeds failing the same way "
+            "group.", "", "| suite | tasks | seeds a task | success | target |",
+            "| --- | --- | --- | --- | --- |"]  # fmt: skip
+    summary, tables = [], []
     for suite in args.suites:
-        lines += table(suite, check(suite, args.seeds, args.jobs, args.work))
-        args.out.write_text("\n".join(lines))  # each suite's table as soon as it is measured
+        answer = check(suite, seeds[suite], args.jobs, args.work)
+        rates = answer["success_rate"]
+        mean = sum(rates.values()) / len(rates)
+        mark = "meets" if mean >= TARGETS[suite] else "below"
+        summary.append(f"| {suite} | {len(rates)} | {seeds[suite]} | {mean:.1%} | {TARGETS[suite]:.0%} ({mark}) |")
+        tables += table(suite, answer)
+        args.out.write_text("\n".join([*head, *summary, "", *tables]))  # each suite's rows as soon as measured
     print(args.out.read_text())
     return 0
 

@@ -2,8 +2,8 @@
 
 ``On``/``In`` become pick-and-place (into a drawer: opened first if it is not), ``Open``/``Close``
 a drawer pull or push or a door swung round its hinge, ``TurnOn``/``TurnOff`` a push of the knob's
-lever, ``Up`` a pick and hold. A predicate already true is skipped. Tasks whose goal is a final state reached through a sequence
-(``kitchen``) carry an explicit plan.
+lever, ``Up`` a pick and hold. A predicate already true is skipped. Tasks whose goal is a final
+state reached through a sequence (``kitchen``) carry an explicit plan.
 """
 
 from __future__ import annotations
