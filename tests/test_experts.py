@@ -54,6 +54,13 @@ def test_the_door_skill_closes_liberos_microwave_by_pushing_its_face_round_the_h
     assert rate >= 0.8, f"{rate:.0%}, failures: {failures}"
 
 
+def test_a_pan_whose_handle_points_out_of_reach_is_taken_by_its_rim():
+    """LIBERO's KITCHEN_SCENE9: the frying pan's handle points across the table, beyond the arm's reach (it was
+    0 of 5, "not lifted"); taken by its near rim, 8 of 8 when measured."""
+    rate, failures = _rate("libero_90/KITCHEN_SCENE9_turn_on_the_stove_and_put_the_frying_pan_on_it", range(4))
+    assert rate >= 0.75, f"{rate:.0%}, failures: {failures}"
+
+
 def test_demonstrations_differ_between_seeds_and_use_the_policy_action_space():
     env = PandaEnv(get_task("pick_place_cube"))
     traces = []

@@ -9,6 +9,7 @@ grasp, so objects held off-centre (a bowl by its rim, a pot by its handle) land 
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 
 import numpy as np
@@ -65,6 +66,7 @@ class PickPlace:
     def pick(self, part: Part, toward: np.ndarray | None = None) -> Iterator[Command]:
         """Grasp ``part`` and lift it. ``toward`` (world, horizontal): for a part whose grasp may be turned about
         its axis (a bowl's rim), take it on the side facing that way."""
+        part = self._reachable_grasp(part)
         site = part.grasp_sites["grasp"]
         body = self.ctx.body_id(part)
         origin = self.ctx.d.xpos[body].copy()
@@ -95,6 +97,17 @@ class PickPlace:
         lifted_z = float((self.ctx.d.xpos[body] + self.ctx.d.xmat[body].reshape(3, 3) @ grasped)[2])
         if lifted_z - start_z < PICK_LIFT / 2:
             raise SkillFailed(f"{part.name} was not lifted")
+
+    def _reachable_grasp(self, part: Part) -> Part:
+        """``part`` as the pick takes it: a pan whose handle points away across the table, out of reach, is taken
+        by its rim (its ``rim`` grasp and ``rim_*`` hints in place of the handle's)."""
+        if "rim" not in part.grasp_sites:
+            return part
+        handle = self.ctx.site_pos(part.grasp_sites["grasp"])
+        if float(np.linalg.norm(handle[:2] - self.ctx.base[:2])) <= REACH:
+            return part
+        rim = {key.removeprefix("rim_"): value for key, value in part.extra.items() if key.startswith("rim_")}
+        return dataclasses.replace(part, grasp_sites={"grasp": part.grasp_sites["rim"]}, extra={**part.extra, **rim})
 
     def _finger_yaw(self, part: Part, grasp: np.ndarray, rot: np.ndarray, yaw: float) -> float:
         """The grasp yaw (part frame), among those the part's ``finger_symmetry`` makes equivalent, whose open

@@ -50,6 +50,7 @@ from roboreel.control.world.geometry import (
     cylinder,
     distribute_mass,
     grasp_hint,
+    point_site,
     reachable,
     region_site,
     rim_grasp,
@@ -239,7 +240,12 @@ class HandledPot:
         top = _container_top(body, name, c)
         footprint = c.outer_radius + self.handle_length
         outline = (-c.outer_radius, -c.outer_radius, c.half_x + self.handle_length, c.outer_radius)  # pan + handle
-        return _finish(body, name, self.category, geoms, self.mass, hint, top, footprint, c.height, None, outline)
+        part = _finish(body, name, self.category, geoms, self.mass, hint, top, footprint, c.height, None, outline)
+        # Its rim, opposite the handle (and, turned, anywhere round it): for when the handle points out of reach.
+        rim = rim_grasp(c)
+        part.grasp_sites["rim"] = point_site(body, f"{name}_rim", (-rim.pos[0], rim.pos[1], rim.pos[2]))
+        part.extra.update(rim_grasp_width=rim.width, rim_grasp_yaw=rim.yaw, rim_grasp_symmetry=2 * math.pi / c.segments)
+        return part
 
 
 @dataclass(frozen=True)
