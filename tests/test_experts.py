@@ -13,9 +13,12 @@ import numpy as np
 import pytest
 
 from roboreel.control.env import PandaEnv
-from roboreel.control.experts.planner import run_expert
+from roboreel.control.experts import room
+from roboreel.control.experts.planner import ScriptedExpert, run_expert
 from roboreel.control.tasks.builtin import SUITES
+from roboreel.control.tasks.predicates import resting_point
 from roboreel.control.tasks.registry import get_task
+from roboreel.schemas.command import Command
 
 CORE = ["pick_place_cube", "stack_blocks", "bowl_on_plate", "open_drawer", "close_drawer", "kitchen"]
 LIBERO_DRAWER = Path(__file__).parent / "data" / "tasks" / "libero_open_drawer_bowl.bddl"
@@ -59,6 +62,45 @@ def test_a_pan_whose_handle_points_out_of_reach_is_taken_by_its_rim():
     0 of 5, "not lifted"); taken by its near rim, 8 of 8 when measured."""
     rate, failures = _rate("libero_90/KITCHEN_SCENE9_turn_on_the_stove_and_put_the_frying_pan_on_it", range(4))
     assert rate >= 0.75, f"{rate:.0%}, failures: {failures}"
+
+
+def test_a_bowl_the_pulled_out_drawer_would_cover_is_moved_aside_first():
+    """LIBERO-Goal's bowl stands in front of the cabinet, under where the top drawer slides out (0 of 20, "not
+    lifted", when the drawer was opened first); moved aside, then put in, 6 of 6 when measured."""
+    task = get_task("libero_goal/open_the_top_drawer_and_put_the_bowl_inside")
+    looking, plain = PandaEnv(task), PandaEnv(task)
+    looking.reset(0), plain.reset(0)
+    ctx = ScriptedExpert(looking, np.random.default_rng(0)).ctx
+    bowl = looking.scene.parts["akita_black_bowl_1"]
+    drawer = looking.scene.parts["wooden_cabinet_1"].articulations["top_region"]
+    assert room.covered_when_open(ctx, bowl, drawer)
+    spot = room.spot_clear_of(ctx, bowl, drawer)
+    x0, y0, x1, y1 = spot.boxes[0]
+    centre = resting_point(looking.model, looking.data, looking.scene.parts, spot, ((x0 + x1) / 2, (y0 + y1) / 2))
+    with room.drawer_out(ctx, drawer):  # the spot is clear of the pulled-out drawer
+        assert ctx.open_above(centre + np.array([0.0, 0.0, 0.01]), bowl)
+    # the looks slid the drawer out in the kinematics only: the simulation goes on exactly as without them
+    for env in (looking, plain):
+        for _ in range(3):
+            env.step(Command("ee_delta", np.zeros(6), -1.0))
+    assert np.array_equal(looking.get_state().mujoco, plain.get_state().mujoco)
+    looking.close(), plain.close()
+    rate, failures = _rate("libero_goal/open_the_top_drawer_and_put_the_bowl_inside", range(3))
+    assert rate >= 2 / 3, f"{rate:.0%}, failures: {failures}"
+
+
+def test_a_heavy_bottle_that_sags_the_servos_still_rises_over_the_cabinet():
+    """LIBERO-Goal's 0.6 kg wine bottle, held by its neck, sagged the TCP further than a step: the rise over the
+    cabinet stalled (50% of 20, "ran out of steps"); integrating the stalled error, 7 of 8 when measured."""
+    rate, failures = _rate("libero_goal/put_the_wine_bottle_on_top_of_the_cabinet", range(4))
+    assert rate >= 0.75, f"{rate:.0%}, failures: {failures}"
+
+
+def test_a_bottle_laid_on_the_wine_racks_rails_is_on_the_rack():
+    """LIBERO-Goal's rack: the bottle laid in its cradle rests its bottom centre a radius above the rails, which
+    the rack's region now reaches (0 of 20 before); 5 of 6 when measured, the other rolled off."""
+    rate, failures = _rate("libero_goal/put_the_wine_bottle_on_the_rack", range(3))
+    assert rate >= 2 / 3, f"{rate:.0%}, failures: {failures}"
 
 
 def test_demonstrations_differ_between_seeds_and_use_the_policy_action_space():

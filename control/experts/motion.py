@@ -26,6 +26,10 @@ MIN_BUDGET = 80
 #: stretch, of all the error) is added to an offset, bounded by ``MAX_OFFSET`` (m).
 INTEGRAL_GAIN = 0.2
 MAX_OFFSET = 0.03
+#: A loaded hand that advances less than this fraction of its step along the path for ``STALL_STEPS`` steps in a
+#: row is stalled: a 0.6 kg bottle held by its neck sags the servoed TCP further than a step, so a rise aimed a
+#: step ahead never starts. Stalled, the error along the path is integrated too.
+STALL_PROGRESS, STALL_STEPS = 0.1, 3
 #: Metres per step the hand comes back toward its path: a hand swung far off it by a big turn (from pointing
 #: into a cabinet to pointing down) that was sent straight back fought the turn and jammed.
 MAX_CROSS = 0.02
@@ -111,6 +115,7 @@ class Mover:
             max_steps = max(MIN_BUDGET, steps_for(float(np.linalg.norm(pos - self.env.tcp_pose()[:3, 3])), step))
         start = self.env.tcp_pose()[:3, 3].copy()
         offset = np.zeros(3)  # integral action, while the hand holds something
+        progress = _Progress(start, pos, step)
         for _ in range(max_steps):
             tcp = self.env.tcp_pose()
             error = pos - tcp[:3, 3]
@@ -121,8 +126,10 @@ class Mover:
             toward = carrot - tcp[:3, 3]
             last_stretch = np.array_equal(carrot, pos)  # aiming at the goal itself
             across = np.zeros(3) if last_stretch else _across(toward, pos - start)
-            if self.gripper > 0:  # the error off the path or, on the last stretch, all of it
-                offset = np.clip(offset + INTEGRAL_GAIN * (toward if last_stretch else across), -MAX_OFFSET, MAX_OFFSET)
+            if self.gripper > 0:  # the error off the path or, on the last stretch or stalled, all of it
+                stalled = progress.stalled(tcp[:3, 3])
+                push = toward if last_stretch or stalled else across
+                offset = np.clip(offset + INTEGRAL_GAIN * push, -MAX_OFFSET, MAX_OFFSET)
             width = float(np.linalg.norm(across))
             if width > MAX_CROSS:  # back onto the path by at most MAX_CROSS a step
                 toward = toward - across * (1.0 - MAX_CROSS / width)
@@ -172,6 +179,23 @@ class Mover:
         tcp = self.env.tcp_pose()
         rotation = rotvec_from_matrix(anchor[:3, :3] @ tcp[:3, :3].T)
         return Command("ee_delta", np.concatenate([anchor[:3, 3] - tcp[:3, 3], rotation]), self.gripper)
+
+
+class _Progress:
+    """How far a move gets along its straight path, step by step: whether it has stalled."""
+
+    def __init__(self, start: np.ndarray, goal: np.ndarray, step: float) -> None:
+        path = goal - start
+        self.start, self.direction = start, path / max(float(np.linalg.norm(path)), 1e-9)
+        self.least = STALL_PROGRESS * step
+        self.along: float | None = None
+        self.slow = 0
+
+    def stalled(self, tcp: np.ndarray) -> bool:
+        along = float((tcp - self.start) @ self.direction)
+        self.slow = self.slow + 1 if self.along is not None and along - self.along < self.least else 0
+        self.along = along
+        return self.slow >= STALL_STEPS
 
 
 def _across(vector: np.ndarray, path: np.ndarray) -> np.ndarray:

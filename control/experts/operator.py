@@ -22,7 +22,7 @@ from ..state_messages import env_state_from
 from ..tasks.registry import get_task
 from ..tasks.spec import TaskSpecError
 from .context import SkillFailed
-from .planner import STEPS_PER_SKILL, ScriptedExpert, plan_for
+from .planner import ScriptedExpert
 
 TeleopCommand = MESSAGE_TYPES["roboreel.TeleopCommand"]
 #: Steps the expert keeps holding still after its plan, waiting for the robot's task status to confirm.
@@ -37,9 +37,9 @@ class ExpertOperator:
         self.env = PandaEnv(get_task(task))
         self.seed = 0
         self._commands: Iterator[Command] | None = None
+        self._expert: ScriptedExpert | None = None
         self._plan_done = False
         self._confirmations = 0  # observations with a task status since the plan finished, none a success
-        self.budget = STEPS_PER_SKILL * len(plan_for(self.env.task))
 
     def begin(self, seed: int, info: dict) -> None:
         if info.get("task") and info["task"] != self.env.task.name:
@@ -49,6 +49,7 @@ class ExpertOperator:
             )
         self.seed = seed
         self._commands = None
+        self._expert = None
         self._plan_done = False
         self._confirmations = 0
 
@@ -56,8 +57,8 @@ class ExpertOperator:
         self.env.set_state(env_state_from(observation.sim_state))
         if self._commands is None:  # the episode's first observation: the robot has just been reset
             self.env.goal.remember_start(self.env.data)
-            expert = ScriptedExpert(self.env, np.random.default_rng(self.seed + 10_000))
-            self._commands = expert.commands()
+            self._expert = ScriptedExpert(self.env, np.random.default_rng(self.seed + 10_000))
+            self._commands = self._expert.commands()
         if not self._plan_done:
             try:
                 command = next(self._commands)
@@ -66,8 +67,9 @@ class ExpertOperator:
             except SkillFailed as exc:
                 return Decision(teleop=self._teleop(("failure",)), event="failure", reason=str(exc))
             else:
-                if observation.step >= self.budget:
-                    return Decision(event="failure", reason=f"the expert ran out of steps ({self.budget})")
+                budget = self._expert.budget()
+                if observation.step >= budget:
+                    return Decision(event="failure", reason=f"the expert ran out of steps ({budget})")
                 return Decision(command, self._teleop((), command.gripper))
         status = observation.task_status
         if status is None:

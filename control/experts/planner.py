@@ -18,12 +18,13 @@ from ..env import PandaEnv
 from ..tasks.predicates import PredicateEvaluator, drawer_of, resolve_articulation, resolve_place
 from ..tasks.spec import Predicate, TaskSpec
 from ..world.parts import Articulation
-from . import doors, drawers, knobs
+from . import doors, drawers, knobs, room
 from .context import SkillContext, SkillFailed
 from .motion import MotionStyle, Mover
 from .pick_place import PickPlace
 
 SETTLE_STEPS = 10
+STEPS_PER_SKILL = 500  # a safety net: every move has its own budget from its length
 
 
 def plan_for(task: TaskSpec) -> tuple[Predicate, ...]:
@@ -40,6 +41,12 @@ class ScriptedExpert:
         self.mover = Mover(env, MotionStyle.sample(rng), down)
         self.ctx = SkillContext(env, self.mover, rng)
         self.pick_place = PickPlace(self.ctx)
+        self.skills = 0  # skills begun: the plan's, and those the plan's need first (opening a drawer)
+
+    def budget(self) -> int:
+        """Steps the expert may take so far: ``STEPS_PER_SKILL`` per skill begun, and at least per step of the plan
+        (a safety net; every move has its own budget from its length)."""
+        return STEPS_PER_SKILL * max(self.skills, len(plan_for(self.env.task)))
 
     def commands(self) -> Iterator[Command]:
         env = self.env
@@ -51,6 +58,7 @@ class ScriptedExpert:
                 continue
             # A drawer that something is put in later is pulled out all the way.
             wide = any(later.name == "In" and later.args[1] == predicate.args[0] for later in plan[i + 1 :])
+            self.skills += 1
             yield from self._skill(predicate, wide)
         yield from self.mover.hold(SETTLE_STEPS)
 
@@ -61,6 +69,11 @@ class ScriptedExpert:
             place = resolve_place(env.model, env.task, parts, p.args[1], contain=p.name == "In")
             drawer = drawer_of(env.model, parts, place)
             if drawer and not self._open_wide(drawer[1]):  # a goal may only say what ends in the drawer
+                if room.covered_when_open(self.ctx, obj, drawer[1]):  # moved aside first, or the drawer covers it
+                    self.skills += 1
+                    yield from self.pick_place.pick(obj)
+                    yield from self.pick_place.place(obj, room.spot_clear_of(self.ctx, obj, drawer[1]), inside=False)
+                self.skills += 1
                 yield from drawers.pull_open(self.ctx, drawer[1], True, wide=True)
             # Into a drawer, a bowl is best held by its outer side: the hand then stays clear of the cabinet.
             toward = self.ctx.drawer_out(drawer[1]) if drawer else None
@@ -95,9 +108,6 @@ class ExpertResult:
     failure: str = ""
 
 
-STEPS_PER_SKILL = 500  # a safety net: every move has its own budget from its length
-
-
 def run_expert(
     env: PandaEnv,
     seed: int,
@@ -106,8 +116,7 @@ def run_expert(
     on_step: Callable[[Command, dict, dict], None] | None = None,
 ) -> ExpertResult:
     """Reset with ``seed`` and let the expert act until its plan ends (or ``max_steps``, by default
-    ``STEPS_PER_SKILL`` per step of the plan)."""
-    max_steps = max_steps or STEPS_PER_SKILL * len(plan_for(env.task))
+    the expert's ``budget``)."""
     env.reset(seed)
     expert = ScriptedExpert(env, np.random.default_rng(seed + 10_000))
     steps, failure = 0, ""
@@ -117,8 +126,9 @@ def run_expert(
             steps += 1
             if on_step is not None:
                 on_step(command, obs, info)
-            if steps >= max_steps:
-                failure = f"ran out of steps ({max_steps})"
+            budget = max_steps or expert.budget()
+            if steps >= budget:
+                failure = f"ran out of steps ({budget})"
                 break
     except SkillFailed as exc:
         failure = str(exc)

@@ -477,7 +477,8 @@ class Shelf:
 
 @dataclass(frozen=True)
 class WineRack:
-    """A low open rack; its top board has two rails along y that cradle a bottle lying on it (``top_region``)."""
+    """A low open rack; its top board has two rails along y that cradle a bottle lying on it (``top_region``, whose
+    box reaches up to where a lying bottle's bottom centre rests: its radius above the rails)."""
 
     rgba: RGBA = WOOD
     width: float = 0.30  # y
@@ -485,6 +486,7 @@ class WineRack:
     height: float = 0.22
     board: float = 0.015
     rail: float = 0.008  # rail radius
+    cradled: float = 0.045  # radius (m) of the widest bottle the rails cradle: LIBERO's wine bottle is 3.7 cm
 
     def __call__(
         self, spec: mujoco.MjSpec, name: str, pos: tuple[float, float, float], yaw: float, rgba: tuple | None = None
@@ -504,7 +506,7 @@ class WineRack:
                 colour,
             )
         half = (self.depth / 2, self.width / 2 - b)
-        region = top_site(body, f"{name}_top_region", half, self.height, self.height + 2 * self.rail)
+        region = top_site(body, f"{name}_top_region", half, self.height, self.height + 2 * self.rail + self.cradled)
         top = top_site(body, f"{name}_top", half, self.height)
         return _fixture(name, "wine_rack", _centred(*half), self.height + 2 * self.rail, top, {"top_region": region})
 
