@@ -103,6 +103,14 @@ def test_a_bottle_laid_on_the_wine_racks_rails_is_on_the_rack():
     assert rate >= 2 / 3, f"{rate:.0%}, failures: {failures}"
 
 
+def test_two_moka_pots_put_on_one_burner_stand_side_by_side():
+    """LIBERO-10's KITCHEN_SCENE8: the first pot goes to the burner's near corner, leaving room, and the second to
+    the point farthest from it (0 of 20 when both went to the centre and the second tipped on the first); 10 of 10
+    when measured."""
+    rate, failures = _rate("libero_10/KITCHEN_SCENE8_put_both_moka_pots_on_the_stove", range(3))
+    assert rate >= 2 / 3, f"{rate:.0%}, failures: {failures}"
+
+
 def test_demonstrations_differ_between_seeds_and_use_the_policy_action_space():
     env = PandaEnv(get_task("pick_place_cube"))
     traces = []

@@ -52,6 +52,7 @@ OVERHEAD_MARGIN = 0.01  # m: how far the fingers may come down off where they we
 #: TCP it begins.
 HAND_HALF_LENGTH, HAND_HALF_THICKNESS, HAND_ABOVE_TCP = 0.105, 0.032, 0.03
 FINGER_CLEARANCE = 0.015  # m an open fingertip keeps from a neighbour's footprint, or the grasp is turned
+PLACE_SPREAD = 0.7  # of a region's half extent: how far off its centre a place point may go (the drop jitters)
 REACH = 0.78  # m from the robot's base, horizontally, that a grasp pointing down at table height is in reach
 
 
@@ -170,9 +171,10 @@ class PickPlace:
             return min(free, key=lambda turn: abs(float(_unit((points[turn] - origin)[:2]) @ toward[:2])))
         return max(free, key=lambda turn: self.ctx.point_clearance(points[turn], (part,)))
 
-    def place(self, part: Part, place: Site | Area, inside: bool) -> Iterator[Command]:
+    def place(self, part: Part, place: Site | Area, *, shared: bool = False) -> Iterator[Command]:
+        """Set ``part`` down on or in ``place``; ``shared``: something else goes there later, so leave it room."""
         drawer = drawer_of(self.ctx.m, self.ctx.env.scene.parts, place)
-        target = self._drawer_point(place, *drawer, part) if drawer else self._place_point(place, inside)
+        target = self._drawer_point(place, *drawer, part) if drawer else self._place_point(place, part, shared)
         tcp = self.ctx.env.tcp_pose()
         yaw = yaw_of(tcp[:3, :3] @ self.ctx.mover.down.T)
         # Where the object hangs from the TCP now, measured rather than assumed from the grasp hint: objects
@@ -242,10 +244,31 @@ class PickPlace:
         local = ctx.d.site_xmat[place.id].reshape(3, 3).T @ (out * (along - centre))
         return resting_point(ctx.m, ctx.d, ctx.env.scene.parts, place, (local[0], local[1]), floor_lift=0.01)
 
-    def _place_point(self, place: Site | Area, inside: bool) -> np.ndarray:
-        """World point where the held object's bottom should come to rest (1 cm above a region's floor)."""
+    def _place_point(self, place: Site | Area, part: Part, shared: bool) -> np.ndarray:
+        """World point where ``part``'s bottom should come to rest (1 cm above a region's floor): a region's centre;
+        where something else goes later (the first of two moka pots on one burner), its corner nearest the robot;
+        where something stands already, the point of the region farthest from what stands there."""
         ctx = self.ctx
         if isinstance(place, Area):
             x0, y0, x1, y1 = place.boxes[0]
             return resting_point(ctx.m, ctx.d, ctx.env.scene.parts, place, ((x0 + x1) / 2, (y0 + y1) / 2))
-        return resting_point(ctx.m, ctx.d, ctx.env.scene.parts, place, floor_lift=0.01)
+        owner = ctx.m.body_rootid[ctx.m.site_bodyid[place.id]]  # a plate's own region: the plate is no obstacle
+        others = [
+            ctx.d.xpos[ctx.body_id(other)][:2]
+            for other in ctx.env.scene.parts.values()
+            if other.movable and other is not part and ctx.body_id(other) != owner
+        ]
+
+        def point(xy: tuple[float, float]) -> np.ndarray:
+            return resting_point(ctx.m, ctx.d, ctx.env.scene.parts, place, xy, floor_lift=0.01)
+
+        def room(xy: tuple[float, float]) -> float:
+            return min((float(np.linalg.norm(point(xy)[:2] - o)) for o in others), default=np.inf)
+
+        hx, hy = ctx.m.site_size[place.id][:2] * PLACE_SPREAD
+        if shared:
+            corners = [(x, y) for x in (-hx, hx) for y in (-hy, hy)]
+            return point(min(corners, key=lambda xy: float(np.linalg.norm(point(xy)[:2] - ctx.base[:2]))))
+        if room((0.0, 0.0)) >= part.footprint:
+            return point((0.0, 0.0))
+        return point(max(((x, y) for x in (-hx, 0.0, hx) for y in (-hy, 0.0, hy)), key=room))

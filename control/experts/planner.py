@@ -58,11 +58,15 @@ class ScriptedExpert:
                 continue
             # A drawer that something is put in later is pulled out all the way.
             wide = any(later.name == "In" and later.args[1] == predicate.args[0] for later in plan[i + 1 :])
+            # Something put where something else goes later leaves it room.
+            shared = predicate.name in ("On", "In") and any(
+                later.name in ("On", "In") and later.args[1] == predicate.args[1] for later in plan[i + 1 :]
+            )
             self.skills += 1
-            yield from self._skill(predicate, wide)
+            yield from self._skill(predicate, wide, shared)
         yield from self.mover.hold(SETTLE_STEPS)
 
-    def _skill(self, p: Predicate, wide: bool) -> Iterator[Command]:
+    def _skill(self, p: Predicate, wide: bool, shared: bool = False) -> Iterator[Command]:
         env, parts = self.env, self.env.scene.parts
         if p.name in ("On", "In"):
             obj = parts[p.args[0]]
@@ -72,13 +76,13 @@ class ScriptedExpert:
                 if room.covered_when_open(self.ctx, obj, drawer[1]):  # moved aside first, or the drawer covers it
                     self.skills += 1
                     yield from self.pick_place.pick(obj)
-                    yield from self.pick_place.place(obj, room.spot_clear_of(self.ctx, obj, drawer[1]), inside=False)
+                    yield from self.pick_place.place(obj, room.spot_clear_of(self.ctx, obj, drawer[1]))
                 self.skills += 1
                 yield from drawers.pull_open(self.ctx, drawer[1], True, wide=True)
             # Into a drawer, a bowl is best held by its outer side: the hand then stays clear of the cabinet.
             toward = self.ctx.drawer_out(drawer[1]) if drawer else None
             yield from self.pick_place.pick(obj, toward=toward)
-            yield from self.pick_place.place(obj, place, inside=p.name == "In")
+            yield from self.pick_place.place(obj, place, shared=shared)
         elif p.name == "Up":
             yield from self.pick_place.pick(parts[p.args[0]])
         else:

@@ -135,7 +135,7 @@ def kitchen() -> TaskSpec:
         "turn on the stove, put the pot on it, put the butter in the pot, "
         "move the pot to the serving area and turn off the stove",
         {pot: "pot", food: "butter"},
-        {stove: "flat_stove"},
+        {stove: "stove"},
         [
             _region("flat_stove_1_region", (0.04, -0.23, 0.06, -0.21), (3.14159, 3.14159)),
             # Handle toward the robot: on the stove an outward handle would sit beyond the Panda's reach.
@@ -166,7 +166,7 @@ _GOAL_OBJECTS = {
     "porcelain_mug_1": "porcelain_mug",
     "basket_1": "basket",
 }
-_GOAL_FIXTURES = {"wooden_cabinet_1": "cabinet", "flat_stove_1": "flat_stove"}
+_GOAL_FIXTURES = {"wooden_cabinet_1": "cabinet", "flat_stove_1": "stove"}
 _GOAL_REGIONS = [
     _region("akita_black_bowl_1_region", (-0.125, -0.155, -0.115, -0.145)),
     _region("plate_1_region", (-0.195, 0.035, -0.185, 0.045)),

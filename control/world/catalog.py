@@ -29,6 +29,9 @@ _CABINET = fx.Cabinet("cabinet", geometry.WOOD)
 _LIBERO_CABINET = dict(width=0.24, depth=0.19, bay=0.065, board=0.01, plinth=0.0, travel=0.16, open_at=0.14,
                        closed_at=0.005, front_yaw=-math.pi / 2, standoff=0.025)  # fmt: skip
 _STOVE = fx.Stove()
+#: LIBERO's flat stove: KITCHEN_SCENE8 puts both its moka pots on the one burner, so the burner (and the cook region
+#: inside it) is wider than ours; its asset's size is a guess.
+_FLAT_STOVE = fx.Stove(burner_radius=0.1)
 _KITCHEN_TABLE = fx.Table("table", (0.80, 1.20), geometry.LIGHT_WOOD)
 #: LIBERO's microwave, from its asset's collision boxes: 34.5 cm wide, 22 cm deep, 19 cm tall, its control panel
 #: 8.5 cm of the width, facing -y; the door opens to 120 degrees and counts as open from 75 (``Microwave.is_open``),
@@ -46,7 +49,7 @@ FIXTURES: dict[str, PartBuilder] = {
     "wooden_cabinet": fx.Cabinet("cabinet", geometry.WOOD, **_LIBERO_CABINET),
     "white_cabinet": fx.Cabinet("cabinet", geometry.WHITE, geometry.DARK, **_LIBERO_CABINET),
     "cabinet": _CABINET,
-    "flat_stove": _STOVE,
+    "flat_stove": _FLAT_STOVE,
     "stove": _STOVE,
     "microwave": fx.Microwave(**_LIBERO_MICROWAVE),
     # 26 cm wide: KITCHEN_SCENE9 stands a frying pan's edge 12 cm from the shelf's centre line, and it must still
