@@ -103,6 +103,22 @@ def test_a_bottle_laid_on_the_wine_racks_rails_is_on_the_rack():
     assert rate >= 2 / 3, f"{rate:.0%}, failures: {failures}"
 
 
+def test_a_can_where_the_hand_must_come_down_for_a_carton_is_set_aside_first():
+    """LIBERO-Object seed 1: the cream cheese fits the fingers across its short faces only, and the hand, 21 cm long
+    that way, came down on the tomato sauce beside it ("not lifted"; 60% of 20). The can is set aside first, unless
+    the task is about it."""
+    env = PandaEnv(get_task("libero_object/pick_up_the_cream_cheese_and_place_it_in_the_basket"))
+    env.reset(1)
+    expert = ScriptedExpert(env, np.random.default_rng(0))
+    cheese = env.scene.parts["cream_cheese_1"]
+    assert expert.pick_place.blocker(cheese, None, keep=()).name == "tomato_sauce_1"
+    assert expert.pick_place.blocker(cheese, None, keep=("tomato_sauce_1",)) is None
+    assert expert.pick_place.blocker(env.scene.parts["alphabet_soup_1"], None, keep=()) is None
+    env.close()
+    rate, failures = _rate("libero_object/pick_up_the_cream_cheese_and_place_it_in_the_basket", [1, 4])
+    assert rate == 1.0, f"{rate:.0%}, failures: {failures}"
+
+
 def test_two_moka_pots_put_on_one_burner_stand_side_by_side():
     """LIBERO-10's KITCHEN_SCENE8: the first pot goes to the burner's near corner, leaving room, and the second to
     the point farthest from it (0 of 20 when both went to the centre and the second tipped on the first); 10 of 10

@@ -97,16 +97,20 @@ class SkillContext:
     def open_above(self, point: np.ndarray, part: Part, height: float = 0.3) -> bool:
         """Whether nothing but ``part`` and the robot is above ``point`` (world) for ``height``: a hand coming down
         there meets no drawer pulled out over it, no shelf board."""
+        return self.above(point, height) in (-1, self.body_id(part))
+
+    def above(self, point: np.ndarray, height: float = 0.3) -> int:
+        """The root body of the first thing but the robot above ``point`` (world) within ``height``, or -1."""
         geom, down = np.zeros(1, np.int32), np.array([0.0, 0.0, -1.0])
         robot = self.m.body_rootid[self.m.body(self.env.scene.robot.hand_body).id]
         start, left = point + np.array([0.0, 0.0, height]), height
         while True:  # the arm may be over the point now: look past it
             distance = mujoco.mj_ray(self.m, self.d, start, down, None, 1, -1, geom)
             if distance < 0 or distance >= left:
-                return True
-            root = self.m.body_rootid[self.m.geom_bodyid[geom[0]]]
+                return -1
+            root = int(self.m.body_rootid[self.m.geom_bodyid[geom[0]]])
             if root != robot:
-                return root == self.body_id(part)
+                return root
             start, left = start + down * (distance + 1e-4), left - distance - 1e-4
 
     def point_clearance(self, point: np.ndarray, skip: tuple[Part, ...] = ()) -> float:

@@ -10,7 +10,8 @@ grasp, so objects held off-centre (a bowl by its rim, a pot by its handle) land 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterator
+from collections import Counter
+from collections.abc import Collection, Iterator
 
 import numpy as np
 
@@ -136,17 +137,43 @@ class PickPlace:
         """Whether nothing but ``part`` is over where the hand comes down to ``grasp`` (world) with its fingers
         closing along ``axis``: the open fingers either side, and the hand's body above them, 21 cm long that way
         (a drawer pulled out beside a bowl, a tall can beside a carton)."""
+        return not self._under_hand(part, grasp, axis)
+
+    def _under_hand(self, part: Part, grasp: np.ndarray, axis: np.ndarray) -> list[int]:
+        """The root bodies but ``part``'s that the hand coming down to ``grasp`` would meet (``_hand_fits``)."""
         opening = min(panda.FINGER_OPEN, part.extra.get("grasp_width", 2 * panda.FINGER_OPEN) / 2 + PRESHAPE_MARGIN)
         fingers = (opening + FINGER_THICKNESS + OVERHEAD_MARGIN, FINGER_WIDTH_HALF + OVERHEAD_MARGIN, 0.0)
         hand = (HAND_HALF_LENGTH + OVERHEAD_MARGIN, HAND_HALF_THICKNESS + OVERHEAD_MARGIN, HAND_ABOVE_TCP)
         along = _unit(np.array([axis[0], axis[1], 0.0]))
         side = np.array([-along[1], along[0], 0.0])
-        return all(
-            self.ctx.open_above(grasp + k * length * along + j * width * side + [0.0, 0.0, up], part)
+        hits = (
+            self.ctx.above(grasp + k * length * along + j * width * side + [0.0, 0.0, up])
             for length, width, up in (fingers, hand)
             for k in np.linspace(-1.0, 1.0, 5)
             for j in np.linspace(-1.0, 1.0, 3)
         )
+        return [hit for hit in hits if hit not in (-1, self.ctx.body_id(part))]
+
+    def blocker(self, part: Part, toward: np.ndarray | None, keep: Collection[str]) -> Part | None:
+        """What stands where the hand must come down to grasp ``part`` however it turns (a tall can beside a
+        carton that only one pair of faces fits the fingers), when that is something the hand can pick and set
+        aside and not one of the parts named in ``keep`` (those the task is about); else None."""
+        part = self._reachable_grasp(part)
+        site = part.grasp_sites["grasp"]
+        body = self.ctx.body_id(part)
+        origin = self.ctx.d.xpos[body].copy()
+        turn = self._rim_turn(part, origin, self.ctx.site_pos(site) - origin, toward)
+        rot = yaw_matrix(turn) @ self.ctx.d.xmat[body].reshape(3, 3)
+        grasp = origin + yaw_matrix(turn) @ (self.ctx.site_pos(site) - origin)
+        gy = self._finger_yaw(part, grasp, rot, part.extra.get("grasp_yaw", 0.0))
+        hits = self._under_hand(part, grasp, rot @ np.array([-np.sin(gy), np.cos(gy), 0.0]))
+        parts = self.ctx.env.scene.parts.values()
+        movable = {self.ctx.body_id(p): p for p in parts if p.movable and p is not part and p.name not in keep}
+        found = Counter(movable[hit].name for hit in hits if hit in movable)
+        if not found or found.total() != len(hits):  # nothing in the way, or a fixture that cannot be moved
+            return None
+        most = self.ctx.env.scene.parts[found.most_common(1)[0][0]]
+        return most if "grasp" in most.grasp_sites else None
 
     def _rim_turn(self, part: Part, origin: np.ndarray, offset: np.ndarray, toward: np.ndarray | None) -> float:
         """The turn (a multiple of the part's grasp symmetry, 0 for parts without one) of the grasp point ``offset``

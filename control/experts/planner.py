@@ -17,7 +17,7 @@ from ...schemas.command import Command
 from ..env import PandaEnv
 from ..tasks.predicates import PredicateEvaluator, drawer_of, resolve_articulation, resolve_place
 from ..tasks.spec import Predicate, TaskSpec
-from ..world.parts import Articulation
+from ..world.parts import Articulation, Part
 from . import doors, drawers, knobs, room
 from .context import SkillContext, SkillFailed
 from .motion import MotionStyle, Mover
@@ -42,6 +42,9 @@ class ScriptedExpert:
         self.ctx = SkillContext(env, self.mover, rng)
         self.pick_place = PickPlace(self.ctx)
         self.skills = 0  # skills begun: the plan's, and those the plan's need first (opening a drawer)
+        args = [arg for predicate in plan_for(env.task) for arg in predicate.args]
+        #: the parts the plan is about (as themselves or by their regions): never set aside to make room
+        self.named = {name for name in env.scene.parts if any(a == name or a.startswith(f"{name}_") for a in args)}
 
     def budget(self) -> int:
         """Steps the expert may take so far: ``STEPS_PER_SKILL`` per skill begun, and at least per step of the plan
@@ -74,16 +77,21 @@ class ScriptedExpert:
             drawer = drawer_of(env.model, parts, place)
             if drawer and not self._open_wide(drawer[1]):  # a goal may only say what ends in the drawer
                 if room.covered_when_open(self.ctx, obj, drawer[1]):  # moved aside first, or the drawer covers it
+                    spot = room.spot_clear_of(self.ctx, obj, drawer[1])
+                    if spot is None:
+                        raise SkillFailed(f"no room to move {obj.name} from under {drawer[1].joint}")
                     self.skills += 1
                     yield from self.pick_place.pick(obj)
-                    yield from self.pick_place.place(obj, room.spot_clear_of(self.ctx, obj, drawer[1]))
+                    yield from self.pick_place.place(obj, spot)
                 self.skills += 1
                 yield from drawers.pull_open(self.ctx, drawer[1], True, wide=True)
             # Into a drawer, a bowl is best held by its outer side: the hand then stays clear of the cabinet.
             toward = self.ctx.drawer_out(drawer[1]) if drawer else None
+            yield from self._clear_way(obj, toward)
             yield from self.pick_place.pick(obj, toward=toward)
             yield from self.pick_place.place(obj, place, shared=shared)
         elif p.name == "Up":
+            yield from self._clear_way(parts[p.args[0]], None)
             yield from self.pick_place.pick(parts[p.args[0]])
         else:
             art = resolve_articulation(env.model, env.task, parts, p.args[0]).articulation
@@ -96,6 +104,15 @@ class ScriptedExpert:
                 yield from doors.swing(self.ctx, art, opening)
             else:
                 raise SkillFailed(f"no scripted skill operates a {art.kind} yet ({p})")
+
+    def _clear_way(self, obj: Part, toward: np.ndarray | None) -> Iterator[Command]:
+        """Set aside what stands where the hand must come down for ``obj`` (``PickPlace.blocker``), if anything."""
+        blocker = self.pick_place.blocker(obj, toward, keep=self.named)
+        spot = room.spot_clear_of(self.ctx, blocker, avoid=obj) if blocker is not None else None
+        if blocker is not None and spot is not None:
+            self.skills += 1
+            yield from self.pick_place.pick(blocker)
+            yield from self.pick_place.place(blocker, spot)
 
     def _open_wide(self, drawer: Articulation) -> bool:
         """Whether ``drawer`` is out far enough for something to go in it from above (``drawers.pull_open``'s wide)."""
