@@ -14,7 +14,7 @@ import pytest
 
 from roboreel.control.env import PandaEnv
 from roboreel.control.experts import room
-from roboreel.control.experts.planner import ScriptedExpert, run_expert
+from roboreel.control.experts.planner import ScriptedExpert, plan_for, run_expert
 from roboreel.control.tasks.builtin import SUITES
 from roboreel.control.tasks.predicates import resting_point
 from roboreel.control.tasks.registry import get_task
@@ -117,6 +117,15 @@ def test_a_can_where_the_hand_must_come_down_for_a_carton_is_set_aside_first():
     env.close()
     rate, failures = _rate("libero_object/pick_up_the_cream_cheese_and_place_it_in_the_basket", [1, 4])
     assert rate == 1.0, f"{rate:.0%}, failures: {failures}"
+
+
+def test_what_goes_in_a_drawer_goes_in_before_the_drawer_is_closed():
+    """LIBERO-10's KITCHEN_SCENE4 lists Close before In; done in that order, the drawer would be shut on nothing."""
+    task = get_task("libero_10/KITCHEN_SCENE4_put_the_black_bowl_in_the_bottom_drawer_of_the_cabinet_and_close_it")
+    assert [p.name for p in task.goal] == ["Close", "In"]
+    assert [str(p) for p in plan_for(task)] == [str(task.goal[1]), str(task.goal[0])]
+    kitchen = get_task("kitchen")
+    assert plan_for(kitchen) == kitchen.plan
 
 
 def test_two_moka_pots_put_on_one_burner_stand_side_by_side():

@@ -28,8 +28,18 @@ STEPS_PER_SKILL = 500  # a safety net: every move has its own budget from its le
 
 
 def plan_for(task: TaskSpec) -> tuple[Predicate, ...]:
-    """What the expert does, one skill per predicate: the task's plan, or else its goal in order."""
-    return task.plan or task.goal
+    """What the expert does, one skill per predicate: the task's plan, or else its goal in order, except that what
+    goes in a drawer goes in before the drawer is closed (LIBERO-10's "put the bowl in the bottom drawer and close
+    it" lists the Close first)."""
+    if task.plan:
+        return task.plan
+    goal = list(task.goal)
+    for closing in (p for p in task.goal if p.name == "Close"):
+        filling = [p for p in goal if p.name == "In" and p.args[1] == closing.args[0]]
+        goal = [p for p in goal if p not in filling]
+        at = goal.index(closing)
+        goal[at:at] = filling
+    return tuple(goal)
 
 
 class ScriptedExpert:
