@@ -24,13 +24,15 @@ from .motion import MotionStyle, Mover
 from .pick_place import PickPlace
 
 SETTLE_STEPS = 10
+PLACING = ("On", "In")
 STEPS_PER_SKILL = 500  # a safety net: every move has its own budget from its length
 
 
 def plan_for(task: TaskSpec) -> tuple[Predicate, ...]:
     """What the expert does, one skill per predicate: the task's plan, or else its goal in order, except that what
     goes in a drawer goes in before the drawer is closed (LIBERO-10's "put the bowl in the bottom drawer and close
-    it" lists the Close first)."""
+    it" lists the Close first), and what something is stacked on is moved first (LIBERO-90's "stack the left bowl on
+    the right bowl and place them in the tray": a bowl with another nested in it has no rim left to take)."""
     if task.plan:
         return task.plan
     goal = list(task.goal)
@@ -39,6 +41,11 @@ def plan_for(task: TaskSpec) -> tuple[Predicate, ...]:
         goal = [p for p in goal if p not in filling]
         at = goal.index(closing)
         goal[at:at] = filling
+    for stacking in (p for p in task.goal if p.name in PLACING):
+        moving = [p for p in goal if p.name in PLACING and p.args[0] == stacking.args[1]]
+        goal = [p for p in goal if p not in moving]
+        at = goal.index(stacking)
+        goal[at:at] = moving
     return tuple(goal)
 
 
