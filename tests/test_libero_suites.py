@@ -119,6 +119,26 @@ def test_in_a_floor_scene_the_robot_stands_on_the_ground_and_reaches_the_floor()
         env.close()
 
 
+@pytest.mark.parametrize(
+    "name, robot_x",
+    [
+        ("libero_goal/put_the_bowl_on_the_plate", -0.66),  # LIBERO_Tabletop_Manipulation
+        ("libero_10/KITCHEN_SCENE3_turn_on_the_stove_and_put_the_moka_pot_on_it", -0.66),
+        ("libero_10/STUDY_SCENE1_pick_up_the_book_and_place_it_in_the_back_compartment_of_the_caddy", -0.55),
+        ("libero_10/LIVING_ROOM_SCENE2_put_both_the_alphabet_soup_and_the_tomato_sauce_in_the_basket", -0.51),
+    ],
+)
+def test_the_robot_stands_where_liberos_problem_class_stands_it(name, robot_x):
+    """LIBERO stands its Panda per arena: its study table is set 0.2 m back and the living room's is 0.7 m long, so
+    there the robot is 11 and 15 cm nearer the table's centre than at its 1 m tables (stood at -0.66 everywhere,
+    the study's red mug was out of reach: 0 of 5)."""
+    from roboreel.control.world.scene import build_scene
+
+    assert get_task(name).robot_x == robot_x
+    scene = build_scene(get_task(name))
+    assert scene.robot_base[0] == pytest.approx(robot_x)
+
+
 def test_an_object_in_an_open_drawer_is_placed_where_the_drawer_was_opened_to():
     """``(Open drawer)`` and ``(In bowl drawer)``: the drawer is opened before the bowl is put in, or the bowl is
     left inside the carcass, under its top, where no hand reaches it."""

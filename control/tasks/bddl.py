@@ -26,11 +26,18 @@ from roboreel.control.tasks.spec import PREDICATES, Entity, Predicate, Region, T
 ARITY: dict[str, int] = {"On": 2, "In": 2, "Open": 1, "Close": 1, "TurnOn": 1, "TurnOff": 1, "Up": 1}
 
 _CANONICAL = {name.lower(): name for name in PREDICATES}
-#: Where LIBERO stands its (mounted) Panda: robosuite's table offset, -(0.16 + table length / 2), for its 1 m
-#: long tables. Regions in LIBERO's files are laid out for a robot that far back.
+#: Where LIBERO stands its Panda, per problem class: x from the table's centre (m), which its files lay their regions
+#: out from. robosuite's base offset for the arena less the table's own offset: mounted at a 1 m table,
+#: -(0.16 + 1.0 / 2); at the study table, which LIBERO sets 0.2 m back, -(0.25 + 1.0 / 2) + 0.2; on the ground by
+#: the living room's 0.7 m table, -(0.16 + 0.7 / 2); in its floor scenes, robosuite's "empty" offset.
 LIBERO_ROBOT_X = -0.66
-#: In its floor scenes (``LIBERO_Floor_Manipulation``) the Panda stands on the ground, robosuite's "empty" offset.
-LIBERO_FLOOR_ROBOT_X = -0.6
+LIBERO_ROBOT_XS = {
+    "LIBERO_Tabletop_Manipulation": LIBERO_ROBOT_X,
+    "LIBERO_Kitchen_Tabletop_Manipulation": LIBERO_ROBOT_X,
+    "LIBERO_Study_Tabletop_Manipulation": -0.55,
+    "LIBERO_Living_Room_Tabletop_Manipulation": -0.51,
+    "LIBERO_Floor_Manipulation": -0.6,
+}
 _TOKEN = re.compile(r"[()]|[^\s()]+")
 _SECTIONS = (
     "problem",
@@ -339,7 +346,7 @@ def parse_bddl(text: str, source: str = "<string>") -> TaskSpec:
         init=[_predicate(node, source) for node in _rest(sections.get(":init"))],
         goal=[_predicate(node, source) for node in _goal_items(sections[":goal"], source)],
         source=source,
-        robot_x=LIBERO_FLOOR_ROBOT_X if problem == "LIBERO_Floor_Manipulation" else LIBERO_ROBOT_X,
+        robot_x=LIBERO_ROBOT_XS.get(problem, LIBERO_ROBOT_X),
     )
 
 
