@@ -68,14 +68,10 @@ class PickPlace:
     def pick(self, part: Part, toward: np.ndarray | None = None) -> Iterator[Command]:
         """Grasp ``part`` and lift it. ``toward`` (world, horizontal): for a part whose grasp may be turned about
         its axis (a bowl's rim), take it on the side facing that way."""
-        part = self._reachable_grasp(part)
-        site = part.grasp_sites["grasp"]
+        part, grasp_world, rot = self._grasp_frame(part, toward)
         body = self.ctx.body_id(part)
         origin = self.ctx.d.xpos[body].copy()
-        turn = self._rim_turn(part, origin, self.ctx.site_pos(site) - origin, toward)
-        rot = yaw_matrix(turn) @ self.ctx.d.xmat[body].reshape(3, 3)
         gy = part.extra.get("grasp_yaw", 0.0) + float(self.ctx.rng.uniform(-0.12, 0.12))
-        grasp_world = origin + yaw_matrix(turn) @ (self.ctx.site_pos(site) - origin)
         gy = self._finger_yaw(part, grasp_world, rot, gy)
         finger_axis = rot @ np.array([-np.sin(gy), np.cos(gy), 0.0])
         yaw = self.ctx.gripper_yaw_for_finger_axis(finger_axis)
@@ -99,6 +95,16 @@ class PickPlace:
         lifted_z = float((self.ctx.d.xpos[body] + self.ctx.d.xmat[body].reshape(3, 3) @ grasped)[2])
         if lifted_z - start_z < PICK_LIFT / 2:
             raise SkillFailed(f"{part.name} was not lifted")
+
+    def _grasp_frame(self, part: Part, toward: np.ndarray | None) -> tuple[Part, np.ndarray, np.ndarray]:
+        """``part`` as the pick takes it (``_reachable_grasp``), its grasp point (world), and its frame turned to
+        the side of its rim the grasp is taken on (``_rim_turn``)."""
+        part = self._reachable_grasp(part)
+        body = self.ctx.body_id(part)
+        origin = self.ctx.d.xpos[body].copy()
+        offset = self.ctx.site_pos(part.grasp_sites["grasp"]) - origin
+        turn = self._rim_turn(part, origin, offset, toward)
+        return part, origin + yaw_matrix(turn) @ offset, yaw_matrix(turn) @ self.ctx.d.xmat[body].reshape(3, 3)
 
     def _reachable_grasp(self, part: Part) -> Part:
         """``part`` as the pick takes it: a pan whose handle points away across the table, out of reach, is taken
@@ -158,13 +164,7 @@ class PickPlace:
         """What stands where the hand must come down to grasp ``part`` however it turns (a tall can beside a
         carton that only one pair of faces fits the fingers), when that is something the hand can pick and set
         aside and not one of the parts named in ``keep`` (those the task is about); else None."""
-        part = self._reachable_grasp(part)
-        site = part.grasp_sites["grasp"]
-        body = self.ctx.body_id(part)
-        origin = self.ctx.d.xpos[body].copy()
-        turn = self._rim_turn(part, origin, self.ctx.site_pos(site) - origin, toward)
-        rot = yaw_matrix(turn) @ self.ctx.d.xmat[body].reshape(3, 3)
-        grasp = origin + yaw_matrix(turn) @ (self.ctx.site_pos(site) - origin)
+        part, grasp, rot = self._grasp_frame(part, toward)
         gy = self._finger_yaw(part, grasp, rot, part.extra.get("grasp_yaw", 0.0))
         hits = self._under_hand(part, grasp, rot @ np.array([-np.sin(gy), np.cos(gy), 0.0]))
         parts = self.ctx.env.scene.parts.values()
