@@ -29,7 +29,7 @@ from google.protobuf.message import DecodeError
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, ChunkIndex, Message, MessageIndex, Metadata, Schema
+from mcap.records import Channel, Chunk, ChunkIndex, Message, Metadata, Schema
 from mcap.stream_reader import get_chunk_data_stream
 from mcap.summary import Summary
 from mcap_protobuf.decoder import DecoderFactory
@@ -420,10 +420,12 @@ class EpisodeReader:
         return Message.read(stream, length)
 
     def _message_index(self, chunk: ChunkIndex, channel_id: int) -> list[tuple[int, int]]:
+        """The (log time, offset) pairs of ``channel_id``'s messages in ``chunk``, sorted. Unpacked in one C call
+        rather than by ``MessageIndex.read``'s read per field, which was most of ``reel view``'s time to plan a
+        file."""
         self._file.seek(chunk.message_index_offsets[channel_id] + 1 + 8)
-        entries = MessageIndex.read(ReadDataStream(self._file)).records
-        entries.sort()
-        return entries
+        _channel, size = struct.unpack("<HI", self._file.read(6))
+        return sorted(struct.iter_unpack("<QQ", self._file.read(size)))
 
     def _chunk_data(self, chunk_index: ChunkIndex) -> bytes:
         offset = chunk_index.chunk_start_offset

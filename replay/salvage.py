@@ -18,16 +18,21 @@ on top, so the reader, the recovery, the checker and the index all treat damage 
 
 from __future__ import annotations
 
+import io
 import mmap
+import os
 import re
 import struct
 import zlib
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import BinaryIO
 
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile
 from mcap.opcode import Opcode
+from mcap.reader import make_reader
 from mcap.records import Chunk, DataEnd, Footer, McapRecord, MessageIndex
 from mcap.stream_reader import StreamReader, breakup_chunk, get_chunk_data_stream
 
@@ -252,6 +257,48 @@ class FileDamage:
         if not self.summary_ok:
             parts.append("the summary section fails its CRC (the index of the file is damaged)")
         return "; ".join(parts)
+
+
+def intact_by_index(file: BinaryIO) -> bool:
+    """Whether ``file`` is whole by its own index: it ends in its magic after a footer whose summary's CRC holds,
+    and every chunk the summary lists is where it says, decompresses and matches its CRC. The message indexes
+    beside the chunks are not read, which is most of ``check_file``'s cost. False means nothing but "look closer"
+    (``check_file`` says what is wrong)."""
+    size = file.seek(0, 2)
+    if size < 2 * len(_MAGIC) + _FOOTER_RECORD:
+        return False
+    file.seek(-len(_MAGIC), 2)
+    if file.read(len(_MAGIC)) != _MAGIC:
+        return False
+    file.seek(-(_FOOTER_RECORD + len(_MAGIC)), 2)
+    opcode, _length, summary_start, _offsets, crc = struct.unpack("<BQQQI", file.read(_FOOTER_RECORD))
+    if opcode != Opcode.FOOTER or summary_start == 0 or crc == 0 or not summary_crc_matches(file):
+        return False  # no index to go by (or one written without its CRC): the whole file is read instead
+    try:
+        file.seek(0)
+        summary = make_reader(file).get_summary()
+        if summary is None:
+            return False
+        chunks = [file_range(file, index.chunk_start_offset, index.chunk_length) for index in summary.chunk_indexes]
+        # zstd and lz4 let go of the GIL while they decompress: the chunks are checked on every core
+        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+            return all(pool.map(_chunk_intact, chunks))
+    except Exception:  # anything unreadable: the file is looked at closely
+        return False
+
+
+def file_range(file: BinaryIO, offset: int, length: int) -> bytes:
+    file.seek(offset)
+    return file.read(length)
+
+
+def _chunk_intact(record: bytes) -> bool:
+    """Whether ``record`` (a whole chunk record, opcode and length first) decompresses to its CRC."""
+    opcode, length = struct.unpack_from("<BQ", record)
+    if opcode != Opcode.CHUNK or 9 + length != len(record):
+        return False
+    get_chunk_data_stream(Chunk.read(ReadDataStream(io.BytesIO(record[9:]))), validate_crc=True)
+    return True
 
 
 def check_file(file: BinaryIO) -> FileDamage:

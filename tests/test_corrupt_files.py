@@ -28,6 +28,7 @@ from roboreel.recorder.synthetic import SyntheticSpec, write_synthetic_episode
 from roboreel.replay import index
 from roboreel.replay.check import check_episode
 from roboreel.replay.episode_reader import EpisodeReadError
+from roboreel.replay.salvage import check_file, intact_by_index
 from roboreel.schemas import builders
 from roboreel.schemas.command import Command
 from roboreel.schemas.episode_meta import EpisodeMetadata
@@ -160,6 +161,24 @@ def test_reel_train_names_the_corrupt_file_and_skip_corrupt_trains_on_the_rest(e
     (skipped,) = [r.getMessage() for r in caplog.records if "ep1.mcap" in r.getMessage()]  # on stderr, unconfigured
     assert skipped.startswith("skipped ") and "corrupt" in skipped
     assert (out / "config.json").exists()
+
+
+def test_only_a_file_its_own_index_vouches_for_skips_the_whole_read(episodes, tmp_path):
+    """``reel view``'s fast path: an intact file passes on its summary and chunk CRCs alone; a flipped chunk, or a file cut
+    in its summary does not, and gets the full salvage read that says what is wrong."""
+    path = episodes / "ep0.mcap"
+    with open(path, "rb") as f:
+        assert intact_by_index(f)
+    flipped = tmp_path / "flipped.mcap"
+    shutil.copy(path, flipped)
+    corrupt_middle_chunk(flipped)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(path.read_bytes()[:-100])
+    for damaged in (flipped, cut):
+        with open(damaged, "rb") as f:
+            assert not intact_by_index(f), damaged.name
+    with open(flipped, "rb") as f:
+        assert check_file(f).end.bad_chunks
 
 
 def test_view_shows_what_is_readable_names_the_bad_chunk_and_exits_1(episodes, tmp_path, capsys):

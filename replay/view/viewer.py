@@ -28,7 +28,7 @@ from roboreel.schemas.errors import RoboreelError
 
 from ..episode_reader import EpisodeReader, EpisodeReadError, cannot_open
 from ..recover import recover
-from ..salvage import FileDamage, check_file
+from ..salvage import FileDamage, check_file, intact_by_index
 from . import scene, series
 from .annotations import sidecars, skill_segments
 from .geometry import WorldModel
@@ -128,9 +128,13 @@ class EpisodeLogger:
         """The file to import: the episode itself, or a recovered copy of its intact chunks when it is damaged."""
         try:
             with open(self.path, "rb") as f:
-                damage = check_file(f)
+                # most files' own index vouches for them, at a fraction of the cost of reading them whole
+                damage = None if intact_by_index(f) else check_file(f)
         except OSError as exc:
             raise EpisodeReadError(exc.errno, cannot_open(self.path, exc)) from exc
+        if damage is None:
+            yield self.path, None
+            return
         end = damage.end
         if end.error and end.good_bytes <= 8:  # not an MCAP file at all
             raise EpisodeReadError(f"{self.path}: {end.error}")
