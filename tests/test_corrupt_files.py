@@ -164,8 +164,8 @@ def test_reel_train_names_the_corrupt_file_and_skip_corrupt_trains_on_the_rest(e
 
 
 def test_only_a_file_its_own_index_vouches_for_skips_the_whole_read(episodes, tmp_path):
-    """``reel view``'s fast path: an intact file passes on its summary and chunk CRCs alone; a flipped chunk, or a file cut
-    in its summary does not, and gets the full salvage read that says what is wrong."""
+    """``reel view``'s fast path: an intact file passes on its summary and chunk CRCs alone; a flipped chunk, or a
+    file cut in its summary, does not, and gets the full salvage read that says what is wrong."""
     path = episodes / "ep0.mcap"
     with open(path, "rb") as f:
         assert intact_by_index(f)
