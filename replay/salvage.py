@@ -219,16 +219,24 @@ class _View:
         return self._pos
 
 
+def _footer(file: BinaryIO) -> tuple[int, int, int, int] | None:
+    """The footer record just before the closing magic: (where it starts, summary start, summary offset start,
+    summary CRC); None when the file is too short for one or the record there is not a footer."""
+    if file.seek(0, 2) < _FOOTER_RECORD + 2 * len(_MAGIC):
+        return None
+    footer_start = file.seek(-(_FOOTER_RECORD + len(_MAGIC)), 2)
+    opcode, _length, summary_start, summary_offset_start, crc = struct.unpack("<BQQQI", file.read(_FOOTER_RECORD))
+    return None if opcode != Opcode.FOOTER else (footer_start, summary_start, summary_offset_start, crc)
+
+
 def summary_crc_matches(file: BinaryIO) -> bool:
     """Whether the footer's CRC over the summary section holds (the mcap reader does not check it); True when the
     file has no summary or was written without the CRC."""
-    size = file.seek(0, 2)
-    if size < _FOOTER_RECORD + 8 + len(_MAGIC):
+    footer = _footer(file)
+    if footer is None:
         return True
-    file.seek(-(_FOOTER_RECORD + 8), 2)
-    footer_start = file.tell()
-    opcode, _length, summary_start, summary_offset_start, crc = struct.unpack("<BQQQI", file.read(_FOOTER_RECORD))
-    if opcode != Opcode.FOOTER or crc == 0 or summary_start == 0 or summary_start > footer_start:
+    footer_start, summary_start, summary_offset_start, crc = footer
+    if crc == 0 or summary_start == 0 or summary_start > footer_start:
         return True
     file.seek(summary_start)
     summary = file.read(footer_start - summary_start)
@@ -264,36 +272,36 @@ def intact_by_index(file: BinaryIO) -> bool:
     and every chunk the summary lists is where it says, decompresses and matches its CRC. The message indexes
     beside the chunks are not read, which is most of ``check_file``'s cost. False means nothing but "look closer"
     (``check_file`` says what is wrong)."""
-    size = file.seek(0, 2)
-    if size < 2 * len(_MAGIC) + _FOOTER_RECORD:
+    footer = _footer(file)
+    if footer is None:
         return False
     file.seek(-len(_MAGIC), 2)
     if file.read(len(_MAGIC)) != _MAGIC:
         return False
-    file.seek(-(_FOOTER_RECORD + len(_MAGIC)), 2)
-    opcode, _length, summary_start, _offsets, crc = struct.unpack("<BQQQI", file.read(_FOOTER_RECORD))
-    if opcode != Opcode.FOOTER or summary_start == 0 or crc == 0 or not summary_crc_matches(file):
+    _start, summary_start, _offsets, crc = footer
+    if summary_start == 0 or crc == 0 or not summary_crc_matches(file):
         return False  # no index to go by (or one written without its CRC): the whole file is read instead
     try:
         file.seek(0)
         summary = make_reader(file).get_summary()
         if summary is None:
             return False
-        chunks = [file_range(file, index.chunk_start_offset, index.chunk_length) for index in summary.chunk_indexes]
-        # zstd and lz4 let go of the GIL while they decompress: the chunks are checked on every core
+        fd = file.fileno()
+        # zstd and lz4 let go of the GIL while they decompress: the chunks are checked on every core, each read
+        # (with pread, no shared file position) only by the worker that checks it, so one chunk at a time per core
+        # is in memory
         with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-            return all(pool.map(_chunk_intact, chunks))
+            checks = pool.map(lambda index: _chunk_intact(os.pread(fd, index.chunk_length, index.chunk_start_offset)),
+                              summary.chunk_indexes)  # fmt: skip
+            return all(checks)
     except Exception:  # anything unreadable: the file is looked at closely
         return False
 
 
-def file_range(file: BinaryIO, offset: int, length: int) -> bytes:
-    file.seek(offset)
-    return file.read(length)
-
-
 def _chunk_intact(record: bytes) -> bool:
     """Whether ``record`` (a whole chunk record, opcode and length first) decompresses to its CRC."""
+    if len(record) < 9:
+        return False
     opcode, length = struct.unpack_from("<BQ", record)
     if opcode != Opcode.CHUNK or 9 + length != len(record):
         return False

@@ -59,18 +59,19 @@ class ScriptedExpert:
         self.ctx = SkillContext(env, self.mover, rng)
         self.pick_place = PickPlace(self.ctx)
         self.skills = 0  # skills begun: the plan's, and those the plan's need first (opening a drawer)
-        args = [arg for predicate in plan_for(env.task) for arg in predicate.args]
+        self.plan = plan_for(env.task)
+        args = [arg for predicate in self.plan for arg in predicate.args]
         #: the parts the plan is about (as themselves or by their regions): never set aside to make room
         self.named = {name for name in env.scene.parts if any(a == name or a.startswith(f"{name}_") for a in args)}
 
     def budget(self) -> int:
         """Steps the expert may take so far: ``STEPS_PER_SKILL`` per skill begun, and at least per step of the plan
         (a safety net; every move has its own budget from its length)."""
-        return STEPS_PER_SKILL * max(self.skills, len(plan_for(self.env.task)))
+        return STEPS_PER_SKILL * max(self.skills, len(self.plan))
 
     def commands(self) -> Iterator[Command]:
         env = self.env
-        plan = plan_for(env.task)
+        plan = self.plan
         for i, predicate in enumerate(plan):
             check = PredicateEvaluator(env.model, env.task, env.scene.parts, (predicate,))
             check.remember_start(env.data)
@@ -79,8 +80,8 @@ class ScriptedExpert:
             # A drawer that something is put in later is pulled out all the way.
             wide = any(later.name == "In" and later.args[1] == predicate.args[0] for later in plan[i + 1 :])
             # Something put where something else goes later leaves it room.
-            shared = predicate.name in ("On", "In") and any(
-                later.name in ("On", "In") and later.args[1] == predicate.args[1] for later in plan[i + 1 :]
+            shared = predicate.name in PLACING and any(
+                later.name in PLACING and later.args[1] == predicate.args[1] for later in plan[i + 1 :]
             )
             self.skills += 1
             yield from self._skill(predicate, wide, shared)
@@ -88,7 +89,7 @@ class ScriptedExpert:
 
     def _skill(self, p: Predicate, wide: bool, shared: bool = False) -> Iterator[Command]:
         env, parts = self.env, self.env.scene.parts
-        if p.name in ("On", "In"):
+        if p.name in PLACING:
             obj = parts[p.args[0]]
             place = resolve_place(env.model, env.task, parts, p.args[1], contain=p.name == "In")
             drawer = drawer_of(env.model, parts, place)
