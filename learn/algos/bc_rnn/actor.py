@@ -9,11 +9,15 @@ flight as the rows of one batch, each ending at a different step to come: each s
 the new frame to all of them at once (``LSTMStep``: the weights read once, the frame
 projected once), the row whose window ends now gives the action, and it starts over from the
 zero state as the window that ends ``history`` steps from now. The rows are a ring (``_front``
-is the row that ends next), so no state moves and none is allocated per step. A step's
-recurrent products (two of the recipe's three large ones) need the states but not the frame:
-a policy node calls ``prepare_next`` once its answer is on its way, so they are done while the
-robot steps and the answer waits for one product, not three (``act`` does them itself when no
-one asked: answers then take 2.6 ms against 1.2 ms in a policy node here).
+is the row that ends next), so no state moves and none is allocated per step.
+
+Only the answer is waited for, and only one row gives it. So ``act`` steps that row alone
+(``LSTMStep.row``: one state's products, a tenth of the arithmetic), and a policy node calls
+``prepare_next`` once its answer is on its way: the frame is fed to every window and the next
+step's recurrent products (they need the states, not the frame) are computed while the robot
+steps. For the recipe on this project's 2-core AMD machine, an answer's LSTM work went from
+3.2 ms (one batched product waited for, two prepared) to 0.4 ms this way; ``act`` catches up
+itself when no one asked it to prepare.
 
 At an episode's start the rows begin as the window's padding leaves them: the row that ends
 in ``j`` steps has seen ``history - 1 - j`` copies of the first frame. Those states are the
@@ -43,8 +47,10 @@ class StreamingActor(WindowActor):
         self._h, self._c = torch.zeros(rows), torch.zeros(rows)  # the windows in flight, one row each
         self._front = 0  # the row whose window ends at the next step
         self._recurrent: list[torch.Tensor] | None = None  # the next step's recurrent products, once prepared
+        self._unfed: torch.Tensor | None = None  # the frame answered but not yet fed to every window
         self._started = False  # False: the next frame begins an episode
-        self._advance(torch.zeros(1, rnn.input_size))  # the warm-up: both kinds of step, once
+        self._advance(torch.zeros(1, rnn.input_size))  # the warm-up: every kind of step, once
+        self._feed()
         self._started = False  # the warm-up's windows are no episode's
 
     def reset(self, language: str = "") -> None:
@@ -57,7 +63,7 @@ class StreamingActor(WindowActor):
         self._h.zero_()
         self._c.zero_()
         self._front = 0
-        self._recurrent = None  # prepared from the windows just dropped
+        self._recurrent = self._unfed = None  # of the windows just dropped
         for j in range(self.spec.history - 2, -1, -1):  # row j: row j + 1's state and one copy more
             self._h[:, j] = self._h[:, j + 1]
             self._c[:, j] = self._c[:, j + 1]
@@ -65,21 +71,33 @@ class StreamingActor(WindowActor):
         self._started = True
 
     def _advance(self, x: torch.Tensor) -> torch.Tensor:
-        """Feed one frame's features ``x`` (1, F) to every window; the LSTM's output (1, hidden) for the window that
-        ends with it, whose row then starts the window that ends ``history`` steps from now."""
+        """The LSTM's output (1, hidden) for the window that ends with the frame whose features are ``x`` (1, F).
+        Only that row is stepped now; the frame is fed to every window later (``_feed``)."""
         if not self._started:
             self._pad(x)
+        self._feed()  # the previous frame, when no one asked for it to be fed ahead
+        if self._recurrent is None:
+            self._recurrent = self._lstm.recurrent(self._h)
+        self._unfed = x
+        return self._lstm.row(x, self._h, self._c, self._recurrent, self._front)
+
+    def _feed(self) -> None:
+        """Feed the frame answered last to every window; the row whose window ended with it then starts the window
+        that ends ``history`` steps from now."""
+        if self._unfed is None:
+            return
         front = self._front
-        out = self._lstm(x, self._h, self._c, self._recurrent)[front : front + 1].clone()
-        self._recurrent = None
+        self._lstm(self._unfed, self._h, self._c, self._recurrent)
+        self._recurrent = self._unfed = None
         self._h[:, front].zero_()
         self._c[:, front].zero_()
         self._front = (front + 1) % self.spec.history
-        return out
 
     def prepare_next(self) -> None:
-        """The next step's recurrent products, ahead of its frame (the policy node calls this after answering)."""
-        if self._started and self._recurrent is None:
+        """The rest of this step and the next one's recurrent products, ahead of its frame (the policy node calls
+        this once its answer is out)."""
+        if self._started:
+            self._feed()
             self._recurrent = self._lstm.recurrent(self._h)
 
     @torch.inference_mode()  # no autograd bookkeeping at all: 9% of a step here, against no_grad

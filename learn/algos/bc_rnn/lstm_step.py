@@ -42,6 +42,21 @@ class LSTMStep:
         return [torch.addmm(self.biases[k], h[k], self.recurrent_weights[k]) for k in range(self.layers)]
 
     @torch.inference_mode()
+    def row(
+        self, x: torch.Tensor, h: torch.Tensor, c: torch.Tensor, recurrent: list[torch.Tensor], n: int
+    ) -> torch.Tensor:
+        """The top layer's new ``h`` (1, hidden) of state ``n`` alone fed ``x``, from ``recurrent`` (that of every
+        state, left as it is); nothing is written. One row's products read the same weights at a tenth of the
+        arithmetic, so the one answer a step waits for need not wait for the other states."""
+        inputs = x
+        for k in range(self.layers):
+            gates = torch.addmm(recurrent[k][n : n + 1], inputs, self.input_weights[k])
+            i, f, g, o = gates.chunk(4, dim=1)
+            cell = c[k, n : n + 1] * f.sigmoid() + i.sigmoid() * g.tanh()
+            inputs = o.sigmoid() * cell.tanh()
+        return inputs
+
+    @torch.inference_mode()
     def __call__(
         self, x: torch.Tensor, h: torch.Tensor, c: torch.Tensor, recurrent: list[torch.Tensor] | None = None
     ) -> torch.Tensor:
