@@ -64,7 +64,7 @@ class Sizes:
     repeats: int
 
 
-FULL = Sizes(seconds=60.0, repeats=3)
+FULL = Sizes(seconds=60.0, repeats=5)
 QUICK = Sizes(seconds=10.0, repeats=1)
 
 

@@ -19,13 +19,14 @@ on top, so the reader, the recovery, the checker and the index all treat damage 
 from __future__ import annotations
 
 import io
+import itertools
 import mmap
 import os
 import re
 import struct
 import zlib
 from collections.abc import Iterator
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import BinaryIO
 
@@ -267,34 +268,95 @@ class FileDamage:
         return "; ".join(parts)
 
 
-def intact_by_index(file: BinaryIO) -> bool:
-    """Whether ``file`` is whole by its own index: it ends in its magic after a footer whose summary's CRC holds,
-    and every chunk the summary lists is where it says, decompresses and matches its CRC. The message indexes
-    beside the chunks are not read, which is most of ``check_file``'s cost. False means nothing but "look closer"
-    (``check_file`` says what is wrong)."""
-    footer = _footer(file)
-    if footer is None:
-        return False
-    file.seek(-len(_MAGIC), 2)
-    if file.read(len(_MAGIC)) != _MAGIC:
-        return False
-    _start, summary_start, _offsets, crc = footer
-    if summary_start == 0 or crc == 0 or not summary_crc_matches(file):
-        return False  # no index to go by (or one written without its CRC): the whole file is read instead
-    try:
-        file.seek(0)
-        summary = make_reader(file).get_summary()
-        if summary is None:
-            return False
+@dataclass
+class Segment:
+    """A stretch of a file's log times, ``[start_ns, end_ns)`` (None: open at that end), and the checks of the
+    chunks that hold any of its messages: a reader of the stretch touches those chunks and no others."""
+
+    start_ns: int | None = None
+    end_ns: int | None = None
+    checks: list[Future[bool]] = field(default_factory=list)
+
+    def intact(self) -> bool:
+        """Whether every chunk of the stretch is intact (waits for their checks)."""
+        return all(check.result() for check in self.checks)
+
+
+class IndexCheck:
+    """A file checked by its own index: it ends in its magic after a footer whose summary's CRC holds, and every
+    chunk the summary lists is where it says, decompresses and matches its CRC. The message indexes beside the
+    chunks are not read, which is most of ``check_file``'s cost.
+
+    The chunks are checked on every core, in order of time, while the caller goes on: ``segments`` splits the
+    file's log times into stretches, each with the checks of the chunks it touches, so a reader can take the first
+    stretch as soon as its chunks are checked while the later ones are still being checked. Use ``by_index`` to
+    make one; a file without a usable index has none."""
+
+    def __init__(self, file: BinaryIO, chunks: list, stretches: int) -> None:
         fd = file.fileno()
-        # zstd and lz4 let go of the GIL while they decompress: the chunks are checked on every core, each read
-        # (with pread, no shared file position) only by the worker that checks it, so one chunk at a time per core
-        # is in memory
-        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-            checks = pool.map(lambda index: _chunk_intact(os.pread(fd, index.chunk_length, index.chunk_start_offset)),
-                              summary.chunk_indexes)  # fmt: skip
-            return all(checks)
-    except Exception:  # anything unreadable: the file is looked at closely
+        # zstd and lz4 let go of the GIL while they decompress; each chunk is read (pread: no shared file position)
+        # only by the worker that checks it, so one chunk at a time per core is in memory
+        self._pool = ThreadPoolExecutor(max_workers=os.cpu_count() or 1, thread_name_prefix="check chunks")
+        chunks = sorted(chunks, key=lambda c: (c.message_start_time, c.chunk_start_offset))
+        checks = [self._pool.submit(_chunk_at, fd, c.chunk_start_offset, c.chunk_length) for c in chunks]
+        starts = [c.message_start_time for c in chunks]
+        bounds = sorted({starts[len(starts) * k // stretches] for k in range(1, stretches)} - {starts[0]})
+        edges = [None, *bounds, None]
+        self.segments = [
+            Segment(lo, hi, [check for c, check in zip(chunks, checks, strict=True)
+                             if (hi is None or c.message_start_time < hi) and (lo is None or c.message_end_time >= lo)])
+            for lo, hi in itertools.pairwise(edges)
+        ]  # fmt: skip
+
+    def intact(self) -> bool:
+        return all(segment.intact() for segment in self.segments)
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self) -> IndexCheck:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @classmethod
+    def by_index(cls, file: BinaryIO, stretches: int = 1) -> IndexCheck | None:
+        """The check of ``file`` by its index, begun; None when the file has no index to go by (no footer, a summary
+        that fails its CRC or was written without one, a cut end): then ``check_file`` says what is wrong."""
+        footer = _footer(file)
+        if footer is None:
+            return None
+        file.seek(-len(_MAGIC), 2)
+        if file.read(len(_MAGIC)) != _MAGIC:
+            return None
+        _start, summary_start, _offsets, crc = footer
+        if summary_start == 0 or crc == 0 or not summary_crc_matches(file):
+            return None
+        try:
+            file.seek(0)
+            summary = make_reader(file).get_summary()
+        except Exception:  # anything unreadable: the file is looked at closely
+            return None
+        if summary is None or not summary.chunk_indexes:
+            return None
+        return cls(file, summary.chunk_indexes, max(1, min(stretches, len(summary.chunk_indexes))))
+
+
+def intact_by_index(file: BinaryIO) -> bool:
+    """Whether ``file`` is whole by its own index (``IndexCheck``). False means nothing but "look closer"
+    (``check_file`` says what is wrong)."""
+    check = IndexCheck.by_index(file)
+    if check is None:
+        return False
+    with check:
+        return check.intact()
+
+
+def _chunk_at(fd: int, offset: int, length: int) -> bool:
+    try:
+        return _chunk_intact(os.pread(fd, length, offset))
+    except Exception:  # anything unreadable: not intact
         return False
 
 

@@ -15,9 +15,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pytest
+from mcap.reader import make_reader
 from mcap.records import Chunk
 from mcap.stream_reader import StreamReader
+from rerun.chunk import RrdReader
 
 from roboreel.cli.main import main as reel
 from roboreel.learn.data.align import DatasetError, align_episode
@@ -28,7 +31,8 @@ from roboreel.recorder.synthetic import SyntheticSpec, write_synthetic_episode
 from roboreel.replay import index
 from roboreel.replay.check import check_episode
 from roboreel.replay.episode_reader import EpisodeReadError
-from roboreel.replay.salvage import check_file, intact_by_index
+from roboreel.replay.recover import recover
+from roboreel.replay.salvage import IndexCheck, check_file, intact_by_index
 from roboreel.schemas import builders
 from roboreel.schemas.command import Command
 from roboreel.schemas.episode_meta import EpisodeMetadata
@@ -179,6 +183,47 @@ def test_only_a_file_its_own_index_vouches_for_skips_the_whole_read(episodes, tm
             assert not intact_by_index(f), damaged.name
     with open(flipped, "rb") as f:
         assert check_file(f).end.bad_chunks
+
+
+def test_a_files_chunks_are_checked_by_stretches_of_time_each_waiting_only_for_its_own(episodes, tmp_path):
+    """``reel view`` imports a stretch of a file once the chunks holding its messages are checked, while later
+    stretches are still being checked: a chunk damaged late fails its own stretch, not the ones before it."""
+    path = tmp_path / "late.mcap"
+    shutil.copy(episodes / "ep0.mcap", path)
+    spans = chunk_offsets(path)
+    start, end = spans[len(spans) * 7 // 8]
+    flip(path, end - (end - start) // 3)
+    with open(path, "rb") as f:
+        check = IndexCheck.by_index(f, stretches=4)
+        assert check is not None, "the summary is intact: the file is checked by its index"
+        with check:
+            verdicts = [segment.intact() for segment in check.segments]
+    assert len(verdicts) == 4 and verdicts[:2] == [True, True] and not verdicts[-1], verdicts
+    (first, *_, last) = check.segments
+    assert first.start_ns is None and last.end_ns is None, "the stretches cover all of the file's times"
+
+
+def test_a_chunk_damaged_late_is_shown_around_once_and_named(episodes, tmp_path, capsys):
+    """The stretches before the damage come from the file, the rest from a recovered copy of its intact chunks:
+    every readable joint state is in the view exactly once."""
+    path = tmp_path / "late.mcap"
+    shutil.copy(episodes / "ep0.mcap", path)
+    spans = chunk_offsets(path)
+    start, end = spans[len(spans) * 3 // 4]
+    flip(path, end - (end - start) // 3)
+    out = tmp_path / "late.rrd"
+    assert reel(["view", str(path), "-o", str(out)]) == 1
+    assert f"bytes {start}.." in " ".join(capsys.readouterr().out.split())
+    readable = recover(path, tmp_path / "readable.mcap").output
+    with open(readable, "rb") as f:
+        expected = sorted(m.log_time for _, _, m in make_reader(f).iter_messages(topics=["panda/joint_states"]))
+    assert 0 < len(expected) < STEPS * 5, "the damaged chunk held joint states, the others are readable"
+    shown = []
+    for chunk in RrdReader(out).stream():
+        if chunk.entity_path == "/panda/joint_states" and not chunk.is_static:
+            times = chunk.to_record_batch().column("message_log_time")
+            shown += times.cast(pa.int64()).to_pylist()
+    assert sorted(shown) == expected
 
 
 def test_view_shows_what_is_readable_names_the_bad_chunk_and_exits_1(episodes, tmp_path, capsys):

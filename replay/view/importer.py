@@ -30,6 +30,7 @@ import rerun as rr
 from rerun.chunk import Chunk, McapReader
 
 from ..episode_reader import EpisodeReadError
+from ..salvage import Segment
 
 #: Meters per unit of a depth pixel, by the rerun channel datatype the importer gives it.
 DEPTH_METERS = {rr.ChannelDatatype.U16.value: 1000.0, rr.ChannelDatatype.F32.value: 1.0}
@@ -91,23 +92,31 @@ class Importer:
     """One MCAP file into ``rec`` under ``prefix`` on a thread of its own; the chunks of ``ours`` (topic names)
     are also kept for the caller."""
 
-    def __init__(self, rec: rr.RecordingStream, path: Path, prefix: str, ours: list[str]) -> None:
+    def __init__(
+        self, rec: rr.RecordingStream, path: Path, prefix: str, ours: list[str], segments: list[Segment] | None = None
+    ) -> None:
         self.rec, self.path, self.prefix = rec, path, prefix
         self._ours = {topic_entity(t): t for t in ours}
         self._chunks: dict[str, list[Chunk]] = {topic: [] for topic in ours}
         self.depth: dict[str, float] = {}  # entity (without prefix) -> meters per unit, of the depth topics seen
+        # the stretches of log time to import, in order, each once its chunks are checked (salvage.IndexCheck)
+        self.segments = segments or [Segment()]
+        self.stopped: Segment | None = None  # the first stretch not imported: a chunk of it failed its check
         self._error: BaseException | None = None
         self._thread: threading.Thread | None = None
 
     def start(self) -> None:
-        stream = McapReader(self.path).stream().flat_map(self._convert)
-        self._thread = threading.Thread(target=self._send, args=(stream,), name=f"import {self.path.name}", daemon=True)
+        self._thread = threading.Thread(target=self._send, name=f"import {self.path.name}", daemon=True)
         self._thread.start()
 
-    def wait(self) -> dict[str, list[Chunk]]:
-        """Wait for the import to end; our topics' chunks, by topic."""
+    def join(self) -> None:
+        """Wait for the import to end."""
         assert self._thread is not None, "start() first"
         self._thread.join()
+
+    def wait(self) -> dict[str, list[Chunk]]:
+        """Wait for the import to end and log what it found; our topics' chunks, by topic."""
+        self.join()
         if self._error is not None:
             raise EpisodeReadError(
                 f"{self.path}: rerun's MCAP importer cannot read it ({self._error}); check it with `reel log check`"
@@ -116,9 +125,14 @@ class Importer:
             self.rec.log(self.prefix + entity, rr.DepthImage.from_fields(meter=meter, colormap="turbo"), static=True)
         return self._chunks
 
-    def _send(self, stream) -> None:
+    def _send(self) -> None:
         try:
-            rr.send_chunks(stream, recording=self.rec)
+            for segment in self.segments:
+                if not segment.intact():  # rerun's importer may stop at, or loop on, a damaged chunk: not read
+                    self.stopped = segment
+                    return
+                reader = McapReader(self.path, start_time_ns=segment.start_ns, end_time_ns=segment.end_ns)
+                rr.send_chunks(reader.stream().flat_map(self._convert), recording=self.rec)
         except BaseException as error:  # raised again on the caller's thread by wait()
             self._error = error
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.compute as pc
 import rerun as rr
 
@@ -28,6 +29,11 @@ from .kinematics import joint_transforms
 from .streams import Stream, groups, numbers
 
 WORLD_FRAME = "world"
+
+
+def repeated(name: str, n: int) -> np.ndarray:
+    """One frame name for each of ``n`` rows, as rerun takes it without a Python string per row."""
+    return pa.array([name] * n, pa.utf8())
 
 
 def link_world(rec: rr.RecordingStream) -> None:
@@ -63,8 +69,8 @@ class RobotModel:
             columns = rr.Transform3D.columns(
                 translation=translations,
                 quaternion=quaternions,
-                parent_frame=[joint.parent_link] * len(series),
-                child_frame=[joint.child_link] * len(series),
+                parent_frame=repeated(joint.parent_link, len(series)),
+                child_frame=repeated(joint.child_link, len(series)),
             )
             rec.send_columns(f"{tf_entity}/{name}", indexes=stream.times(), columns=columns)
             posed.append(name)
@@ -75,13 +81,16 @@ def tcp_path(rec: rr.RecordingStream, entity: str, stream: Stream) -> str:
     """The whole path as one line (static) and the current TCP as a point, in the pose's own frame.
 
     The poses are the importer's (a PoseInFrame becomes ``InstancePoses3D`` in a named frame)."""
-    positions = np.array(stream.component("InstancePoses3D:translations").to_pylist(), dtype=np.float32)
+    translations = stream.component("InstancePoses3D:translations")  # fixed-size lists of 3, null without a pose
+    posed = translations.is_valid()
+    rows = np.flatnonzero(posed.to_numpy(zero_copy_only=False))
+    positions = translations.filter(posed).flatten().to_numpy().reshape(-1, 3).astype(np.float32)
     frame = WORLD_FRAME
     if "CoordinateFrame:frame" in stream.columns.column_names:
         frame = stream.component("CoordinateFrame:frame")[0].as_py() or WORLD_FRAME
     rec.log(f"{entity}/path", rr.LineStrips3D([positions], radii=0.002), rr.CoordinateFrame(frame), static=True)
     rec.log(f"{entity}/now", rr.CoordinateFrame(frame), static=True)
-    rec.send_columns(f"{entity}/now", indexes=stream.times(), columns=rr.Points3D.columns(positions=positions))
+    rec.send_columns(f"{entity}/now", indexes=stream.times(rows), columns=rr.Points3D.columns(positions=positions))
     return f"path of {len(positions)} poses in {frame}"
 
 
@@ -120,8 +129,8 @@ def object_poses(
             columns=rr.Transform3D.columns(
                 translation=xyz[where],
                 quaternion=xyzw[where],
-                parent_frame=[parent] * len(where),
-                child_frame=[frame] * len(where),
+                parent_frame=repeated(parent, len(where)),
+                child_frame=repeated(frame, len(where)),
             ),
         )
     shown = f"poses of {len(tracks)} objects"
@@ -144,7 +153,10 @@ def fixture_joints(rec: rr.RecordingStream, entity: str, stream: Stream, world: 
             f"{entity}/tf/{rr.escape_entity_path_part(frame.removeprefix('object/'))}",
             indexes=stream.times(),
             columns=rr.Transform3D.columns(
-                translation=xyz, quaternion=xyzw, parent_frame=[parent] * len(xyz), child_frame=[frame] * len(xyz)
+                translation=xyz,
+                quaternion=xyzw,
+                parent_frame=repeated(parent, len(xyz)),
+                child_frame=repeated(frame, len(xyz)),
             ),
         )
     return f"{len(links)} moving parts of fixtures posed by the joints" if links else ""

@@ -79,8 +79,11 @@ class Stream:
         table = pa.concat_tables(
             [pa.Table.from_batches([b.replace_schema_metadata(None)]) for b in batches], promote_options="permissive"
         )
-        table = table.take(pc.sort_indices(table, [(LOG_TIMELINE, "ascending")]))
-        log, publish = (table.column(n).cast(pa.int64()).to_numpy() for n in (LOG_TIMELINE, PUBLISH_TIMELINE))
+        log = table.column(LOG_TIMELINE).cast(pa.int64()).to_numpy()
+        if (np.diff(log) < 0).any():  # a file's chunks may overlap in time; most are in order already
+            table = table.take(pc.sort_indices(table, [(LOG_TIMELINE, "ascending")]))
+            log = table.column(LOG_TIMELINE).cast(pa.int64()).to_numpy()
+        publish = table.column(PUBLISH_TIMELINE).cast(pa.int64()).to_numpy()
         stream = cls(topic, type_name, log, publish, publish, table)
         if STAMP_TIMELINE in table.column_names:
             stamp = table.column(STAMP_TIMELINE).cast(pa.int64()).fill_null(0).to_numpy()

@@ -23,12 +23,13 @@ from pathlib import Path
 
 import pyarrow.compute as pc
 import rerun as rr
+from rerun.chunk import Chunk
 
 from roboreel.schemas.errors import RoboreelError
 
 from ..episode_reader import EpisodeReader, EpisodeReadError, cannot_open
 from ..recover import recover
-from ..salvage import FileDamage, check_file, intact_by_index
+from ..salvage import FileDamage, IndexCheck, Segment, check_file
 from . import scene, series
 from .annotations import sidecars, skill_segments
 from .geometry import WorldModel
@@ -50,6 +51,8 @@ IMPORTED = {
 #: Types deliberately not drawn, and why.
 NOT_DRAWN = {"roboreel.SimState": "simulator state: re-simulated by `reel debug --resim`; no moving fixture to pose"}
 DESCRIPTION = "roboreel.EpisodeInfo"  # shown as the episode's text description
+#: Stretches of log time a checked file is imported in: the first waits for its own chunks' checks only.
+STRETCHES = 4
 
 
 @dataclass
@@ -100,7 +103,7 @@ class EpisodeLogger:
         return "/".join((self.base, *parts))
 
     def log(self) -> EpisodeReport:
-        with self._readable() as (readable, damage):
+        with self._readable() as (readable, damage, segments):
             with EpisodeReader(readable) as reader:  # the summary only: metadata and the topic table
                 metadata = reader.metadata
                 name = metadata.episode_id if metadata else self.path.name.removesuffix(".mcap")
@@ -109,41 +112,67 @@ class EpisodeLogger:
                     report.notes.append("no roboreel metadata: shown as a plain MCAP file")
                 planned = self._plan(reader, report)
                 self.world = WorldModel.from_attachments(reader.attachments(), report.notes)
+            importer = self._start(readable, planned, segments)
+            self.robot = self._robot(report)  # while the file is being imported
+            chunks, depth = importer.wait(), importer.depth
+            if importer.stopped is not None:  # a chunk failed its check on the way: the rest from what is intact
+                damage, rest = self._rest(importer.stopped, planned)
+                chunks = {topic: chunks[topic] + more for topic, more in rest.wait().items()}
+                depth = depth | rest.depth
             if damage is not None:
                 report.damage = damage.describe()
-            importer = self._start(readable, planned)
-            self.robot = self._robot(report)  # while the file is being imported
-            self._finish(importer, planned, report.topics)
+            self._finish(chunks, depth, planned, report.topics)
         if metadata is not None:
             self._describe(metadata)
         for sidecar in sidecars(self.path):
             with EpisodeReader(sidecar) as reader:
                 planned = self._plan(reader, report, source=sidecar.name)
-            self._finish(self._start(sidecar, planned), planned, [t for t in report.topics if t.source == sidecar.name])
+            importer, topics = self._start(sidecar, planned), [t for t in report.topics if t.source == sidecar.name]
+            self._finish(importer.wait(), importer.depth, planned, topics)
             report.sidecars.append(sidecar)
         return report
 
     @contextmanager
-    def _readable(self) -> Iterator[tuple[Path, FileDamage | None]]:
-        """The file to import: the episode itself, or a recovered copy of its intact chunks when it is damaged."""
+    def _readable(self) -> Iterator[tuple[Path, FileDamage | None, list[Segment] | None]]:
+        """The file to import, what is known to be wrong with it, and the stretches to import it in.
+
+        Most files' own index vouches for them: their chunks are checked while the first stretches are imported
+        (a stretch waits for its own chunks). A file without one is read whole first, and shown from a recovered
+        copy of its intact chunks when it is damaged."""
         try:
             with open(self.path, "rb") as f:
-                # most files' own index vouches for them, at a fraction of the cost of reading them whole
-                damage = None if intact_by_index(f) else check_file(f)
+                check = IndexCheck.by_index(f, stretches=STRETCHES)
+                if check is not None:
+                    with check:
+                        yield self.path, None, check.segments
+                    return
+                damage = check_file(f)
         except OSError as exc:
             raise EpisodeReadError(exc.errno, cannot_open(self.path, exc)) from exc
-        if damage is None:
-            yield self.path, None
-            return
         end = damage.end
         if end.error and end.good_bytes <= 8:  # not an MCAP file at all
             raise EpisodeReadError(f"{self.path}: {end.error}")
         if not (end.bad_chunks or end.cut or not damage.summary_ok):
-            yield self.path, None
+            yield self.path, None, None
             return
+        with self._recovered() as copy:
+            yield copy, damage, None
+
+    @contextmanager
+    def _recovered(self) -> Iterator[Path]:
+        """A copy of the file's intact chunks, for rerun's importer: it may stop at, or loop on, damage."""
         with tempfile.TemporaryDirectory(prefix="reel-view-") as tmp:
-            copy = recover(self.path, Path(tmp) / self.path.name).output
-            yield copy, damage
+            yield recover(self.path, Path(tmp) / self.path.name).output
+
+    def _rest(self, stopped: Segment, planned: dict[str, TopicReport]) -> tuple[FileDamage, Importer]:
+        """What is wrong with the file, and the import of what is intact of it from the stretch ``stopped`` on (its
+        copy is gone once the import has read it)."""
+        with open(self.path, "rb") as f:
+            damage = check_file(f)
+        with self._recovered() as copy:
+            rest = self._start(copy, planned, [Segment(stopped.start_ns)])
+            rest.join()
+        return damage, rest
 
     def _robot(self, report: EpisodeReport) -> scene.RobotModel | None:
         if report.robot is None:
@@ -179,15 +208,21 @@ class EpisodeLogger:
                 topic.skipped = f"no view for {info.type_name}; rerun's importer keeps the raw message"
         return wanted
 
-    def _start(self, path: Path, wanted: dict[str, TopicReport]) -> Importer:
-        importer = Importer(self.rec, path, self.base, list(wanted))
+    def _start(self, path: Path, wanted: dict[str, TopicReport], segments: list[Segment] | None = None) -> Importer:
+        importer = Importer(self.rec, path, self.base, list(wanted), segments)
         importer.start()
         return importer
 
-    def _finish(self, importer: Importer, wanted: dict[str, TopicReport], topics: list[TopicReport]) -> None:
-        """Our views of the wanted topics, once the file is imported."""
-        self.streams = {topic: Stream.from_chunks(topic, wanted[topic].type_name, chunks)
-                        for topic, chunks in importer.wait().items()}  # fmt: skip
+    def _finish(
+        self,
+        chunks: dict[str, list[Chunk]],
+        depth: dict[str, float],
+        wanted: dict[str, TopicReport],
+        topics: list[TopicReport],
+    ) -> None:
+        """Our views of the wanted topics, from their imported ``chunks``; ``depth``: the importer's depth topics."""
+        self.streams = {topic: Stream.from_chunks(topic, wanted[topic].type_name, topic_chunks)
+                        for topic, topic_chunks in chunks.items()}  # fmt: skip
         for topic, stream in self.streams.items():  # all read first: a view of one topic may need another's
             shown = HANDLERS[stream.type_name](self, stream) if stream is not None else None
             if shown:
@@ -195,7 +230,7 @@ class EpisodeLogger:
             elif wanted[topic].type_name in NOT_DRAWN:
                 wanted[topic].skipped = NOT_DRAWN[wanted[topic].type_name]
         by_entity = {topic_entity(t.topic): t for t in topics}
-        for entity, meter in importer.depth.items():
+        for entity, meter in depth.items():
             if entity in by_entity:
                 by_entity[entity].shown.append(f"metric depth (1 m = {meter:g}) and its point cloud")
 
