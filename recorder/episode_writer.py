@@ -155,8 +155,11 @@ class EpisodeWriter:
         except OSError as exc:
             raise _write_error(self.part_path, exc, "create") from exc
         try:
-            # chunk_size is ours to enforce per lane; the inner writer must never cut on its own.
-            self._mcap = McapWriter(self._file, chunk_size=1 << 62, compression=CompressionType.ZSTD)
+            # chunk_size is ours to enforce per lane; the inner writer must never cut on its own. The data section's
+            # CRC lets a reader check the whole file in one pass of zlib instead of decompressing every chunk.
+            self._mcap = McapWriter(
+                self._file, chunk_size=1 << 62, compression=CompressionType.ZSTD, enable_data_crcs=True
+            )
             self._mcap.start(profile="", library=LIBRARY)
             self._file.flush()
         except OSError as exc:

@@ -109,6 +109,15 @@ def _check_structure(path: Path, reader: EpisodeReader, damage: FileDamage) -> l
                 "error", str(path), "no summary section: the writer never closed this file", f"reel log recover {path}"
             )
         )
+    if damage.unexplained_data_crc:
+        problems.append(
+            Problem(
+                "error",
+                "data section",
+                "CRC mismatch outside every chunk (a message index or a record between chunks); every chunk is intact",
+                f"reel log recover {path} -o FIXED.mcap rewrites what lies between the chunks",
+            )
+        )
     if not damage.summary_ok:
         problems.append(
             Problem(

@@ -100,7 +100,7 @@ def describe_file(path: Path) -> dict:
                 messages=sum(t.count for t in topics),
                 duration_s=(end - start) / 1e9,
             )
-            if damage.end.bad_chunks or not damage.summary_ok:
+            if damage.end.bad_chunks or not damage.summary_ok or damage.unexplained_data_crc:
                 row.update(status="corrupt", error=f"{damage.describe()}; run `reel log check {path}`")
             elif not reader.indexed or not damage.end.complete:
                 why = damage.end.error or "no footer: the writer never closed it"

@@ -134,7 +134,7 @@ def recover(part: str | Path, output: str | Path | None = None, *, overwrite: bo
     try:
         with open(part, "rb") as src, open(tmp, "wb") as dst:
             summary = _intact_summary(src)
-            writer = McapWriter(dst, chunk_size=1 << 62)
+            writer = McapWriter(dst, chunk_size=1 << 62, enable_data_crcs=True)
             writer.start(profile="", library=f"{LIBRARY} (recovered)")
             copier = _Copier(writer, summary)
             current: Chunk | None = None

@@ -39,6 +39,8 @@ from mcap.stream_reader import StreamReader, breakup_chunk, get_chunk_data_strea
 
 _MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_RECORD = 1 + 8 + 8 + 8 + 4  # opcode, length, summary start, summary offset start, CRC
+_DATA_END_RECORD = 1 + 8 + 4  # opcode, length, the data section's CRC
+_CRC_BLOCK = 8 << 20  # bytes read at a time for the data section's CRC
 #: Records a forward scan may resume at: those that carry a CRC, or that close an episode.
 _RESUME_AT_PATTERN = re.compile(b"[%b]" % bytes([Opcode.CHUNK, Opcode.ATTACHMENT, Opcode.METADATA, Opcode.DATA_END]))
 
@@ -247,22 +249,69 @@ def summary_crc_matches(file: BinaryIO) -> bool:
     return computed == crc
 
 
+def _data_end(file: BinaryIO) -> tuple[int, int] | None:
+    """Where the data section ends and the CRC its DataEnd record holds (0: written without one), placed by the
+    footer; None when the file has no footer or the record there is not a DataEnd."""
+    footer = _footer(file)
+    if footer is None:
+        return None
+    footer_start, summary_start, _offsets, _crc = footer
+    at = (summary_start or footer_start) - _DATA_END_RECORD
+    if at < len(_MAGIC):
+        return None
+    file.seek(at)
+    opcode, length, crc = struct.unpack("<BQI", file.read(_DATA_END_RECORD))
+    return (at, crc) if opcode == Opcode.DATA_END and length == 4 else None
+
+
+def _data_crc_holds(fd: int, end: int, crc: int) -> bool:
+    """Whether the CRC of the file's bytes before ``end`` is ``crc`` (read in blocks: zlib lets go of the GIL)."""
+    computed = 0
+    try:
+        for offset in range(0, end, _CRC_BLOCK):
+            computed = zlib.crc32(os.pread(fd, min(_CRC_BLOCK, end - offset), offset), computed)
+    except OSError:  # unreadable: not intact
+        return False
+    return computed == crc
+
+
+def data_crc_matches(file: BinaryIO) -> bool | None:
+    """Whether the data section's CRC (its DataEnd record's, which mcap's reader does not check) holds; None when
+    the file carries none (a writer without data CRCs, or no footer to find it by)."""
+    data_end = _data_end(file)
+    if data_end is None or data_end[1] == 0:
+        return None
+    return _data_crc_holds(file.fileno(), *data_end)
+
+
+#: Why a file whose data section fails its CRC, with every chunk intact, is damaged.
+DATA_CRC_FAILS = "the data section fails its CRC outside every chunk (a message index or a record between chunks)"
+
+
 @dataclass(frozen=True)
 class FileDamage:
     """What one read of a whole file found: the data section's damage and whether the summary is intact."""
 
     end: SalvageEnd
     summary_ok: bool
+    data_ok: bool = True  # the data section's CRC holds, or the file carries none
 
     @property
     def damaged(self) -> bool:
-        return self.end.damaged or not self.summary_ok
+        return self.end.damaged or not self.summary_ok or not self.data_ok
+
+    @property
+    def unexplained_data_crc(self) -> bool:
+        """The data section fails its CRC though no chunk does: the damage is between the chunks."""
+        return not self.data_ok and not self.end.bad_chunks and self.end.complete
 
     def describe(self) -> str:
         """One sentence: what is wrong, most serious first."""
         parts = [f"corrupt chunk at {bad.describe()}" for bad in self.end.bad_chunks]
         if not self.end.complete:
             parts.append(self.end.error or "no footer: the writer never closed it")
+        if self.unexplained_data_crc:
+            parts.append(DATA_CRC_FAILS)
         if not self.summary_ok:
             parts.append("the summary section fails its CRC (the index of the file is damaged)")
         return "; ".join(parts)
@@ -281,24 +330,33 @@ class Segment:
         """Whether every chunk of the stretch is intact (waits for their checks)."""
         return all(check.result() for check in self.checks)
 
+    def checked(self) -> bool:
+        """Whether every chunk of the stretch has been checked already, and is intact (does not wait)."""
+        return all(check.done() for check in self.checks) and self.intact()
+
 
 class IndexCheck:
     """A file checked by its own index: it ends in its magic after a footer whose summary's CRC holds, and every
     chunk the summary lists is where it says, decompresses and matches its CRC. The message indexes beside the
     chunks are not read, which is most of ``check_file``'s cost.
 
-    The chunks are checked on every core, in order of time, while the caller goes on: ``segments`` splits the
-    file's log times into stretches, each with the checks of the chunks it touches, so a reader can take the first
-    stretch as soon as its chunks are checked while the later ones are still being checked. Use ``by_index`` to
-    make one; a file without a usable index has none."""
+    A file whose writer kept the data section's CRC (every roboreel episode) is checked by that first: one pass of
+    zlib over the compressed bytes, several times cheaper than decompressing every chunk. Only when it fails, or
+    the file carries none, are the chunks checked one by one, which says where the damage is.
 
-    def __init__(self, file: BinaryIO, chunks: list, stretches: int) -> None:
+    The checks run on every core, in order of time, while the caller goes on: ``segments`` splits the file's log
+    times into stretches, each with the checks of the chunks it touches, so a reader can take the first stretch as
+    soon as its chunks are checked while the later ones are still being checked. Use ``by_index`` to make one; a
+    file without a usable index has none."""
+
+    def __init__(self, file: BinaryIO, chunks: list, stretches: int, data_end: tuple[int, int] | None = None) -> None:
         fd = file.fileno()
-        # zstd and lz4 let go of the GIL while they decompress; each chunk is read (pread: no shared file position)
-        # only by the worker that checks it, so one chunk at a time per core is in memory
+        # zlib, zstd and lz4 let go of the GIL; each chunk is read (pread: no shared file position) only by the
+        # worker that checks it, so one chunk at a time per core is in memory
         self._pool = ThreadPoolExecutor(max_workers=os.cpu_count() or 1, thread_name_prefix="check chunks")
+        self.data_crc = None if data_end is None else self._pool.submit(_data_crc_holds, fd, *data_end)
         chunks = sorted(chunks, key=lambda c: (c.message_start_time, c.chunk_start_offset))
-        checks = [self._pool.submit(_chunk_at, fd, c.chunk_start_offset, c.chunk_length) for c in chunks]
+        checks = [self._pool.submit(self._chunk, fd, c.chunk_start_offset, c.chunk_length) for c in chunks]
         starts = [c.message_start_time for c in chunks]
         bounds = sorted({starts[len(starts) * k // stretches] for k in range(1, stretches)} - {starts[0]})
         edges = [None, *bounds, None]
@@ -308,8 +366,15 @@ class IndexCheck:
             for lo, hi in itertools.pairwise(edges)
         ]  # fmt: skip
 
+    def _chunk(self, fd: int, offset: int, length: int) -> bool:
+        return (self.data_crc is not None and self.data_crc.result()) or _chunk_at(fd, offset, length)
+
     def intact(self) -> bool:
         return all(segment.intact() for segment in self.segments)
+
+    def damaged_between_chunks(self) -> bool:
+        """Every chunk is intact but the data section fails its CRC (waits for the checks)."""
+        return self.intact() and self.data_crc is not None and not self.data_crc.result()
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
@@ -340,7 +405,9 @@ class IndexCheck:
             return None
         if summary is None or not summary.chunk_indexes:
             return None
-        return cls(file, summary.chunk_indexes, max(1, min(stretches, len(summary.chunk_indexes))))
+        data_end = _data_end(file)
+        data_crc = data_end if data_end is not None and data_end[1] != 0 else None
+        return cls(file, summary.chunk_indexes, max(1, min(stretches, len(summary.chunk_indexes))), data_crc)
 
 
 def intact_by_index(file: BinaryIO) -> bool:
@@ -372,8 +439,8 @@ def _chunk_intact(record: bytes) -> bool:
 
 
 def check_file(file: BinaryIO) -> FileDamage:
-    """Read every record of ``file``, checking every chunk's CRC and the summary's."""
+    """Read every record of ``file``, checking every chunk's CRC, the summary's and the data section's."""
     end = SalvageEnd(0, 0, False)
     for _ in iter_salvaged(file, end, open_chunks=False):
         pass
-    return FileDamage(end, summary_crc_matches(file))
+    return FileDamage(end, summary_crc_matches(file), data_crc_matches(file) is not False)

@@ -28,11 +28,11 @@ from roboreel.learn.data.dataset import build_datasets
 from roboreel.learn.data.spec import DatasetSpec
 from roboreel.recorder.episode_writer import EpisodeWriter
 from roboreel.recorder.synthetic import SyntheticSpec, write_synthetic_episode
-from roboreel.replay import index
+from roboreel.replay import index, salvage
 from roboreel.replay.check import check_episode
 from roboreel.replay.episode_reader import EpisodeReadError
 from roboreel.replay.recover import recover
-from roboreel.replay.salvage import IndexCheck, check_file, intact_by_index
+from roboreel.replay.salvage import IndexCheck, check_file, data_crc_matches, intact_by_index
 from roboreel.schemas import builders
 from roboreel.schemas.command import Command
 from roboreel.schemas.episode_meta import EpisodeMetadata
@@ -203,6 +203,57 @@ def test_a_files_chunks_are_checked_by_stretches_of_time_each_waiting_only_for_i
     assert first.start_ns is None and last.end_ns is None, "the stretches cover all of the file's times"
 
 
+def test_an_intact_episode_is_checked_by_its_data_crc_without_decompressing_a_chunk(episodes, tmp_path, monkeypatch):
+    """Our writers keep the data section's CRC: one pass of zlib vouches for every chunk at once, and only when it
+    fails are the chunks decompressed one by one to say which is damaged."""
+    decompressed = []
+    real = salvage._chunk_at
+    monkeypatch.setattr(salvage, "_chunk_at", lambda *args: decompressed.append(args) or real(*args))
+    path = episodes / "ep0.mcap"
+    with open(path, "rb") as f:
+        assert data_crc_matches(f) is True
+        check = IndexCheck.by_index(f, stretches=4)
+        with check:
+            assert check.intact() and not check.damaged_between_chunks()
+    assert decompressed == []
+    flipped = tmp_path / "flipped.mcap"
+    shutil.copy(path, flipped)
+    corrupt_middle_chunk(flipped)
+    with open(flipped, "rb") as f:
+        assert data_crc_matches(f) is False
+        check = IndexCheck.by_index(f, stretches=4)
+        with check:
+            assert not check.intact()
+    assert len(decompressed) == len(chunk_offsets(flipped))
+
+
+def joint_state_times(rrd: Path) -> list[int]:
+    """The log times of the joint states a view recording holds, sorted."""
+    shown = []
+    for chunk in RrdReader(rrd).stream():
+        if chunk.entity_path == "/panda/joint_states" and not chunk.is_static:
+            shown += chunk.to_record_batch().column("message_log_time").cast(pa.int64()).to_pylist()
+    return sorted(shown)
+
+
+def test_damage_between_the_chunks_is_named_and_every_message_is_still_shown(episodes, tmp_path, capsys):
+    """A flipped byte in a message index (beside a chunk, not in it) fails only the data section's CRC: the check
+    names it, the view shows every message and exits 1, and recovery rewrites a sound file."""
+    path = tmp_path / "index.mcap"
+    shutil.copy(episodes / "ep0.mcap", path)
+    _start, end = chunk_offsets(path)[1]
+    flip(path, end + 1 + 8 + 2 + 4 + 3, n=2)  # a message index's first timestamp (opcode, length, channel, count)
+    problems = [p for p in check_episode(path) if p.severity == "error"]
+    assert [p.where for p in problems] == ["data section"], problems
+    assert "reel log recover" in problems[0].fix
+    out = tmp_path / "index.rrd"
+    assert reel(["view", str(path), "-o", str(out)]) == 1
+    assert "outside every chunk" in " ".join(capsys.readouterr().out.split())
+    assert len(joint_state_times(out)) == STEPS * 5
+    assert reel(["log", "recover", str(path), "-o", str(tmp_path / "fixed.mcap")]) == 0
+    assert [p for p in check_episode(tmp_path / "fixed.mcap") if p.severity == "error"] == []
+
+
 def test_a_chunk_damaged_late_is_shown_around_once_and_named(episodes, tmp_path, capsys):
     """The stretches before the damage come from the file, the rest from a recovered copy of its intact chunks:
     every readable joint state is in the view exactly once."""
@@ -218,12 +269,7 @@ def test_a_chunk_damaged_late_is_shown_around_once_and_named(episodes, tmp_path,
     with open(readable, "rb") as f:
         expected = sorted(m.log_time for _, _, m in make_reader(f).iter_messages(topics=["panda/joint_states"]))
     assert 0 < len(expected) < STEPS * 5, "the damaged chunk held joint states, the others are readable"
-    shown = []
-    for chunk in RrdReader(out).stream():
-        if chunk.entity_path == "/panda/joint_states" and not chunk.is_static:
-            times = chunk.to_record_batch().column("message_log_time")
-            shown += times.cast(pa.int64()).to_pylist()
-    assert sorted(shown) == expected
+    assert joint_state_times(out) == expected
 
 
 def test_view_shows_what_is_readable_names_the_bad_chunk_and_exits_1(episodes, tmp_path, capsys):

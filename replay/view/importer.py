@@ -10,7 +10,8 @@ it reads reaches the recording, so what the importer alone would show is all the
 On the way, depth frames become metric depth: a ``RawImage`` holding single-channel 16-bit
 (millimetres, ``16UC1``) or 32-bit float (metres, ``32FC1``) pixels is imported as an
 ``Image``, which rerun cannot show in metres or back-project; its columns are relabelled as a
-``DepthImage`` (the bytes are not touched) and its scale is logged once.
+``DepthImage`` by a lens, natively as they stream by (the bytes are not touched, nor seen by
+Python), and its scale is logged once. A topic's first frame says whether it is depth.
 
 And a ``FrameTransforms`` topic (``<robot>/tf``: the base and every camera, all stamped alike)
 is imported as one entity holding several transforms at each time, of which a latest-at query
@@ -22,36 +23,30 @@ entity per child frame (``/panda/tf/eye_in_hand``), each with one transform per 
 from __future__ import annotations
 
 import threading
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.compute as pc
 import rerun as rr
-from rerun.chunk import Chunk, McapReader
+from rerun.chunk import Chunk, DeriveLens, LazyChunkStream, McapReader, Selector
 
-from ..episode_reader import EpisodeReadError
+from ..episode_reader import EpisodeReader, EpisodeReadError, TopicInfo
 from ..salvage import Segment
 
-#: Meters per unit of a depth pixel, by the rerun channel datatype the importer gives it.
-DEPTH_METERS = {rr.ChannelDatatype.U16.value: 1000.0, rr.ChannelDatatype.F32.value: 1.0}
-_DEPTH = "rerun.archetypes.DepthImage"
+#: Meters per unit of a depth pixel, by the RawImage encodings rerun's importer gives no colour model.
+DEPTH_ENCODINGS = {"16UC1": 1000.0, "32FC1": 1.0}
 _CHILD_FRAME = "Transform3D:child_frame"
+#: A depth topic's Image columns relabelled as a DepthImage's (the chunk's other columns kept).
+_AS_DEPTH = [
+    DeriveLens("Image:buffer").to_component(rr.DepthImage.descriptor_buffer(), Selector(".")),
+    DeriveLens("Image:format").to_component(rr.DepthImage.descriptor_format(), Selector(".")),
+]
 
 
 def topic_entity(topic: str) -> str:
     """The entity path rerun's importer gives a topic (``panda/joint_states`` -> ``/panda/joint_states``)."""
     return "/" + "/".join(rr.escape_entity_path_part(part) for part in topic.split("/") if part)
-
-
-def depth_meter(batch: pa.RecordBatch) -> float | None:
-    """Meters per unit when a chunk's ``batch`` holds depth frames (single channel, no colour model), else None."""
-    if "Image:format" not in batch.schema.names or "Image:buffer" not in batch.schema.names:
-        return None
-    formats = batch.column("Image:format").flatten()
-    if not len(formats) or formats.field("color_model").null_count != len(formats):
-        return None
-    datatypes = set(formats.field("channel_datatype").to_pylist())
-    return DEPTH_METERS.get(datatypes.pop()) if len(datatypes) == 1 else None
 
 
 def per_child_frame(chunk: Chunk, batch: pa.RecordBatch) -> list[Chunk]:
@@ -70,35 +65,49 @@ def per_child_frame(chunk: Chunk, batch: pa.RecordBatch) -> list[Chunk]:
     return out
 
 
-def as_depth(batch: pa.RecordBatch) -> Chunk:
-    """A chunk's ``batch`` as a new chunk, its Image buffer and format relabelled as a DepthImage's (fresh ids)."""
-    fields, columns = [], []
-    for f, column in zip(batch.schema, batch.columns, strict=True):
-        if f.name == "rerun.controls.RowId":
-            continue
-        if f.name in ("Image:buffer", "Image:format"):
-            meta = dict(f.metadata)
-            name = f.name.replace("Image:", "DepthImage:")
-            meta |= {b"rerun:archetype": _DEPTH.encode(), b"rerun:component": name.encode()}
-            f = pa.field(name, f.type, f.nullable, meta)
-        fields.append(f)
-        columns.append(column)
-    meta = {k: v for k, v in batch.schema.metadata.items() if k != b"rerun:id"}
-    (depth,) = Chunk.from_record_batch(pa.RecordBatch.from_arrays(columns, schema=pa.schema(fields, meta)))
-    return depth
+@dataclass(frozen=True)
+class ImportPlan:
+    """What the import does beyond rerun's own, topic by topic; only the chunks of ``kept`` and ``transforms``
+    pass through Python, the others go from rerun's reader to the recording natively."""
+
+    kept: list[str]  # topics whose chunks are handed back to the caller
+    depth: dict[str, float] = field(default_factory=dict)  # depth topics -> meters per unit: shown as DepthImage
+    transforms: list[str] = field(default_factory=list)  # FrameTransforms topics: one entity per child frame
+
+    @classmethod
+    def of(cls, reader: EpisodeReader, kept: list[str]) -> ImportPlan:
+        """The plan for the file ``reader`` reads, from its topic table and each raw image topic's first frame."""
+        depth, transforms = {}, []
+        for info in reader.topics():
+            if info.type_name == "foxglove.FrameTransforms":
+                transforms.append(info.topic)
+            elif info.type_name == "foxglove.RawImage" and info.decodable and info.count:
+                meter = _depth_meter(reader, info)
+                if meter is not None:
+                    depth[info.topic] = meter
+        return cls(kept, depth, transforms)
+
+
+def _depth_meter(reader: EpisodeReader, info: TopicInfo) -> float | None:
+    """Meters per unit of ``info``'s frames when its first one is depth; None when it is not (or unreadable: then
+    the damage is named by the import, and the frames are shown as rerun's importer shows them)."""
+    try:
+        first = reader.latest_at(info.topic, info.start_ns)
+    except EpisodeReadError:
+        return None
+    return DEPTH_ENCODINGS.get(first.message.encoding) if first is not None else None
 
 
 class Importer:
-    """One MCAP file into ``rec`` under ``prefix`` on a thread of its own; the chunks of ``ours`` (topic names)
-    are also kept for the caller."""
+    """One MCAP file into ``rec`` under ``prefix`` on a thread of its own, as ``plan`` says; the chunks of the
+    plan's kept topics are also kept for the caller."""
 
     def __init__(
-        self, rec: rr.RecordingStream, path: Path, prefix: str, ours: list[str], segments: list[Segment] | None = None
+        self, rec: rr.RecordingStream, path: Path, prefix: str, plan: ImportPlan, segments: list[Segment] | None = None
     ) -> None:
-        self.rec, self.path, self.prefix = rec, path, prefix
-        self._ours = {topic_entity(t): t for t in ours}
-        self._chunks: dict[str, list[Chunk]] = {topic: [] for topic in ours}
-        self.depth: dict[str, float] = {}  # entity (without prefix) -> meters per unit, of the depth topics seen
+        self.rec, self.path, self.prefix, self.plan = rec, path, prefix, plan
+        self._kept = {topic_entity(t): t for t in plan.kept}
+        self._chunks: dict[str, list[Chunk]] = {topic: [] for topic in plan.kept}
         # the stretches of log time to import, in order, each once its chunks are checked (salvage.IndexCheck)
         self.segments = segments or [Segment()]
         self.stopped: Segment | None = None  # the first stretch not imported: a chunk of it failed its check
@@ -115,39 +124,51 @@ class Importer:
         self._thread.join()
 
     def wait(self) -> dict[str, list[Chunk]]:
-        """Wait for the import to end and log what it found; our topics' chunks, by topic."""
+        """Wait for the import to end and log what it found; the kept topics' chunks, by topic."""
         self.join()
         if self._error is not None:
             raise EpisodeReadError(
                 f"{self.path}: rerun's MCAP importer cannot read it ({self._error}); check it with `reel log check`"
             ) from self._error
-        for entity, meter in self.depth.items():
-            self.rec.log(self.prefix + entity, rr.DepthImage.from_fields(meter=meter, colormap="turbo"), static=True)
         return self._chunks
 
     def _send(self) -> None:
         try:
-            for segment in self.segments:
-                if not segment.intact():  # rerun's importer may stop at, or loop on, a damaged chunk: not read
-                    self.stopped = segment
+            for topic, meter in self.plan.depth.items():
+                depth = rr.DepthImage.from_fields(meter=meter, colormap="turbo")
+                self.rec.log(self.prefix + topic_entity(topic), depth, static=True)
+            pending = list(self.segments)
+            while pending:
+                first = pending.pop(0)
+                if not first.intact():  # rerun's importer may stop at, or loop on, a damaged chunk: not read
+                    self.stopped = first
                     return
-                reader = McapReader(self.path, start_time_ns=segment.start_ns, end_time_ns=segment.end_ns)
-                rr.send_chunks(reader.stream().flat_map(self._convert), recording=self.rec)
+                end = first.end_ns
+                while pending and pending[0].checked():  # checked already: read with this one, each chunk once
+                    end = pending.pop(0).end_ns
+                reader = McapReader(self.path, start_time_ns=first.start_ns, end_time_ns=end)
+                rr.send_chunks(self._converted(reader.stream()), recording=self.rec)
         except BaseException as error:  # raised again on the caller's thread by wait()
             self._error = error
 
+    def _converted(self, stream: LazyChunkStream) -> LazyChunkStream:
+        """``stream`` with depth relabelled (natively), the kept topics kept and the transforms split; the chunks of
+        every other topic pass on without Python seeing them (unless a prefix moves them all)."""
+        depth = [topic_entity(t) for t in self.plan.depth]
+        if depth:
+            stream = stream.lenses(_AS_DEPTH, output_mode="forward_unmatched", content=depth)
+        looked_at = [*self._kept, *map(topic_entity, self.plan.transforms)]
+        if self.prefix or not looked_at:
+            return stream.flat_map(self._convert)
+        python, native = stream.split(content=looked_at)
+        return LazyChunkStream.merge(python.flat_map(self._convert), native)
+
     def _convert(self, chunk: Chunk) -> list[Chunk]:
-        """Called by the importer for every chunk, in file order."""
-        topic = self._ours.get(chunk.entity_path)
+        """Called by the importer for the chunks it passes through Python, in file order."""
+        topic = self._kept.get(chunk.entity_path)
         chunks = [chunk]
         if topic is not None:
             self._chunks[topic].append(chunk)
         elif not chunk.is_static:
-            batch = chunk.to_record_batch()
-            meter = depth_meter(batch)
-            if meter is not None:
-                self.depth.setdefault(chunk.entity_path, meter)
-                chunks = [as_depth(batch)]
-            else:
-                chunks = per_child_frame(chunk, batch)
+            chunks = per_child_frame(chunk, chunk.to_record_batch())
         return [c.with_entity_path(self.prefix + c.entity_path) for c in chunks] if self.prefix else chunks

@@ -29,11 +29,11 @@ from roboreel.schemas.errors import RoboreelError
 
 from ..episode_reader import EpisodeReader, EpisodeReadError, cannot_open
 from ..recover import recover
-from ..salvage import FileDamage, IndexCheck, Segment, check_file
+from ..salvage import DATA_CRC_FAILS, FileDamage, IndexCheck, Segment, check_file
 from . import scene, series
 from .annotations import sidecars, skill_segments
 from .geometry import WorldModel
-from .importer import Importer, topic_entity
+from .importer import Importer, ImportPlan
 from .streams import Stream, groups
 
 #: What rerun 0.41's MCAP importer makes of each type it understands (FIELD_NOTES.md).
@@ -103,7 +103,7 @@ class EpisodeLogger:
         return "/".join((self.base, *parts))
 
     def log(self) -> EpisodeReport:
-        with self._readable() as (readable, damage, segments):
+        with self._readable() as (readable, damage, check):
             with EpisodeReader(readable) as reader:  # the summary only: metadata and the topic table
                 metadata = reader.metadata
                 name = metadata.episode_id if metadata else self.path.name.removesuffix(".mcap")
@@ -111,40 +111,44 @@ class EpisodeLogger:
                 if metadata is None:
                     report.notes.append("no roboreel metadata: shown as a plain MCAP file")
                 planned = self._plan(reader, report)
+                plan = ImportPlan.of(reader, list(planned))
                 self.world = WorldModel.from_attachments(reader.attachments(), report.notes)
-            importer = self._start(readable, planned, segments)
+            importer = self._start(readable, plan, check.segments if check is not None else None)
             self.robot = self._robot(report)  # while the file is being imported
-            chunks, depth = importer.wait(), importer.depth
+            chunks = importer.wait()
             if importer.stopped is not None:  # a chunk failed its check on the way: the rest from what is intact
-                damage, rest = self._rest(importer.stopped, planned)
+                damage, rest = self._rest(importer.stopped, plan)
                 chunks = {topic: chunks[topic] + more for topic, more in rest.wait().items()}
-                depth = depth | rest.depth
             if damage is not None:
                 report.damage = damage.describe()
-            self._finish(chunks, depth, planned, report.topics)
+            elif check is not None and check.damaged_between_chunks():  # every chunk is intact, and shown
+                report.damage = DATA_CRC_FAILS
+            self._finish(chunks, plan, planned, report.topics)
         if metadata is not None:
             self._describe(metadata)
         for sidecar in sidecars(self.path):
             with EpisodeReader(sidecar) as reader:
                 planned = self._plan(reader, report, source=sidecar.name)
-            importer, topics = self._start(sidecar, planned), [t for t in report.topics if t.source == sidecar.name]
-            self._finish(importer.wait(), importer.depth, planned, topics)
+                plan = ImportPlan.of(reader, list(planned))
+            topics = [t for t in report.topics if t.source == sidecar.name]
+            self._finish(self._start(sidecar, plan).wait(), plan, planned, topics)
             report.sidecars.append(sidecar)
         return report
 
     @contextmanager
-    def _readable(self) -> Iterator[tuple[Path, FileDamage | None, list[Segment] | None]]:
-        """The file to import, what is known to be wrong with it, and the stretches to import it in.
+    def _readable(self) -> Iterator[tuple[Path, FileDamage | None, IndexCheck | None]]:
+        """The file to import, what is known to be wrong with it, and the check of it by its index, whose stretches
+        it is imported in.
 
-        Most files' own index vouches for them: their chunks are checked while the first stretches are imported
-        (a stretch waits for its own chunks). A file without one is read whole first, and shown from a recovered
-        copy of its intact chunks when it is damaged."""
+        Most files' own index vouches for them: they are checked (by their data section's CRC, or chunk by chunk)
+        while the first stretches are imported (a stretch waits for its own chunks). A file without one is read
+        whole first, and shown from a recovered copy of its intact chunks when it is damaged."""
         try:
             with open(self.path, "rb") as f:
                 check = IndexCheck.by_index(f, stretches=STRETCHES)
                 if check is not None:
                     with check:
-                        yield self.path, None, check.segments
+                        yield self.path, None, check
                     return
                 damage = check_file(f)
         except OSError as exc:
@@ -152,7 +156,7 @@ class EpisodeLogger:
         end = damage.end
         if end.error and end.good_bytes <= 8:  # not an MCAP file at all
             raise EpisodeReadError(f"{self.path}: {end.error}")
-        if not (end.bad_chunks or end.cut or not damage.summary_ok):
+        if not (end.bad_chunks or end.cut or not damage.summary_ok or not damage.data_ok):
             yield self.path, None, None
             return
         with self._recovered() as copy:
@@ -164,13 +168,13 @@ class EpisodeLogger:
         with tempfile.TemporaryDirectory(prefix="reel-view-") as tmp:
             yield recover(self.path, Path(tmp) / self.path.name).output
 
-    def _rest(self, stopped: Segment, planned: dict[str, TopicReport]) -> tuple[FileDamage, Importer]:
+    def _rest(self, stopped: Segment, plan: ImportPlan) -> tuple[FileDamage, Importer]:
         """What is wrong with the file, and the import of what is intact of it from the stretch ``stopped`` on (its
         copy is gone once the import has read it)."""
         with open(self.path, "rb") as f:
             damage = check_file(f)
         with self._recovered() as copy:
-            rest = self._start(copy, planned, [Segment(stopped.start_ns)])
+            rest = self._start(copy, plan, [Segment(stopped.start_ns)])
             rest.join()
         return damage, rest
 
@@ -208,19 +212,19 @@ class EpisodeLogger:
                 topic.skipped = f"no view for {info.type_name}; rerun's importer keeps the raw message"
         return wanted
 
-    def _start(self, path: Path, wanted: dict[str, TopicReport], segments: list[Segment] | None = None) -> Importer:
-        importer = Importer(self.rec, path, self.base, list(wanted), segments)
+    def _start(self, path: Path, plan: ImportPlan, segments: list[Segment] | None = None) -> Importer:
+        importer = Importer(self.rec, path, self.base, plan, segments)
         importer.start()
         return importer
 
     def _finish(
         self,
         chunks: dict[str, list[Chunk]],
-        depth: dict[str, float],
+        plan: ImportPlan,
         wanted: dict[str, TopicReport],
         topics: list[TopicReport],
     ) -> None:
-        """Our views of the wanted topics, from their imported ``chunks``; ``depth``: the importer's depth topics."""
+        """Our views of the wanted topics, from their imported ``chunks``; ``topics``: the file's, in the report."""
         self.streams = {topic: Stream.from_chunks(topic, wanted[topic].type_name, topic_chunks)
                         for topic, topic_chunks in chunks.items()}  # fmt: skip
         for topic, stream in self.streams.items():  # all read first: a view of one topic may need another's
@@ -229,10 +233,9 @@ class EpisodeLogger:
                 wanted[topic].shown.append(shown)
             elif wanted[topic].type_name in NOT_DRAWN:
                 wanted[topic].skipped = NOT_DRAWN[wanted[topic].type_name]
-        by_entity = {topic_entity(t.topic): t for t in topics}
-        for entity, meter in depth.items():
-            if entity in by_entity:
-                by_entity[entity].shown.append(f"metric depth (1 m = {meter:g}) and its point cloud")
+        for topic in topics:
+            if topic.topic in plan.depth:
+                topic.shown.append(f"metric depth (1 m = {plan.depth[topic.topic]:g}) and its point cloud")
 
     def _describe(self, metadata) -> None:
         lines = [f"# {metadata.episode_id}", ""]
