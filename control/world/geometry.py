@@ -156,6 +156,21 @@ def geom_volume(geom: mujoco.MjsGeom) -> float:
     raise ValueError(f"no volume formula for geom type {geom.type}")
 
 
+def collision_only(geom: mujoco.MjsGeom) -> mujoco.MjsGeom:
+    """``geom`` made invisible and put in group 3, which renders and ``reel view`` hide (MuJoCo's convention for
+    a collision shape beside drawn ones)."""
+    geom.rgba, geom.group = list(SITE_RGBA), SITE_GROUP
+    return geom
+
+
+def drawn_only(geoms: list[mujoco.MjsGeom]) -> list[mujoco.MjsGeom]:
+    """``geoms`` that are seen but neither collide nor weigh anything (a collision shape stands in for them)."""
+    for geom in geoms:
+        geom.contype = geom.conaffinity = 0
+        geom.mass = 0.0
+    return geoms
+
+
 def distribute_mass(geoms: Iterable[mujoco.MjsGeom], mass: float) -> None:
     """Give ``geoms`` a total of ``mass`` kg, split in proportion to their volumes (uniform density)."""
     geoms = list(geoms)

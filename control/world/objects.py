@@ -45,10 +45,12 @@ from roboreel.control.world.geometry import (
     add_root,
     box,
     capsule,
+    collision_only,
     colour_or,
     compartment_site,
     cylinder,
     distribute_mass,
+    drawn_only,
     grasp_hint,
     point_site,
     reachable,
@@ -182,7 +184,12 @@ class Vessel:
 
 @dataclass(frozen=True)
 class Mug:
-    """A round cup with a loop handle on +x, grasped from above across its body (fingers along y)."""
+    """A round cup with a loop handle on +x, grasped from above across its body (fingers along y).
+
+    Its body collides as a solid cylinder (nothing is ever put in a mug), as LIBERO's mug meshes collide as their
+    convex hulls; the hollow walls are drawn only. The twelve wall boxes meet in seams where the finger pads land,
+    and MuJoCo's box-box contact at a seam pushed a closing pad through the wall within one 2 ms step (a 6 cm mug
+    was carried askew and thrown off the plate in 8 of 10 seeds; 0 of 10 as a cylinder)."""
 
     radius: float = 0.032  # outer, across flats
     height: float = 0.085
@@ -196,7 +203,8 @@ class Mug:
         body = add_root(spec, name, pos, yaw, movable=True)
         colour = colour_or(rgba, self.rgba)
         c = Container(self.radius, self.radius, self.height, self.wall, 0.008, segments=12)
-        geoms = add_container(body, c, colour) + self._handle(body, colour)
+        drawn_only(add_container(body, c, colour))
+        geoms = [collision_only(cylinder(body, self.radius, 0.0, self.height, colour)), *self._handle(body, colour)]
         hint = GraspHint((0.0, 0.0, top_down_height(0.0, self.height, self.height)), 2 * self.radius, 0.0)
         top = _container_top(body, name, c)
         return _finish(body, name, "mug", geoms, self.mass, hint, top, self.radius + 0.03, self.height)
