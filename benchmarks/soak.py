@@ -54,6 +54,7 @@ from report import pass_mark, proc_status, run_in_scratch, scratch_parser  # noq
 from roboreel.replay.actions import late_actions, missed_steps  # noqa: E402
 from roboreel.replay.check import check_episode  # noqa: E402
 from roboreel.replay.episode_reader import EpisodeReader  # noqa: E402
+from roboreel.replay.index import episodes_in  # noqa: E402
 from roboreel.schemas.operator import Decision, Observation  # noqa: E402
 from roboreel.schemas.transport import call, open_session  # noqa: E402
 
@@ -328,7 +329,7 @@ class EpisodeRow:
 
 def episode_rows(out: Path) -> list[EpisodeRow]:
     rows = []
-    for path in sorted(out.glob("*.mcap"), key=lambda p: p.stat().st_mtime):
+    for path in sorted(episodes_in(out), key=lambda p: p.stat().st_mtime):
         with EpisodeReader(path) as reader:
             topics = reader.topics()
             outcome = reader.metadata.outcome

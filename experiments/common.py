@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 from roboreel.learn.config import TrainConfig
+from roboreel.replay.index import episodes_in
 
 ROOT = Path(__file__).resolve().parents[1]
 REEL = [sys.executable, "-m", "roboreel.cli.main"]
@@ -52,7 +53,7 @@ def run_task(task: str, config: str, args: argparse.Namespace, record: list[str]
         position, rotation, correlation = args.perturb.split(",")
         record = [*record, "--perturb-position", position, "--perturb-rotation", rotation,
                   "--perturb-correlation", correlation]  # fmt: skip
-    have = len(list(demos.glob("*.mcap"))) if demos.exists() else 0
+    have = len(episodes_in(demos)) if demos.exists() else 0
     if have < args.demos:
         # at the default speed: the robot steps in lock-step with the expert, as fast as both go
         reel("record", "--task", task, "--device", "scripted", "--episodes", str(args.demos - have),

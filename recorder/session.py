@@ -43,7 +43,7 @@ from typing import Protocol
 import zenoh
 from google.protobuf.message import Message
 
-from ..schemas import codec
+from ..schemas import codec, skills
 from ..schemas.command import LABEL_TOPIC, ROBOT_STOPPED, Command, commander_key, hold
 from ..schemas.episode_meta import EpisodeMetadata
 from ..schemas.operator import Observation, Operator
@@ -125,6 +125,8 @@ class RecordingSession:
         self._on_step = on_step
         self._publishers = Publishers(session)
         self.saved: list[Path] = []  # ring-buffer episodes written on the operator's "save"
+        self._phases: list[tuple[int, tuple[int, str]]] = []  # (stamp, phase) where the operator's phase changed
+        self._last_stamp = 0  # the episode's last observation
         self._latest: dict[str, Received] = {}
         self._fresh = threading.Condition()
         prefix = config.robot
@@ -295,11 +297,21 @@ class RecordingSession:
         result.outcome = {"success": "success", "stopped": "unknown"}.get(event, "failure")
         path, counts = self.recorder.finish(result.outcome, reason=result.reason)
         result.path, result.counts = str(path), counts
+        if self._phases:
+            skills.write_segments(skills.sidecar_path(path, skills.EXPERT), meta.episode_id, self._segments())
         return result
+
+    def _segments(self) -> list[skills.Segment]:
+        """The operator's phases as segments: each from the observation it began at to the next one's (the last to
+        the episode's last observation)."""
+        ends = [stamp for stamp, _ in self._phases[1:]] + [self._last_stamp]
+        return [skills.Segment(start, end, index, label)
+                for (start, (index, label)), end in zip(self._phases, ends, strict=True)]  # fmt: skip
 
     def _drive(self, result: EpisodeResult, reset_stamp: int) -> str:
         """Observation, decision, command, until the operator ends the episode; returns the ending event."""
         answered, step = None, 0
+        self._phases = []
         while step < self.config.max_steps:
             observation = None if self.stopped else self._next_observation(reset_stamp, answered, step)
             if observation is None:
@@ -307,6 +319,9 @@ class RecordingSession:
                 return "stopped"
             answered, stamp = observation.key, observation.stamp
             decision = self.operator.act(observation)
+            self._last_stamp = stamp
+            if decision.skill is not None and (not self._phases or self._phases[-1][1] != decision.skill):
+                self._phases.append((stamp, decision.skill))
             if decision.teleop is not None:
                 codec.set_ns(decision.teleop.timestamp, time.time_ns())  # type: ignore[attr-defined]
                 self._publishers.put("teleop/command", decision.teleop)

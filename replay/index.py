@@ -61,8 +61,17 @@ SCHEMA = {
 _METADATA_COLUMNS = tuple(f.name for f in fields(EpisodeMetadata) if f.name in SCHEMA)
 
 
+def episodes_in(directory: Path) -> list[Path]:
+    """The closed episodes of ``directory``, in name order: its ``.mcap`` files, less the sidecars beside an episode
+    (``<stem>.<what>.mcap`` next to ``<stem>.mcap``), which annotate it and are not episodes of their own."""
+    files = sorted(directory.glob("*.mcap"))
+    names = {p.name for p in files}
+    return [p for p in files if f"{p.name.split('.')[0]}.mcap" not in names - {p.name}]
+
+
 def _episode_files(directory: Path) -> list[Path]:
-    return sorted(p for pattern in ("*.mcap", "*.mcap.part") for p in directory.glob(pattern))
+    """What the index lists: the closed episodes and the ``.part`` files a recorder left."""
+    return sorted([*episodes_in(directory), *directory.glob("*.mcap.part")])
 
 
 def describe_file(path: Path) -> dict:

@@ -38,6 +38,9 @@ class Decision:
     teleop: Message | None = None  # the raw device input, recorded on teleop/command
     event: str | None = None  # one of EVENTS
     reason: str = ""  # why, for a failure
+    #: the phase the operator acts in (index, label), where it acts in phases: the scripted expert's plan step.
+    #: The session writes the phases beside the episode (``schemas.skills``), the ground truth of segmentation.
+    skill: tuple[int, str] | None = None
 
 
 class Operator(Protocol):

@@ -19,6 +19,7 @@ from roboreel.recorder.synthetic import SyntheticSpec, write_synthetic_episode
 from roboreel.replay.check import check_episode
 from roboreel.replay.debugger.stepper import Stepper
 from roboreel.replay.episode_reader import EpisodeReader
+from roboreel.replay.index import episodes_in
 from roboreel.schemas import codec
 
 
@@ -27,7 +28,7 @@ def episode(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("debug") / "demos"
     args = ["--task", "pick_place_cube", "--device", "scripted", "--episodes", "1", "--out", str(out), "--speed", "8"]
     assert reel(["record", *args]) == 0
-    return next(out.glob("*.mcap"))
+    return next(iter(episodes_in(out)))
 
 
 def test_resimulating_a_sim_episode_diverges_by_exactly_zero(episode, capsys):

@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from roboreel.replay.index import episodes_in
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -18,7 +20,7 @@ def test_the_image_experiment_records_trains_evaluates_and_writes_its_table(tmp_
     ]  # fmt: skip
     done = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
-    demos = list((tmp_path / "work" / "pick_place_cube" / "demos").glob("*.mcap"))
+    demos = episodes_in(tmp_path / "work" / "pick_place_cube" / "demos")
     assert len(demos) == 2
     rollouts = list((tmp_path / "work" / "pick_place_cube").glob("bc_transformer-2/eval/pick_place_cube/seed-0/*.mcap"))
     assert len(rollouts) == 1
@@ -30,7 +32,7 @@ def test_the_image_experiment_records_trains_evaluates_and_writes_its_table(tmp_
     again = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr[-3000:]
     assert (run / "checkpoints" / "step-2" / "model.safetensors").stat().st_mtime_ns == trained, "the run is reused"
-    assert len(list((tmp_path / "work" / "pick_place_cube" / "demos").glob("*.mcap"))) == 2, "so are the demos"
+    assert len(episodes_in(tmp_path / "work" / "pick_place_cube" / "demos")) == 2, "so are the demos"
     changed = subprocess.run([*command, "--set", "optim.grad_clip=5.0"], capture_output=True, text=True, timeout=600)
     assert changed.returncode == 0, changed.stderr[-3000:]
     retrained = (run / "checkpoints" / "step-2" / "model.safetensors").stat().st_mtime_ns

@@ -22,6 +22,7 @@ from roboreel.learn.data.dataset import build_datasets
 from roboreel.learn.models.heads import GMMHead
 from roboreel.learn.registry import Shapes
 from roboreel.learn.train import train
+from roboreel.replay.index import episodes_in
 from tests.test_datasets import STEPS, write_known_episode
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -256,7 +257,7 @@ def test_a_trained_run_is_a_policy_for_the_debugger(dataset_dir, tmp_path, capsy
     demos = tmp_path / "demos"
     record = ["record", "--task", "pick_place_cube", "--device", "scripted", "--episodes", "1", "--out", str(demos)]
     assert reel([*record, "--speed", "8", "--max-steps", "60"]) == 0
-    episode = next(demos.glob("*.mcap"))
+    episode = next(iter(episodes_in(demos)))
     capsys.readouterr()
     assert reel(["debug", str(episode), "--policy", str(run)]) == 0
     assert "mean_error" in capsys.readouterr().out

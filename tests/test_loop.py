@@ -23,6 +23,7 @@ from roboreel.learn.data.observation import observation_frame
 from roboreel.learn.data.spec import DatasetSpec
 from roboreel.replay.actions import late_actions, missed_steps
 from roboreel.replay.episode_reader import EpisodeReader
+from roboreel.replay.index import episodes_in
 from roboreel.schemas import codec
 from roboreel.schemas.command import MISSED_STEP, Command, commander_key, hold
 from roboreel.schemas.transport import Publishers, Subscriber, call, open_session
@@ -43,7 +44,7 @@ def demo(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("loop") / "demos"
     args = ["--task", TASK, "--device", "scripted", "--episodes", "1", "--out", str(out)]
     assert reel(["record", *args, "--cameras", "agentview", "--image-size", "32"]) == 0
-    return next(out.glob("*.mcap"))
+    return next(iter(episodes_in(out)))
 
 
 def test_default_speed_records_in_lock_step_without_late_or_missed_steps(demo):
@@ -234,7 +235,7 @@ def test_a_suite_is_evaluated_task_by_task_into_one_table(dataset_dir, tmp_path,
     result = json.loads(capsys.readouterr().out)
     assert [t["task"] for t in result["tasks"]] == SUITES["suite_object"]
     for task in SUITES["suite_object"]:
-        assert len(list((run / "eval" / task / "seed-0").glob("*.mcap"))) == 1
+        assert len(episodes_in(run / "eval" / task / "seed-0")) == 1
     table = (run / "eval" / "suite_object.md").read_text()
     assert all(task in table for task in SUITES["suite_object"]) and "mean over tasks" in table
 

@@ -10,6 +10,7 @@ from roboreel.learn.data.align import align_episode
 from roboreel.learn.data.spec import DatasetSpec
 from roboreel.recorder.perturbation import Perturbation, PerturbationError, Perturber
 from roboreel.replay.episode_reader import EpisodeReader
+from roboreel.replay.index import episodes_in
 from roboreel.schemas import codec
 from roboreel.schemas.command import LABEL_TOPIC, Command
 
@@ -66,7 +67,7 @@ def test_a_perturbed_recording_applies_the_noise_and_trains_on_the_operators_com
     code = main(["record", "--task", "pick_place_cube", "--device", "scripted", "--episodes", "1", "--out", str(out),
                  *noise])  # fmt: skip
     assert code == 0, capsys.readouterr()
-    (path,) = out.glob("*.mcap")
+    (path,) = episodes_in(out)
     with EpisodeReader(path) as episode:
         assert "ou position=0.01 m" in episode.metadata.extra["perturbation"]
         applied = {codec.to_ns(m.message.obs_stamp): m.message for m in episode.messages(["panda/action"])}

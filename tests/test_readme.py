@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 
+from roboreel.replay.index import episodes_in
 from roboreel.schemas.messages import Action
 from roboreel.schemas.transport import DEFAULT_ROUTER, open_session
 from tests.nodes import REEL, running_router
@@ -106,7 +107,7 @@ def after_demo(tmp_path_factory) -> Path:
         timeout=300,
         env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")},
     )
-    assert len(list(episodes.glob("*.mcap"))) == 1
+    assert len(episodes_in(episodes)) == 1
     return root
 
 

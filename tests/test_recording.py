@@ -24,7 +24,7 @@ from roboreel.control.env import PandaEnv
 from roboreel.control.tasks.loader import load_task_file
 from roboreel.replay.check import check_episode
 from roboreel.replay.episode_reader import EpisodeReader
-from roboreel.replay.index import scan
+from roboreel.replay.index import episodes_in, scan
 from roboreel.schemas import codec
 from roboreel.schemas.transport import Subscriber, open_session
 from tests.nodes import REEL, running_router, spawn
@@ -65,7 +65,7 @@ def test_record_in_one_process_writes_checked_successful_episodes(tmp_path, caps
     assert code == 0
     summary = capsys.readouterr().out
     assert "late actions" in summary and "a step old" not in summary, "at four times real time the expert keeps up"
-    episodes = sorted(out.glob("*.mcap"))
+    episodes = episodes_in(out)
     assert len(episodes) == 2
     for path in episodes:
         problems = check_episode(path)
@@ -174,7 +174,7 @@ def test_separate_processes_record_complete_episodes(tmp_path, router, robot):
     out = tmp_path / "demos"
     record = subprocess.run(_remote_record(router, out, 2), capture_output=True, text=True, timeout=300)
     assert record.returncode == 0, record.stdout + record.stderr
-    episodes = sorted(out.glob("*.mcap"))
+    episodes = episodes_in(out)
     assert len(episodes) == 2
     for path in episodes:
         _assert_complete(path)
@@ -197,12 +197,12 @@ def test_a_killed_recorder_loses_little_and_the_next_recording_starts_cleanly(tm
     (part,) = out.glob("*.mcap.part")
     recovered = subprocess.run([*REEL, "log", "recover", str(part)], capture_output=True, text=True, timeout=60)
     assert recovered.returncode == 0, recovered.stdout + recovered.stderr
-    (kept,) = out.glob("*.mcap")
+    (kept,) = episodes_in(out)
     with EpisodeReader(kept) as episode:
         assert sum(t.count for t in episode.topics() if t.topic == "panda/joint_states") > 50
     again = subprocess.run(args, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stdout + again.stderr
-    assert len(list(out.glob("*.mcap"))) == 2
+    assert len(episodes_in(out)) == 2
 
 
 def test_a_killed_robot_is_noted_and_the_recording_goes_on(tmp_path, router):
@@ -218,7 +218,7 @@ def test_a_killed_robot_is_noted_and_the_recording_goes_on(tmp_path, router):
         robot = _robot(tmp_path, router, "robot2")
         output, _ = recorder.communicate(timeout=300)
         assert recorder.returncode == 0, output
-        (path,) = out.glob("*.mcap")
+        (path,) = episodes_in(out)
         with EpisodeReader(path) as episode:
             notes = [record.message.message for record in episode.messages(["recorder/log"])]
             states = [r.log_time for r in episode.iter_raw(["panda/joint_states"])]

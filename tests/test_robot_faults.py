@@ -26,6 +26,7 @@ from roboreel.recorder.recorder_node import RecorderNode
 from roboreel.recorder.session import RecordingSession, RobotStopped, SessionConfig
 from roboreel.replay.actions import command_counts
 from roboreel.replay.episode_reader import EpisodeReader
+from roboreel.replay.index import episodes_in
 from roboreel.schemas import codec
 from roboreel.schemas import messages as m
 from roboreel.schemas.command import COMMAND_COUNTS, ROBOT_STOPPED, Command
@@ -155,7 +156,7 @@ def test_a_robot_whose_loop_dies_says_why_and_the_recorder_closes_the_episode_as
         assert not thread.is_alive() and robot.stopped.endswith("the physics diverged")
         with pytest.raises(TransportError, match="the robot node stopped: _Diverging: the physics diverged"):
             call(session, "panda/service/info", b"{}")
-    (path,) = tmp_path.glob("*.mcap")
+    (path,) = episodes_in(tmp_path)
     with EpisodeReader(path) as episode:
         (outcome,) = [r.message for r in episode.messages(["episode/outcome"])]
         logs = [r.message for r in episode.messages(["panda/log"])]

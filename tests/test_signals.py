@@ -25,6 +25,7 @@ from roboreel.learn.config import TrainConfig
 from roboreel.learn.train import train
 from roboreel.replay.check import check_episode
 from roboreel.replay.episode_reader import EpisodeReader
+from roboreel.replay.index import episodes_in
 from roboreel.schemas.transport import Subscriber, open_session
 from tests.nodes import running_router, spawn
 from tests.test_datasets import write_known_episode
@@ -80,7 +81,7 @@ def test_record_sent_sigterm_mid_episode_closes_it_as_unknown_and_leaves_no_part
     time.sleep(1.0)
     output = _stopped(proc, log)
     assert not list(out.glob("*.part")), "the interrupted episode was closed"
-    (episode,) = out.glob("*.mcap")
+    (episode,) = episodes_in(out)
     assert check_episode(episode) == []
     assert _outcome(episode) == ("unknown", "stopped by SIGTERM")
     assert "unknown after" in output and "stopped by SIGTERM" in output
@@ -98,8 +99,8 @@ def test_a_remote_recording_and_its_robot_node_stop_on_sigterm_with_their_summar
         _wait_until(lambda: any(out.glob("*.mcap.part")), record, record_log)
         time.sleep(0.5)
         assert "stopped by SIGTERM" in _stopped(record, record_log)
-        assert not list(out.glob("*.part")) and all(check_episode(p) == [] for p in out.glob("*.mcap"))
-        assert [_outcome(p)[0] for p in out.glob("*.mcap")] == ["unknown"]
+        assert not list(out.glob("*.part")) and all(check_episode(p) == [] for p in episodes_in(out))
+        assert [_outcome(p)[0] for p in episodes_in(out)] == ["unknown"]
         output = _stopped(robot, robot_log)
         assert "control steps" in output, "the robot node's summary is printed"
     finally:
@@ -204,9 +205,9 @@ def test_evaluation_sent_sigterm_finishes_the_rollout_under_way_and_reports_thos
     assert reel(_train_args(dataset_dir, run, 5)) == 0
     proc = spawn("eval", str(run), "--task", TASK, "--episodes", "50", "--seeds", "0", "--max-steps", "20", log=log)
     rollouts = run / "eval" / TASK / "seed-0"
-    _wait_until(lambda: len(list(rollouts.glob("*.mcap"))) >= 1, proc, log)
+    _wait_until(lambda: len(episodes_in(rollouts)) >= 1, proc, log)
     output = _stopped(proc, log)
-    done = sorted(rollouts.glob("*.mcap"))
+    done = episodes_in(rollouts)
     assert 1 <= len(done) < 50 and not list(rollouts.glob("*.part"))
     assert all(check_episode(p) == [] for p in done)
     assert "stopped by SIGTERM" in output and f"0/{len(done)}" in output, "the table counts the rollouts done"

@@ -21,6 +21,7 @@ from roboreel.learn.config import TrainConfig
 from roboreel.learn.curves import COLUMNS, TrainingLog, plot_curves, serve_web
 from roboreel.learn.selection import best_of
 from roboreel.learn.train import train, weights_digest
+from roboreel.replay.index import episodes_in
 
 ROOT = Path(__file__).resolve().parents[1]
 LOWDIM = str(ROOT / "learn/configs/bc_rnn_lowdim.yaml")
@@ -160,7 +161,7 @@ def test_selection_rollouts_choose_the_checkpoint_a_run_acts_with_and_leave_its_
     assert run_checkpoint(run) == run / "checkpoints" / record["best"]
     assert run_checkpoint(tmp_path / "plain") == tmp_path / "plain" / "checkpoints" / "step-4"
     rollouts = run / "checkpoints" / "step-2" / "eval" / "pick_place_cube" / "seed-1000"
-    assert len(list(rollouts.glob("*.mcap"))) == 2, "the selection rollouts are recorded like any evaluation"
+    assert len(episodes_in(rollouts)) == 2, "the selection rollouts are recorded like any evaluation"
     assert weights_digest(load_checkpoint(plain.checkpoint).model) == weights_digest(
         load_checkpoint(run / "checkpoints" / "step-4").model
     ), "rolling out between steps changed what the run learned"

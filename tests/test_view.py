@@ -15,6 +15,7 @@ from mcap_protobuf.writer import Writer as ProtobufWriter
 
 from roboreel.cli.main import main as reel
 from roboreel.replay.episode_reader import EpisodeReader
+from roboreel.replay.index import episodes_in
 from roboreel.schemas import codec
 from roboreel.schemas.messages import MESSAGE_TYPES, CompressedImage, PoseInFrame
 from tests.conftest import T0
@@ -28,7 +29,7 @@ def episode(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("view") / "demos"
     args = ["--task", "pick_place_cube", "--device", "scripted", "--episodes", "1", "--out", str(out)]
     assert reel(["record", *args, "--speed", "8", "--cameras", "agentview", "--image-size", "32"]) == 0
-    return next(out.glob("*.mcap"))
+    return next(iter(episodes_in(out)))
 
 
 class Rrd:
@@ -129,9 +130,9 @@ def test_sidecar_annotations_are_shown_on_the_same_timelines(episode, tmp_path):
             writer.write_message("annotations/skills", segment, log_time=a, publish_time=a)
         writer.finish()
     rrd = _view(copy, out=tmp_path / "ann.rrd")
-    steps = [v[0] for v in rrd.rows("/plots/annotations/skills/skill_index", "Scalars:scalars")]
+    steps = [v[0] for v in rrd.rows("/plots/annotations/skills/skills/skill_index", "Scalars:scalars")]
     assert sorted(steps) == [-1.0, -1.0, 0.0, 1.0]
-    assert rrd.rows("/plots/annotations/skills/labels", "TextLog:text") == [["reach"], ["place"]]
+    assert rrd.rows("/plots/annotations/skills/skills/labels", "TextLog:text") == [["reach"], ["place"]]
 
 
 def test_a_foreign_mcap_shows_what_it_can_and_says_what_it_skipped(tmp_path, capsys):

@@ -8,41 +8,34 @@ import numpy as np
 import pytest
 import rerun as rr
 import rerun.blueprint as rrb
-from mcap_protobuf.writer import Writer as ProtobufWriter
 
 from roboreel.cli.main import main as reel
 from roboreel.recorder.episode_writer import EpisodeWriter
 from roboreel.replay.episode_reader import EpisodeReader
+from roboreel.replay.index import episodes_in
 from roboreel.replay.view.blueprint import default_blueprint
 from roboreel.replay.view.viewer import log_episodes
-from roboreel.schemas import builders, codec
+from roboreel.schemas import builders, skills
 from roboreel.schemas.command import Command
 from roboreel.schemas.episode_meta import EpisodeMetadata
 from roboreel.schemas.messages import MESSAGE_TYPES
 from tests.conftest import T0
 from tests.test_view import Rrd
 
-SkillSegment = MESSAGE_TYPES["roboreel.SkillSegment"]
 PolicyOutput = MESSAGE_TYPES["roboreel.PolicyOutput"]
 
 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory) -> Path:
-    """A two-camera demonstration with a skills sidecar beside it."""
+    """A two-camera demonstration with two skills sidecars beside it: the expert's phases and one more."""
     out = tmp_path_factory.mktemp("layout") / "demos"
     args = ["--task", "pick_place_cube", "--device", "scripted", "--episodes", "1", "--out", str(out)]
     assert reel(["record", *args, "--speed", "8", "--cameras", "agentview,eye_in_hand", "--image-size", "32"]) == 0
-    episode = next(out.glob("*.mcap"))
+    episode = next(iter(episodes_in(out)))
     with EpisodeReader(episode) as r:
         start, end = r.time_span
-    with open(episode.with_name(episode.name.removesuffix(".mcap") + ".skills.mcap"), "wb") as f:
-        writer = ProtobufWriter(f)
-        for index, (a, b, label) in enumerate([(start, (start + end) // 2, "reach"), ((start + end) // 2, end, "put")]):
-            segment = SkillSegment(skill_index=index, label=label)
-            codec.set_ns(segment.start, a)
-            codec.set_ns(segment.end, b)
-            writer.write_message("annotations/skills", segment, log_time=a, publish_time=a)
-        writer.finish()
+    halves = [skills.Segment(start, (start + end) // 2, 0, "reach"), skills.Segment((start + end) // 2, end, 1, "put")]
+    skills.write_segments(skills.sidecar_path(episode, "found"), "demo", halves)
     return episode
 
 
@@ -123,12 +116,14 @@ def test_the_predicates_are_plotted_as_steps(viewed):
     assert mode == [rr.components.InterpolationMode.StepAfter.value]
 
 
-def test_skills_get_a_timeline_track(viewed):
+def test_each_skills_sidecar_gets_a_timeline_track(viewed):
+    """The expert's phases, written by the recording, and another sidecar's segments: two tracks in one panel."""
     blueprint, rrd = viewed
     (track,) = [v for v in _views(blueprint.root_container) if v.class_identifier == "StateTimeline"]
-    assert _shows(track, "/plots/annotations/skills/skill")
-    states = rrd.rows("/plots/annotations/skills/skill", "StateChange:state")
-    assert sorted(s[0] for s in states) == ["", "", "put", "reach"]
+    found, expert = "/plots/annotations/skills/skills-found/skill", "/plots/annotations/skills/skills-expert/skill"
+    assert _shows(track, found) and _shows(track, expert)
+    assert sorted(s[0] for s in rrd.rows(found, "StateChange:state")) == ["", "", "put", "reach"]
+    assert sorted(s[0] for s in rrd.rows(expert, "StateChange:state")) == ["", "On(cube_1, plate_1)"]
 
 
 def test_the_3d_eye_looks_at_the_workspace(demo, viewed):

@@ -16,6 +16,7 @@ from roboreel.cli.main import main as reel
 from roboreel.control.debugger.recorded import load_run
 from roboreel.control.env import EnvConfig, PandaEnv
 from roboreel.replay.episode_reader import EpisodeReader
+from roboreel.replay.index import episodes_in
 from roboreel.schemas.codec import to_ns
 
 CAMERAS = ("agentview", "eye_in_hand")
@@ -29,7 +30,7 @@ def _record(out: Path, task: str, steps: int, cameras: tuple[str, ...] = ()) -> 
     if cameras:
         args += ["--cameras", ",".join(cameras)]
     assert reel(args) == 0
-    return next(out.glob("*.mcap"))
+    return next(iter(episodes_in(out)))
 
 
 class Dataframes:

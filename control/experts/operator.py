@@ -70,7 +70,7 @@ class ExpertOperator:
                 budget = self._expert.budget()
                 if observation.step >= budget:
                     return Decision(event="failure", reason=f"the expert ran out of steps ({budget})")
-                return Decision(command, self._teleop((), command.gripper))
+                return Decision(command, self._teleop((), command.gripper), skill=self._expert.skill)
         status = observation.task_status
         if status is None:
             return Decision()  # no verdict on this observation: the confirming steps count only those with one

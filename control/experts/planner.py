@@ -59,6 +59,8 @@ class ScriptedExpert:
         self.ctx = SkillContext(env, self.mover, rng)
         self.pick_place = PickPlace(self.ctx)
         self.skills = 0  # skills begun: the plan's, and those the plan's need first (opening a drawer)
+        #: the step of the plan being done now: its index and its predicate (what a demonstration's phases are)
+        self.skill: tuple[int, str] | None = None
         self.plan = plan_for(env.task)
         args = [arg for predicate in self.plan for arg in predicate.args]
         #: the parts the plan is about (as themselves or by their regions): never set aside to make room
@@ -84,6 +86,7 @@ class ScriptedExpert:
                 later.name in PLACING and later.args[1] == predicate.args[1] for later in plan[i + 1 :]
             )
             self.skills += 1
+            self.skill = (i, str(predicate))
             yield from self._skill(predicate, wide, shared)
         yield from self.mover.hold(SETTLE_STEPS)
 

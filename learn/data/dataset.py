@@ -248,16 +248,9 @@ def _where(index: pl.DataFrame, condition: str, directory: Path) -> pl.DataFrame
 
 
 def _not_episodes(index: pl.DataFrame) -> pl.DataFrame:
-    """Files that are not closed episodes (a ``.part``, a cut file, a foreign MCAP), less the sidecar files of an
-    episode (``<episode>.<what>.mcap``), which are annotations, not strays."""
-    names = set(index["path"].map_elements(lambda p: Path(p).name, return_dtype=pl.String))
-
-    def sidecar(path: str) -> bool:
-        parts = Path(path).name.split(".")
-        return len(parts) > 2 and f"{parts[0]}.mcap" in names
-
-    strays = index.filter(pl.col("status").is_in(["incomplete", "foreign"]))
-    return strays.filter(~pl.col("path").map_elements(sidecar, return_dtype=pl.Boolean))
+    """Files that are not closed episodes: a ``.part``, a cut file, a foreign MCAP (the index leaves out the sidecar
+    files beside an episode, which are annotations, not strays)."""
+    return index.filter(pl.col("status").is_in(["incomplete", "foreign"]))
 
 
 def episode_paths(spec: DatasetSpec) -> list[Path]:

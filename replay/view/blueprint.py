@@ -143,7 +143,7 @@ def _panels(report: EpisodeReport) -> dict[str, tuple[list[str], list[str]]]:
     for t in report.topics:
         if not t.shown:
             continue
-        entity = f"{report.base}/plots{topic_entity(t.topic)}"
+        entity = f"{report.base}/{t.plots}"
         if t.type_name == "roboreel.SkillSegment" or any(SKILL_CHANGES in shown for shown in t.shown):
             panels["skills"][0].append(f"{entity}/skill")  # a policy without skills has no track: no empty panel
         if t.type_name == "foxglove.JointStates":
@@ -190,9 +190,9 @@ def _texts(reports: list[EpisodeReport]) -> list[rrb.View]:
             if t.type_name == "foxglove.Log":  # a TextLog already, from rerun's importer
                 logs.append(report.base + topic_entity(t.topic))
             elif t.type_name == "roboreel.EpisodeOutcome" and t.shown:
-                logs.append(f"{report.base}/plots{topic_entity(t.topic)}/**")
+                logs.append(f"{report.base}/{t.plots}/**")
             elif t.type_name == "roboreel.SkillSegment" and t.shown:
-                logs.append(f"{report.base}/plots{topic_entity(t.topic)}/labels")
+                logs.append(f"{report.base}/{t.plots}/labels")
     views: list[rrb.View] = []
     if documents:
         views.append(rrb.TextDocumentView(origin="/", contents=[f"+ {d}" for d in documents], name="episode"))

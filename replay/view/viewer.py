@@ -33,7 +33,7 @@ from ..salvage import DATA_CRC_FAILS, FileDamage, IndexCheck, Segment, check_fil
 from . import scene, series
 from .annotations import sidecars, skill_segments
 from .geometry import WorldModel
-from .importer import Importer, ImportPlan
+from .importer import Importer, ImportPlan, topic_entity
 from .streams import Stream, groups
 
 #: What rerun 0.41's MCAP importer makes of each type it understands (FIELD_NOTES.md).
@@ -68,6 +68,13 @@ class TopicReport:
     def label(self) -> str:
         return f"{self.topic} ({self.source})" if self.source else self.topic
 
+    @property
+    def plots(self) -> str:
+        """Where our plots of it go under the episode's entity: ``plots/<topic>``, and for a sidecar's topic
+        ``plots/<topic>/<what>`` (``.../skills-expert``), so that two sidecars of one topic are two tracks."""
+        what = self.source.split(".", 1)[1].removesuffix(".mcap") if self.source else ""
+        return "plots" + topic_entity(self.topic) + (f"/{rr.escape_entity_path_part(what)}" if what else "")
+
 
 @dataclass
 class EpisodeReport:
@@ -98,6 +105,11 @@ class EpisodeLogger:
         self.robot: scene.RobotModel | None = None  # this episode's, once its metadata is read
         self.world: WorldModel | None = None  # its MuJoCo model, when it carries one: the world's geometry
         self.streams: dict[str, Stream | None] = {}  # the topics we draw more of, by topic, once imported
+        self._wanted: dict[str, TopicReport] = {}  # the file's topics being drawn, by topic
+
+    def plots(self, topic: str) -> str:
+        """The entity our plots of ``topic`` (of the file being drawn) go under (``TopicReport.plots``)."""
+        return f"{self.base}/{self._wanted[topic].plots}"
 
     def entity(self, *parts: str) -> str:
         return "/".join((self.base, *parts))
@@ -225,6 +237,7 @@ class EpisodeLogger:
         topics: list[TopicReport],
     ) -> None:
         """Our views of the wanted topics, from their imported ``chunks``; ``topics``: the file's, in the report."""
+        self._wanted = wanted
         self.streams = {topic: Stream.from_chunks(topic, wanted[topic].type_name, topic_chunks)
                         for topic, topic_chunks in chunks.items()}  # fmt: skip
         for topic, stream in self.streams.items():  # all read first: a view of one topic may need another's
@@ -244,7 +257,7 @@ class EpisodeLogger:
 
 
 def _joints(view: EpisodeLogger, stream: Stream) -> str:
-    shown = series.joint_series(view.rec, view.entity("plots", stream.topic), stream)
+    shown = series.joint_series(view.rec, view.plots(stream.topic), stream)
     if view.robot is not None:
         posed = view.robot.pose_joints(view.rec, view.entity(stream.topic, "tf"), stream)
         if posed:
@@ -262,7 +275,7 @@ def _fixture_joints(view: EpisodeLogger, stream: Stream) -> str | None:
 
 
 def _plot(fn: Callable[[rr.RecordingStream, str, Stream], str]) -> Handler:
-    return lambda view, stream: fn(view.rec, view.entity("plots", stream.topic), stream)
+    return lambda view, stream: fn(view.rec, view.plots(stream.topic), stream)
 
 
 HANDLERS: dict[str, Handler] = {
