@@ -34,6 +34,7 @@ COMMANDS = {
     "record-video": "video_cmd",
     "view": "view_cmd",
     "debug": "debug_cmd",
+    "discover": "discover_cmd",
     "train": "train_cmd",
     "eval": "eval_cmd",
 }

@@ -21,14 +21,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from .data.augment import AugmentConfig
 from .data.language import LanguageConfig
 from .data.spec import DatasetSpec
 from .errors import ConfigError
 from .registry import get_algorithm
-from .settings import Text, bounded, build
+from .settings import Text, bounded, build, load_yaml, shorthand
 
 
 @dataclass(frozen=True)
@@ -91,46 +89,18 @@ class TrainConfig:
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
         if not isinstance(data, dict):
             raise ConfigError(f"a training config is a mapping of settings, got {data!r}")
-        data = _legacy(_shorthand(data))
+        data = _legacy(shorthand(data))
         algo = build(_Algo, {"algo": data["algo"]} if "algo" in data else {}).algo
         return build(cls, data, "", {"model": get_algorithm(algo).config})
 
     @classmethod
     def load(cls, path: str | Path, overrides: list[str] = ()) -> TrainConfig:
-        path = Path(path)
-        try:
-            data = yaml.safe_load(path.read_text()) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise ConfigError(f"config {path}: {exc}") from exc
-        given = {}  # dotted key -> the --set that gave it
-        if not isinstance(data, dict):
-            raise ConfigError(f"config {path}: a training config is a mapping of settings, got {data!r}")
-        data = _shorthand(data)
-        for item in overrides:
-            key, sep, value = item.partition("=")
-            if not sep or not key:
-                raise ConfigError(f"--set {item!r}: write key=value, e.g. optim.steps=500")
-            if key == "data":
-                key = "data.episodes"  # --set data=DIR keeps the rest of the dataset settings
-            _assign(data, key.split("."), Text(value), item)
-            given[key] = item
-        try:
-            return cls.from_dict(data)
-        except ConfigError as exc:
-            item = given.get(exc.key)
-            raise ConfigError(f"--set {item}: {exc}" if item else f"config {path}: {exc}", exc.key) from None
+        return load_yaml(cls, path, overrides)
 
 
 @dataclass(frozen=True)
 class _Algo:
     algo: str = "bc_rnn"  # read first: it says what ``model`` is
-
-
-def _shorthand(data: dict) -> dict:
-    """``data: DIR`` for ``data: {episodes: DIR}``."""
-    if isinstance(data.get("data"), str | list):
-        return {**data, "data": {"episodes": data["data"]}}
-    return data
 
 
 def _legacy(data: dict) -> dict:
@@ -140,13 +110,3 @@ def _legacy(data: dict) -> dict:
     algo = model["policy"].text if isinstance(model["policy"], Text) else model["policy"]
     known = {f.name for f in dataclasses.fields(get_algorithm(algo).config)}
     return {**data, "algo": algo, "model": {k: v for k, v in model.items() if k in known}}
-
-
-def _assign(data: dict, keys: list[str], value: Text, item: str) -> None:
-    for depth, key in enumerate(keys[:-1]):
-        if data.get(key) is None:
-            data[key] = {}
-        data = data[key]
-        if not isinstance(data, dict):
-            raise ConfigError(f"--set {item}: {'.'.join(keys[: depth + 1])} is a setting, not a section of them")
-    data[keys[-1]] = value

@@ -15,7 +15,9 @@ import dataclasses
 import re
 import types
 import typing
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import yaml
@@ -193,3 +195,48 @@ def _parsed(text: str) -> Any:
         return yaml.safe_load(text)
     except yaml.YAMLError:
         return text  # then it fits no typed field, and the error shows it as written
+
+
+def shorthand(data: dict) -> dict:
+    """``data: DIR`` for ``data: {episodes: DIR}``."""
+    if isinstance(data.get("data"), str | list):
+        return {**data, "data": {"episodes": data["data"]}}
+    return data
+
+
+def _assign(data: dict, keys: list[str], value: Text, item: str) -> None:
+    for depth, key in enumerate(keys[:-1]):
+        if data.get(key) is None:
+            data[key] = {}
+        data = data[key]
+        if not isinstance(data, dict):
+            raise ConfigError(f"--set {item}: {'.'.join(keys[: depth + 1])} is a setting, not a section of them")
+    data[keys[-1]] = value
+
+
+def load_yaml(kind: type, path: str | Path, overrides: Sequence[str] = ()) -> Any:
+    """``kind.from_dict`` of the YAML file at ``path`` with ``--set key=value`` ``overrides`` applied (``data=DIR``
+    sets the data section's episodes, keeping the rest); an error names the file, or the ``--set`` that gave the
+    value."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigError(f"config {path}: {exc}") from exc
+    given = {}  # dotted key -> the --set that gave it
+    if not isinstance(data, dict):
+        raise ConfigError(f"config {path}: a config is a mapping of settings, got {data!r}")
+    data = shorthand(data)
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set {item!r}: write key=value, e.g. optim.steps=500")
+        if key == "data":
+            key = "data.episodes"  # --set data=DIR keeps the rest of the dataset settings
+        _assign(data, key.split("."), Text(value), item)
+        given[key] = item
+    try:
+        return kind.from_dict(data)
+    except ConfigError as exc:
+        item = given.get(exc.key)
+        raise ConfigError(f"--set {item}: {exc}" if item else f"config {path}: {exc}", exc.key) from None

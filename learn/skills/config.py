@@ -1,0 +1,61 @@
+"""How skills are discovered: the ``discovery:`` section of a config such as ``learn/configs/buds_kitchen.yaml``.
+
+Every value is typed and range-checked like a training setting (``learn.settings``), so
+``--set discovery.leaf=0`` is a one-line error. The defaults are the dissertation's for
+its Kitchen task: leaves of 10 steps, segments of at least 35, at most 8 skills.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from ..data.spec import DatasetSpec
+from ..settings import bounded, build, load_yaml, shorthand
+
+
+@dataclass(frozen=True)
+class DiscoveryConfig:
+    #: per-step features: ``lowdim`` is the observation keys below, each key scaled to unit spread over the data
+    features: Literal["lowdim"] = "lowdim"
+    #: proprioception and the objects seen from the hand (``learn.data.spec.LOW_DIM_KEYS``); the hand's orientation
+    #: is left out, as it barely changes while the hand points down (with it: ARI 0.34 on the kitchen's phases)
+    obs_keys: tuple[str, ...] = ("gripper", "ee_pos", "objects_rel")
+    #: ``agglomerative``: BUDS's temporal agglomeration; ``changepoint``: ruptures' kernel change points (a baseline)
+    segmenter: Literal["agglomerative", "changepoint"] = "agglomerative"
+    leaf: int = bounded(10, ge=1)  # steps of a leaf of the agglomeration
+    min_length: int = bounded(35, ge=1)  # steps: a segment this short is not split further
+    max_skills: int = bounded(8, ge=1)  # the cap on skills; the walk stops at about twice as many segments
+    skills: int = bounded(0, ge=0)  # a fixed number of skills; 0: at most max_skills, short ones merged
+    short_skill: float = bounded(35.0, ge=0)  # steps: a skill whose segments average fewer is merged (capped K)
+    gamma: float = bounded(0.0, ge=0)  # the RBF affinity's gamma; 0: 1 / the median squared distance
+    seed: int = 0
+
+    def key(self) -> str:
+        """What the segments depend on, as a short hash: part of a discovery run's id."""
+        return hashlib.blake2b(json.dumps(asdict(self), sort_keys=True).encode(), digest_size=6).hexdigest()
+
+
+@dataclass(frozen=True)
+class DiscoverConfig:
+    """What ``reel discover`` reads: the data and how to segment it (other sections of the file are the learner's)."""
+
+    data: DatasetSpec
+    discovery: DiscoveryConfig = field(default_factory=DiscoveryConfig)
+    cache: str = ""  # decoded-episode cache; default: <first data directory>/.cache
+
+    @property
+    def cache_dir(self) -> Path:
+        return Path(self.cache) if self.cache else self.data.directories[0] / ".cache"
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> DiscoverConfig:
+        data = shorthand(data)
+        return build(cls, {k: data[k] for k in ("data", "discovery", "cache") if k in data})
+
+    @classmethod
+    def load(cls, path: str | Path, overrides: list[str] = ()) -> DiscoverConfig:
+        return load_yaml(cls, path, overrides)

@@ -1,0 +1,133 @@
+"""Skill discovery (BUDS): the agglomeration tree and its cut, the change-point baseline, the skill partition, the
+score against the expert's phases, and ``reel discover`` on recorded kitchen demonstrations."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from roboreel.cli.main import main as reel
+from roboreel.learn.skills.agglomerate import agglomerate, leaf_bounds, mid_level
+from roboreel.learn.skills.changepoint import changepoint_segments
+from roboreel.learn.skills.config import DiscoverConfig, DiscoveryConfig
+from roboreel.learn.skills.discover import Discovery, Segmented, discover
+from roboreel.learn.skills.features import Demonstration
+from roboreel.learn.skills.partition import first_seen_order, merge_short, partition
+from roboreel.learn.skills.score import against_expert, step_labels
+from roboreel.replay.index import episodes_in
+from roboreel.schemas import skills
+
+CONFIG = Path(__file__).resolve().parents[1] / "learn" / "configs" / "buds_kitchen.yaml"
+
+
+def planted(
+    lengths: list[int], seed: int = 0, dims: int = 6, levels: np.ndarray | None = None
+) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Features holding still within each planted segment (plus a little noise) and jumping between them."""
+    rng = np.random.default_rng(seed)
+    levels = rng.normal(0.0, 3.0, (len(lengths), dims)) if levels is None else levels
+    noisy = [level + rng.normal(0.0, 0.05, (n, dims)) for level, n in zip(levels, lengths, strict=True)]
+    features = np.concatenate(noisy)
+    ends = np.cumsum(lengths).tolist()
+    return features, list(zip([0, *ends[:-1]], ends, strict=True))
+
+
+def test_the_tree_holds_every_planted_segment_and_its_last_merges_join_them():
+    features, truth = planted([60, 90, 40, 110, 70])
+    tree = agglomerate(features, leaf=10)
+    nodes = set(zip(tree.starts.tolist(), tree.ends.tolist(), strict=True))
+    assert set(truth) <= nodes, "each planted segment is one node"
+    last = tree.children[-(len(truth) - 1) :]  # the merges that join planted segments: the last ones
+    joined = {(int(tree.starts[c]), int(tree.ends[c])) for pair in last for c in pair}
+    assert set(truth) <= joined
+    assert tree.root == 2 * tree.leaves - 2 and (tree.starts[tree.root], tree.ends[tree.root]) == (0, len(features))
+
+
+def test_the_breadth_first_cut_of_a_balanced_tree_is_the_planted_segments():
+    # two pairs of alike segments, the pairs far apart: the root splits the pairs, the next level each pair
+    features, truth = planted([80, 80, 80, 80], seed=1, dims=1, levels=np.array([[0.0], [1.0], [10.0], [11.0]]))
+    tree = agglomerate(features, leaf=10)
+    assert mid_level(tree, min_length=35, segments=4) == truth
+    assert mid_level(tree, min_length=80, segments=64) == truth, "segments of the minimum length are not split"
+    assert mid_level(tree, min_length=1, segments=10**6)[0] == (0, 10), "the walk ends at the leaves"
+
+
+def test_leaves_are_never_shorter_than_asked():
+    assert leaf_bounds(95, 10).tolist() == [0, 10, 20, 30, 40, 50, 60, 70, 80, 95]
+    assert leaf_bounds(7, 10).tolist() == [0, 7]
+
+
+def test_change_points_find_planted_segments():
+    features, truth = planted([60, 90, 40, 110], seed=2)
+    assert changepoint_segments(features, 4, min_size=10) == truth
+    assert changepoint_segments(features[:15], 4, min_size=10) == [(0, 15)], "too short to cut: one segment"
+
+
+def test_a_fixed_number_of_skills_is_found_and_numbered_by_first_appearance():
+    rng = np.random.default_rng(3)
+    centres = rng.normal(0.0, 5.0, (3, 4))
+    points = np.concatenate([c + rng.normal(0.0, 0.1, (8, 4)) for c in centres])[rng.permutation(24)]
+    config = DiscoveryConfig(skills=3, seed=0)
+    labels = partition(points, np.full(24, 50.0), config)
+    assert sorted(set(labels.tolist())) == [0, 1, 2] and labels[0] == 0
+    nearest = np.argmin(((points[:, None] - centres[None]) ** 2).sum(-1), axis=1)
+    assert len({(a, b) for a, b in zip(labels.tolist(), nearest.tolist(), strict=True)}) == 3, "the true clusters"
+    assert np.array_equal(partition(points, np.full(24, 50.0), config), labels), "seeded: the same answer"
+
+
+def test_short_skills_merge_into_their_nearest_neighbour():
+    points = np.array([[0.0], [0.1], [5.0], [5.1], [0.4]])
+    labels = np.array([0, 0, 1, 1, 2])
+    lengths = np.array([50.0, 50.0, 50.0, 50.0, 5.0])
+    assert merge_short(points, labels, lengths, short=35.0).tolist() == [0, 0, 1, 1, 0]
+    assert first_seen_order(np.array([7, 7, 2, 9, 2])).tolist() == [0, 0, 1, 2, 1]
+
+
+def test_the_expert_scores_itself_one_and_shifted_boundaries_less(tmp_path):
+    stamps = np.arange(100, dtype=np.int64) * 10
+    truth = [skills.Segment(0, 300, 0), skills.Segment(300, 700, 1), skills.Segment(700, 990, 2)]
+    episode = tmp_path / "ep.mcap"
+    skills.write_segments(skills.sidecar_path(episode, skills.EXPERT), "ep", truth)
+    demonstration = Demonstration(episode, "ep", np.zeros((100, 1)), stamps)
+    assert step_labels(truth, stamps).tolist() == [0] * 30 + [1] * 40 + [2] * 30
+    exact = against_expert(Discovery("x", [Segmented(demonstration, [(0, 30), (30, 70), (70, 100)], [0, 1, 2])]))
+    shifted = against_expert(Discovery("x", [Segmented(demonstration, [(0, 45), (45, 85), (85, 100)], [0, 1, 2])]))
+    assert exact.scores == {"ep": 1.0} and 0 < shifted.scores["ep"] < 0.8
+
+
+@pytest.fixture(scope="module")
+def kitchen(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("discover")
+    assert reel(["record", "--task", "kitchen", "--device", "scripted", "--episodes", "3", "--out", str(out)]) == 0
+    return out
+
+
+def test_discovery_is_seeded_and_its_sidecars_are_byte_identical(kitchen):
+    config = DiscoverConfig.load(CONFIG, [f"data={kitchen}"])
+    first = discover(config)
+    paths = first.write()
+    assert len(paths) == len(episodes_in(kitchen)) == 3
+    before = [p.read_bytes() for p in paths]
+    again = discover(config)
+    assert again.run_id == first.run_id and [p.read_bytes() for p in again.write()] == before
+    other = discover(DiscoverConfig.load(CONFIG, [f"data={kitchen}", "discovery.seed=1"]))
+    assert other.run_id != first.run_id, "another seed is another run, beside this one"
+    for path, demonstration in zip(paths, first.demonstrations, strict=True):
+        segments = skills.read_segments(path)
+        assert [s.skill_index for s in segments] == demonstration.skills
+        assert all(a.end_ns == b.start_ns for a, b in itertools.pairwise(segments))
+        assert all(a != b for a, b in zip(demonstration.skills, demonstration.skills[1:], strict=False))
+
+
+def test_reel_discover_writes_the_sidecars_and_scores_them_against_the_expert(kitchen, capsys):
+    assert reel(["discover", str(kitchen), "--config", str(CONFIG), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert len(report["sidecars"]) == 3 and all(Path(p).exists() for p in report["sidecars"])
+    assert set(report["ari"]) == set(report["demonstrations"]) and all(-1 <= v <= 1 for v in report["ari"].values())
+    assert 1 <= report["skills"] <= 8
+    assert reel(["discover", str(kitchen), "--config", str(CONFIG), "--set", "discovery.max_skills=0"]) == 2
+    assert "discovery.max_skills takes an int >= 1, got 0" in capsys.readouterr().err
