@@ -22,6 +22,8 @@ from common import ROOT, reel
 
 SUITES = ("libero_spatial", "libero_object", "libero_goal", "libero_10", "libero_90")
 #: issue 15's targets: the least success rate each suite's expert must reach
+#: The heading of the notes under the tables (what moved the numbers, what falls short), which a rerun keeps.
+NOTES = "## What moved the numbers, and where the expert falls short"
 TARGETS = {"libero_spatial": 0.9, "libero_object": 0.9, "libero_goal": 0.9, "libero_10": 0.75, "libero_90": 0.8}
 
 
@@ -41,6 +43,13 @@ def check(suite: str, seeds: int, jobs: int, work: Path) -> dict:
 def cause(failure: str) -> str:
     """A failure's message with its numbers taken out, so the same cause groups across seeds."""
     return re.sub(r"-?\d+(\.\d+)?", "N", failure)
+
+
+def kept_notes(out: Path) -> list[str]:
+    """The reading of the results written by a person, from :data:`NOTES` to the end of the file, kept when the
+    tables are written again."""
+    text = out.read_text() if out.exists() else ""
+    return text[text.index(NOTES):].splitlines() if NOTES in text else []
 
 
 def table(suite: str, answer: dict) -> list[str]:
@@ -76,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
             "group.", "", "| suite | tasks | seeds a task | success | target |",
             "| --- | --- | --- | --- | --- |"]  # fmt: skip
     summary, tables = [], []
+    notes = kept_notes(args.out)
     for suite in args.suites:
         answer = check(suite, seeds[suite], args.jobs, args.work)
         rates = answer["success_rate"]
@@ -83,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
         mark = "meets" if mean >= TARGETS[suite] else "below"
         summary.append(f"| {suite} | {len(rates)} | {seeds[suite]} | {mean:.1%} | {TARGETS[suite]:.0%} ({mark}) |")
         tables += table(suite, answer)
-        args.out.write_text("\n".join([*head, *summary, "", *tables]))  # each suite's rows as soon as measured
+        args.out.write_text("\n".join([*head, *summary, "", *tables, *notes]))  # each suite's rows once measured
     print(args.out.read_text())
     return 0
 
