@@ -56,6 +56,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/control.py
 	$(PY) benchmarks/record.py
 	$(PY) benchmarks/loop.py
+	$(PY) benchmarks/skills.py
 
 # ruff, then the import contracts of pyproject.toml (the layering of ARCHITECTURE.md).
 lint: $(STAMP)

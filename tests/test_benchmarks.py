@@ -54,3 +54,12 @@ def test_loop_benchmark_quick_run_reports_every_target(tmp_path):
     assert any("lock-step over Zenoh vs in-process loop" in t for t in targets)
     assert any("BC-RNN round trip p99" in t for t in targets)
     assert "missed steps over Zenoh = 0: PASS" in targets, "a commander that answers every observation misses none"
+
+
+def test_skills_benchmark_quick_run_builds_scikit_learns_trees_and_reports_its_target(tmp_path):
+    command = [sys.executable, str(ROOT / "benchmarks" / "skills.py"), "--quick", "--dir", str(tmp_path)]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    targets = [line for line in done.stdout.splitlines() if line.endswith(("PASS", "FAIL"))]
+    assert any(t.startswith("agglomeration ours/scikit-learn") for t in targets)
+    assert "the same trees as scikit-learn's: PASS" in targets

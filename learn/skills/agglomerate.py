@@ -26,6 +26,7 @@ nodes: it never loops (the reference code's walk had no bound).
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -63,41 +64,42 @@ def agglomerate(features: np.ndarray, leaf: int) -> Tree:
     features = np.asarray(features, dtype=np.float64)
     bounds = leaf_bounds(len(features), leaf)
     n = len(bounds) - 1
-    sums = np.add.reduceat(features, bounds[:-1], axis=0)
     counts = np.diff(bounds).astype(np.float64)
-    node = np.arange(n)  # the tree node each live segment is (indexed by its first leaf)
-    following = np.arange(1, n + 1)  # the next live segment's first leaf; n: none
-    preceding = np.arange(-1, n - 1)
-    gap = np.full(n, np.inf)  # the distance from each live segment to the next one
-
-    def distance(i: int) -> float:
-        j = following[i]
-        if j >= n:
-            return np.inf
-        weight = np.sqrt(counts[i] * counts[j] / (counts[i] + counts[j]))
-        return float(weight * np.linalg.norm(sums[i] / counts[i] - sums[j] / counts[j]))
-
-    means = sums / counts[:, None]
+    means = np.add.reduceat(features, bounds[:-1], axis=0) / counts[:, None]
+    # Per live segment (indexed by its first leaf): its tree node, its neighbours' first leaves (n, -1: none) and
+    # its distance to the next one. Plain lists: each merge touches a few entries, where NumPy's per-call cost
+    # would be most of the time; only the search for the nearest pair is one NumPy call.
+    node, size = list(range(n)), counts.tolist()
+    following, preceding = list(range(1, n + 1)), list(range(-1, n - 1))
+    gap = np.full(n, np.inf)
     weights = np.sqrt(counts[1:] * counts[:-1] / (counts[1:] + counts[:-1]))
     gap[:-1] = weights * np.linalg.norm(means[1:] - means[:-1], axis=1)
-    starts, ends = list(bounds[:-1]), list(bounds[1:])
+
+    def distance(i: int, j: int) -> float:
+        diff = means[i] - means[j]
+        return math.sqrt(size[i] * size[j] / (size[i] + size[j]) * float(diff @ diff))
+
+    starts, ends = bounds[:-1].tolist(), bounds[1:].tolist()
     children = np.empty((n - 1, 2), dtype=np.int64)
     for merge in range(n - 1):
         i = int(np.argmin(gap))  # ties: the earliest pair, so the tree is the same on every run
-        j = int(following[i])
+        j = following[i]
         children[merge] = node[i], node[j]
         starts.append(starts[node[i]])
         ends.append(ends[node[j]])
         node[i] = n + merge
-        sums[i] += sums[j]
-        counts[i] += counts[j]
-        following[i] = following[j]
-        if following[j] < n:
-            preceding[following[j]] = i
+        total = size[i] + size[j]
+        means[i] = (means[i] * size[i] + means[j] * size[j]) / total
+        size[i] = total
+        after = following[i] = following[j]
         gap[j] = np.inf
-        gap[i] = distance(i)
+        if after < n:
+            preceding[after] = i
+            gap[i] = distance(i, after)
+        else:
+            gap[i] = np.inf
         if preceding[i] >= 0:
-            gap[preceding[i]] = distance(int(preceding[i]))
+            gap[preceding[i]] = distance(preceding[i], i)
     return Tree(np.array(starts, dtype=np.int64), np.array(ends, dtype=np.int64), children, n)
 
 
