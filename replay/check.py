@@ -17,6 +17,7 @@ from roboreel.schemas.episode_meta import INFO_TOPIC, METADATA_NAME, EpisodeMeta
 from roboreel.schemas.registry import REGISTRY, TopicRegistry
 
 from .episode_reader import EpisodeReader, EpisodeReadError
+from .index import owner_of
 from .salvage import FileDamage, check_file
 
 
@@ -156,6 +157,8 @@ def _check_messages(reader: EpisodeReader) -> list[Problem]:
 def _check_metadata(path: Path, reader: EpisodeReader) -> list[Problem]:
     record = reader.metadata_records().get(METADATA_NAME)
     has_info = INFO_TOPIC in {t.topic for t in reader.topics()}
+    if record is None and not has_info and owner_of(path) is not None:  # annotations beside an episode
+        return []
     if record is None and not has_info:
         return [
             Problem(

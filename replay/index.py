@@ -61,12 +61,16 @@ SCHEMA = {
 _METADATA_COLUMNS = tuple(f.name for f in fields(EpisodeMetadata) if f.name in SCHEMA)
 
 
+def owner_of(path: Path) -> Path | None:
+    """The episode ``path`` is a sidecar of (``<stem>.<what>.mcap`` beside ``<stem>.mcap``), or None."""
+    owner = path.with_name(f"{path.name.split('.')[0]}.mcap")
+    return owner if path.suffix == ".mcap" and owner != path and owner.exists() else None
+
+
 def episodes_in(directory: Path) -> list[Path]:
     """The closed episodes of ``directory``, in name order: its ``.mcap`` files, less the sidecars beside an episode
-    (``<stem>.<what>.mcap`` next to ``<stem>.mcap``), which annotate it and are not episodes of their own."""
-    files = sorted(directory.glob("*.mcap"))
-    names = {p.name for p in files}
-    return [p for p in files if f"{p.name.split('.')[0]}.mcap" not in names - {p.name}]
+    (``owner_of``), which annotate it and are not episodes of their own."""
+    return [p for p in sorted(directory.glob("*.mcap")) if owner_of(p) is None]
 
 
 def _episode_files(directory: Path) -> list[Path]:

@@ -4,6 +4,7 @@ the sidecar format itself (``schemas.skills``)."""
 from __future__ import annotations
 
 import itertools
+import shutil
 from pathlib import Path
 
 import pytest
@@ -13,6 +14,7 @@ from roboreel.control.experts.planner import plan_for
 from roboreel.control.tasks.registry import get_task
 from roboreel.learn.data.align import align_episode
 from roboreel.learn.data.spec import DatasetSpec
+from roboreel.replay.check import check_episode
 from roboreel.replay.index import episodes_in, scan
 from roboreel.schemas import skills
 
@@ -42,9 +44,14 @@ def test_every_scripted_demonstration_carries_the_experts_phases(kitchen):
         assert all(s.end_ns - s.start_ns >= 40 * 50_000_000 for s in segments), "each phase is 40 steps or more"
 
 
-def test_the_index_lists_episodes_not_their_sidecars(kitchen):
+def test_the_index_lists_episodes_not_their_sidecars_and_check_knows_them(kitchen, tmp_path):
     frame = scan(kitchen)
     assert len(frame) == 2 and set(frame["status"]) == {"ok"}
+    sidecar = skills.sidecar_path(episodes_in(kitchen)[0], skills.EXPERT)
+    assert check_episode(sidecar) == [], "annotations beside their episode"
+    alone = tmp_path / sidecar.name
+    shutil.copy(sidecar, alone)
+    assert [p.what for p in check_episode(alone)] == ["not a roboreel episode (no roboreel.episode metadata)"]
 
 
 def test_a_sidecar_round_trips_and_the_same_segments_give_the_same_bytes(tmp_path):

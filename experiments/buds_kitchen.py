@@ -1,0 +1,95 @@
+"""BUDS on the five-step kitchen task: how well skill discovery finds the scripted expert's phases.
+
+Records the scripted expert's demonstrations of ``kitchen`` at the default speed (unless the
+work folder holds enough; each writes its phases beside it), then runs ``reel discover``
+with ``learn/configs/buds_kitchen.yaml`` as shipped, with the change-point baseline
+(``discovery.segmenter=changepoint``) and for each fixed number of skills K, and tabulates
+the adjusted Rand index of each against the expert's phases into
+``experiments/results/buds_kitchen.md``. A discovery run is reused when its sidecars are
+there (its id is a hash of its settings and the episodes), so a stopped run resumes.
+
+    python experiments/buds_kitchen.py --demos 100
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from common import ROOT, reel
+
+from roboreel.replay.index import episodes_in
+
+CONFIG = ROOT / "learn" / "configs" / "buds_kitchen.yaml"
+KS = (1, 3, 6, 9, 11)
+#: The heading of the notes under the tables (what the numbers say), which a rerun keeps.
+NOTES = "## Reading"
+
+
+def record(demos: Path, wanted: int) -> None:
+    have = len(episodes_in(demos)) if demos.exists() else 0
+    if have < wanted:
+        reel("record", "--task", "kitchen", "--device", "scripted", "--episodes", str(wanted - have),
+             "--seed", str(have), "--out", str(demos))  # fmt: skip
+
+
+def discovered(demos: Path, settings: list[str], work: Path) -> dict:
+    """``reel discover --json`` with ``settings``, saved in ``work`` under its run id (reused when there)."""
+    key = work / ("discover-" + "-".join(s.replace("discovery.", "").replace("=", "") for s in settings or ["default"]))
+    saved = key.with_suffix(".json")
+    if saved.exists():
+        answer = json.loads(saved.read_text())
+        if all(Path(p).exists() for p in answer["sidecars"]):
+            return answer
+    overrides = [a for s in settings for a in ("--set", s)]
+    answer = json.loads(reel("discover", str(demos), "--config", str(CONFIG), *overrides, "--json", capture=True))
+    saved.write_text(json.dumps(answer))
+    return answer
+
+
+def row(name: str, answer: dict) -> str:
+    demonstrations = answer["demonstrations"].values()
+    segments = sum(len(d["segments"]) for d in demonstrations) / len(demonstrations)
+    ari = f"{answer['ari_mean']:.3f} ± {answer['ari_std']:.3f}" if answer["ari"] else "-"
+    return f"| {name} | {answer['skills']} | {segments:.1f} | {ari} | `{answer['run_id']}` |"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n", 1)[0])
+    parser.add_argument("--demos", type=int, default=100)
+    parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work" / "buds_kitchen")
+    parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "buds_kitchen.md")
+    args = parser.parse_args(argv)
+    demos = args.work / "demos"
+    args.work.mkdir(parents=True, exist_ok=True)
+    record(demos, args.demos)
+    runs = [("BUDS (agglomeration), at most 8 skills: the shipped config", []),
+            ("change points (`ruptures`), at most 8 skills", ["discovery.segmenter=changepoint"])]  # fmt: skip
+    runs += [(f"BUDS, K = {k} skills", [f"discovery.skills={k}"]) for k in KS]
+    text = args.out.read_text() if args.out.exists() else ""
+    notes = text[text.index(NOTES):].splitlines() if NOTES in text else []
+    lines = [
+        "# BUDS on the kitchen task: skills found against the expert's phases",
+        "",
+        f"`python experiments/buds_kitchen.py --demos {args.demos}`: {args.demos} scripted demonstrations of `kitchen` "
+        "(stove on, pot on the stove, butter in the pot, pot to the serving area, stove off) at the default speed, "
+        "each with the expert's phases beside it (one per step of its plan); `reel discover DEMOS --config "
+        "learn/configs/buds_kitchen.yaml [--set ...]`. ARI: the adjusted Rand index of the discovered segments "
+        "against the expert's phases, per demonstration, mean ± std (1: the same boundaries).",
+        "",
+        "## Segmentation",
+        "",
+        "| discovery | skills found | segments a demonstration | ARI | run |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for name, settings in runs:
+        lines.append(row(name, discovered(demos, settings, args.work)))
+        args.out.write_text("\n".join([*lines, "", *notes]) + "\n")
+    print(args.out.read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
