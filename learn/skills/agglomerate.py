@@ -13,9 +13,9 @@ weighs it, by sqrt(n_a n_b / (n_a + n_b)) for segments of n_a and n_b steps (the
 the squared error that merging them costs). Unweighted, a long segment's mean is near every
 short neighbour's, so the tree grows as a chain that swallows one leaf at a time and leaves
 the odd few steps at a demonstration's ends for last: its breadth-first cut then spends its
-budget splitting those, and on 20 kitchen demonstrations the expert's phases were matched
+budget splitting those, and on 19 kitchen demonstrations the expert's phases were matched
 at an adjusted Rand index of 0.35; weighted, the tree is balanced and they are matched at
-0.51 (``experiments/results/buds_kitchen.md``). It is the criterion scikit-learn's
+0.53 (``experiments/results/buds_kitchen.md``). It is the criterion scikit-learn's
 ``AgglomerativeClustering(linkage="ward")`` uses, restricted to neighbours by a chain
 connectivity, which ``benchmarks/skills.py`` times this against.
 
