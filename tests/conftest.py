@@ -120,3 +120,14 @@ def dataset_dir(tmp_path) -> Path:
     for i in range(2):
         write_known_episode(directory, f"ep{i}", offset=i)
     return directory
+
+
+@pytest.fixture(scope="session")
+def kitchen_demos(tmp_path_factory) -> Path:
+    """Three scripted demonstrations of the five-step kitchen task, each with the expert's phases beside it (shared:
+    the tests only read them and write sidecars of their own)."""
+    from roboreel.cli.main import main as reel  # the recorder's stack: imported by the tests that need it
+
+    out = tmp_path_factory.mktemp("kitchen")
+    assert reel(["record", "--task", "kitchen", "--device", "scripted", "--episodes", "3", "--out", str(out)]) == 0
+    return out

@@ -8,7 +8,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from roboreel.cli.main import main as reel
 from roboreel.learn.skills.agglomerate import agglomerate, leaf_bounds, mid_level
@@ -99,22 +98,15 @@ def test_the_expert_scores_itself_one_and_shifted_boundaries_less(tmp_path):
     assert exact.scores == {"ep": 1.0} and 0 < shifted.scores["ep"] < 0.8
 
 
-@pytest.fixture(scope="module")
-def kitchen(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("discover")
-    assert reel(["record", "--task", "kitchen", "--device", "scripted", "--episodes", "3", "--out", str(out)]) == 0
-    return out
-
-
-def test_discovery_is_seeded_and_its_sidecars_are_byte_identical(kitchen):
-    config = DiscoverConfig.load(CONFIG, [f"data={kitchen}"])
+def test_discovery_is_seeded_and_its_sidecars_are_byte_identical(kitchen_demos):
+    config = DiscoverConfig.load(CONFIG, [f"data={kitchen_demos}"])
     first = discover(config)
     paths = first.write()
-    assert len(paths) == len(episodes_in(kitchen)) == 3
+    assert len(paths) == len(episodes_in(kitchen_demos)) == 3
     before = [p.read_bytes() for p in paths]
     again = discover(config)
     assert again.run_id == first.run_id and [p.read_bytes() for p in again.write()] == before
-    other = discover(DiscoverConfig.load(CONFIG, [f"data={kitchen}", "discovery.seed=1"]))
+    other = discover(DiscoverConfig.load(CONFIG, [f"data={kitchen_demos}", "discovery.seed=1"]))
     assert other.run_id != first.run_id, "another seed is another run, beside this one"
     for path, demonstration in zip(paths, first.demonstrations, strict=True):
         segments = skills.read_segments(path)
@@ -123,11 +115,11 @@ def test_discovery_is_seeded_and_its_sidecars_are_byte_identical(kitchen):
         assert all(a != b for a, b in zip(demonstration.skills, demonstration.skills[1:], strict=False))
 
 
-def test_reel_discover_writes_the_sidecars_and_scores_them_against_the_expert(kitchen, capsys):
-    assert reel(["discover", str(kitchen), "--config", str(CONFIG), "--json"]) == 0
+def test_reel_discover_writes_the_sidecars_and_scores_them_against_the_expert(kitchen_demos, capsys):
+    assert reel(["discover", str(kitchen_demos), "--config", str(CONFIG), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert len(report["sidecars"]) == 3 and all(Path(p).exists() for p in report["sidecars"])
     assert set(report["ari"]) == set(report["demonstrations"]) and all(-1 <= v <= 1 for v in report["ari"].values())
     assert 1 <= report["skills"] <= 8
-    assert reel(["discover", str(kitchen), "--config", str(CONFIG), "--set", "discovery.max_skills=0"]) == 2
+    assert reel(["discover", str(kitchen_demos), "--config", str(CONFIG), "--set", "discovery.max_skills=0"]) == 2
     assert "discovery.max_skills takes an int >= 1, got 0" in capsys.readouterr().err

@@ -5,11 +5,9 @@ from __future__ import annotations
 
 import itertools
 import shutil
-from pathlib import Path
 
 import pytest
 
-from roboreel.cli.main import main as reel
 from roboreel.control.experts.planner import plan_for
 from roboreel.control.tasks.registry import get_task
 from roboreel.learn.data.align import align_episode
@@ -21,33 +19,25 @@ from roboreel.schemas import skills
 SEGMENTS = [skills.Segment(10, 20, 0, "reach"), skills.Segment(20, 35, 2, "grasp"), skills.Segment(35, 50, 1, "")]
 
 
-@pytest.fixture(scope="module")
-def kitchen(tmp_path_factory) -> Path:
-    """Two scripted demonstrations of the five-step kitchen task."""
-    out = tmp_path_factory.mktemp("kitchen")
-    assert reel(["record", "--task", "kitchen", "--device", "scripted", "--episodes", "2", "--out", str(out)]) == 0
-    return out
-
-
-def test_every_scripted_demonstration_carries_the_experts_phases(kitchen):
+def test_every_scripted_demonstration_carries_the_experts_phases(kitchen_demos):
     """One segment per step of the plan, in order, meeting end to start, spanning the steps a dataset aligns."""
     plan = [str(p) for p in plan_for(get_task("kitchen"))]
-    episodes = episodes_in(kitchen)
-    assert len(episodes) == 2, "the sidecars are not episodes"
+    episodes = episodes_in(kitchen_demos)
+    assert len(episodes) == 3, "the sidecars are not episodes"
     for episode in episodes:
         segments = skills.read_segments(skills.sidecar_path(episode, skills.EXPERT))
         assert [s.label for s in segments] == plan
         assert [s.skill_index for s in segments] == list(range(len(plan)))
         assert all(a.end_ns == b.start_ns for a, b in itertools.pairwise(segments))
-        stamps = align_episode(episode, DatasetSpec(str(kitchen), obs_keys=("ee_pos",)))["stamps"]
+        stamps = align_episode(episode, DatasetSpec(str(kitchen_demos), obs_keys=("ee_pos",)))["stamps"]
         assert segments[0].start_ns == stamps[0] and segments[-1].end_ns >= stamps[-1]
         assert all(s.end_ns - s.start_ns >= 40 * 50_000_000 for s in segments), "each phase is 40 steps or more"
 
 
-def test_the_index_lists_episodes_not_their_sidecars_and_check_knows_them(kitchen, tmp_path):
-    frame = scan(kitchen)
-    assert len(frame) == 2 and set(frame["status"]) == {"ok"}
-    sidecar = skills.sidecar_path(episodes_in(kitchen)[0], skills.EXPERT)
+def test_the_index_lists_episodes_not_their_sidecars_and_check_knows_them(kitchen_demos, tmp_path):
+    frame = scan(kitchen_demos)
+    assert len(frame) == 3 and set(frame["status"]) == {"ok"}
+    sidecar = skills.sidecar_path(episodes_in(kitchen_demos)[0], skills.EXPERT)
     assert check_episode(sidecar) == [], "annotations beside their episode"
     alone = tmp_path / sidecar.name
     shutil.copy(sidecar, alone)
