@@ -1,12 +1,15 @@
-"""BUDS on the five-step kitchen task: how well skill discovery finds the scripted expert's phases.
+"""BUDS on the five-step kitchen task: skill discovery against the scripted expert's phases, and the policies.
 
 Records the scripted expert's demonstrations of ``kitchen`` at the default speed (unless the
 work folder holds enough; each writes its phases beside it), then runs ``reel discover``
 with ``learn/configs/buds_kitchen.yaml`` as shipped, with the change-point baseline
 (``discovery.segmenter=changepoint``) and for each fixed number of skills K, and tabulates
-the adjusted Rand index of each against the expert's phases into
-``experiments/results/buds_kitchen.md``. A discovery run is reused when its sidecars are
-there (its id is a hash of its settings and the episodes), so a stopped run resumes.
+the adjusted Rand index of each against the expert's phases. Then it trains, with the same
+budget on the same demonstrations, the flat BC-RNN (``bc_rnn_lowdim.yaml``) and HBC on the
+expert's phases (``hbc_kitchen.yaml``), and evaluates each with ``reel eval`` (seeds x
+rollouts). Everything goes to ``experiments/results/buds_kitchen.md``. A discovery run is
+reused when its sidecars are there (its id is a hash of its settings and the episodes), a
+trained run when it finished, so a stopped run resumes.
 
     python experiments/buds_kitchen.py --demos 100
 """
@@ -16,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 from common import ROOT, reel
@@ -49,6 +53,31 @@ def discovered(demos: Path, settings: list[str], work: Path) -> dict:
     return answer
 
 
+def policy(name: str, config: str, demos: Path, args: argparse.Namespace) -> dict:
+    """Train ``config`` on ``demos`` (unless a finished run is there) and evaluate it: ``reel eval --json``."""
+    run = args.work / name
+    settings = [f"data={demos}", f"out={run}", f"optim.steps={args.steps}", "rollout.task=kitchen",
+                f"rollout.max_steps={args.max_steps}", "rollout.every=2000", "rollout.start=2000",
+                "rollout.episodes=10"]  # fmt: skip
+    timing = run / "experiment.json"
+    if not ((run / "latest").exists() and (run / "latest").read_text().strip() == f"step-{args.steps}"
+            and timing.exists()):  # fmt: skip
+        start = time.perf_counter()
+        overrides = [a for setting in settings for a in ("--set", setting)]
+        reel("train", "--config", str(ROOT / "learn" / "configs" / config), *overrides)
+        timing.write_text(json.dumps({"train_s": time.perf_counter() - start}) + "\n")
+    seeds = ",".join(str(s) for s in range(args.seeds))
+    result = json.loads(reel("eval", str(run), "--task", "kitchen", "--episodes", str(args.episodes), "--seeds", seeds,
+                             "--max-steps", str(args.max_steps), "--json", capture=True))  # fmt: skip
+    return {"train_s": json.loads(timing.read_text())["train_s"], **result}
+
+
+def policy_row(name: str, result: dict) -> str:
+    per_seed = ", ".join(f"{s['success_rate']:.0%}" for s in result["per_seed"])
+    return (f"| {name} | {result['train_s']:.0f} | {per_seed} | **{result['success_rate']:.1%} ± "
+            f"{result['std']:.1%}** |")  # fmt: skip
+
+
 def row(name: str, answer: dict) -> str:
     demonstrations = answer["demonstrations"].values()
     segments = sum(len(d["segments"]) for d in demonstrations) / len(demonstrations)
@@ -59,6 +88,11 @@ def row(name: str, answer: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n", 1)[0])
     parser.add_argument("--demos", type=int, default=100)
+    parser.add_argument("--steps", type=int, default=6000, help="training steps of every policy (the same budget)")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--episodes", type=int, default=20, help="rollouts per seed")
+    parser.add_argument("--max-steps", type=int, default=1500, help="control steps before a rollout fails (the "
+                        "expert takes about 1,050)")  # fmt: skip
     parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work" / "buds_kitchen")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "buds_kitchen.md")
     args = parser.parse_args(argv)
@@ -86,6 +120,15 @@ def main(argv: list[str] | None = None) -> int:
     ]
     for name, settings in runs:
         lines.append(row(name, discovered(demos, settings, args.work)))
+        args.out.write_text("\n".join([*lines, "", *notes]) + "\n")
+    lines += ["", "## Policies", "",
+              f"Each trained for {args.steps:,} steps on the same demonstrations (the successful ones), the checkpoint "
+              f"chosen by 10 selection rollouts every 2,000 steps, then `reel eval --seeds 0..{args.seeds - 1} "
+              f"--episodes {args.episodes} --max-steps {args.max_steps}`.", "",
+              "| policy | train (s) | success per seed | mean ± std |", "| --- | --- | --- | --- |"]  # fmt: skip
+    for name, label, config in (("bc_rnn", "flat BC-RNN (`bc_rnn_lowdim.yaml`)", "bc_rnn_lowdim.yaml"),
+                                ("hbc_expert", "HBC on the expert's phases (`hbc_kitchen.yaml`)", "hbc_kitchen.yaml")):
+        lines.append(policy_row(label, policy(name, config, demos, args)))
         args.out.write_text("\n".join([*lines, "", *notes]) + "\n")
     print(args.out.read_text())
     return 0

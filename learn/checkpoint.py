@@ -81,6 +81,7 @@ def load_checkpoint(directory: str | Path) -> Checkpoint:
         cameras=tuple(meta["cameras"]),
         action_dim=meta.get("action_dim", len(stats["action"].mean)),
         language_dim=meta.get("language_dim", 0),
+        skills=meta.get("skills", 0),
     )
     model = get_algorithm(algo).build(config, shapes)
     model.load_state_dict(load_file(directory / "model.safetensors"))

@@ -47,6 +47,7 @@ class Shapes:
     cameras: tuple[str, ...]
     action_dim: int
     language_dim: int = 0  # the instruction vector's size; 0 without language conditioning
+    skills: int = 0  # the skills the steps are labelled with (``data.skills``); 0 without
 
 
 class Algorithm:

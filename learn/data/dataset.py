@@ -28,6 +28,7 @@ from roboreel.replay.index import duplicate_ids, scan
 from .align import DatasetError
 from .cache import EpisodeCache
 from .language import TextEncoder
+from .skills import skill_labels
 from .spec import DatasetSpec
 
 log = logging.getLogger(__name__)
@@ -102,6 +103,7 @@ class EpisodeDataset(Dataset):
         stats: Stats,
         language: np.ndarray | None = None,  # (episodes, dim): each episode's instruction, encoded
         tasks: tuple[str, ...] = (),  # each episode's task id (what a run rolls out on, learn.selection)
+        skills: int = 0,  # the skills the episodes' steps are labelled with (``skill``, ``subgoal_step``), if any
     ) -> None:
         self.episodes, self.spec, self.stats, self.language = episodes, spec, stats, language
         self.tasks = tasks
@@ -116,6 +118,11 @@ class EpisodeDataset(Dataset):
             self.rows = {k: stats.normalize(k, np.concatenate([np.asarray(e[k]) for e in episodes])) for k in keys}
         cameras = [k for k in (episodes[0] if episodes else ()) if k.startswith("image/")]
         self.frames = {k: [FrameFile.of(e[k]) for e in episodes] for k in cameras}
+        self.skills = skills
+        if skills and episodes:  # each sample's skill, and the row of its subgoal's state
+            self.skill = np.concatenate([e["skill"] for e in episodes])
+            rows = [start + e["subgoal_step"] for start, e in zip(self.starts, episodes, strict=True)]
+            self.subgoal_row = np.concatenate(rows)
 
     def __len__(self) -> int:
         return len(self.episode_of)
@@ -141,7 +148,16 @@ class EpisodeDataset(Dataset):
             batch[key] = torch.from_numpy(np.ascontiguousarray(frames.transpose(0, 1, 4, 2, 3)))
         if self.language is not None:
             batch["language"] = torch.from_numpy(self.language[episode])
+        if self.skills:  # the skill of the window's last step, and its subgoal: that state's observations, side by side
+            batch["skill"] = torch.from_numpy(self.skill[index])
+            goal = self.subgoal_row[index]
+            batch["subgoal"] = torch.from_numpy(np.concatenate([self.rows[k][goal] for k in self.subgoal_keys], -1))
         return batch
+
+    @property
+    def subgoal_keys(self) -> list[str]:
+        """The observations a subgoal is made of, in the order they are side by side: every low-dim key."""
+        return [k for k in self.rows if k.startswith("obs/")]
 
 
 def batched(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
@@ -280,10 +296,16 @@ def build_datasets(
     train = [cache.load(p, spec) for p in train_paths]
     val = [cache.load(p, spec) for p in val_paths]
     stats = Stats.of(train)
+    skills = 0
+    if spec.skills:  # each step's skill and subgoal, from the episodes' skills sidecars
+        for path, arrays in zip([*train_paths, *val_paths], [*train, *val], strict=True):
+            arrays["skill"], arrays["subgoal_step"] = skill_labels(path, arrays["stamps"], spec.skills,
+                                                                   spec.subgoal_horizon)  # fmt: skip
+        skills = 1 + max(int(a["skill"].max()) for a in [*train, *val])
     train_tasks, val_tasks = (tuple(tasks[str(p)] for p in paths) for paths in (train_paths, val_paths))
     return (
-        EpisodeDataset(train, spec, stats, _instructions(train_paths, instructions, language), train_tasks),
-        EpisodeDataset(val, spec, stats, _instructions(val_paths, instructions, language), val_tasks),
+        EpisodeDataset(train, spec, stats, _instructions(train_paths, instructions, language), train_tasks, skills),
+        EpisodeDataset(val, spec, stats, _instructions(val_paths, instructions, language), val_tasks, skills),
         stats,
     )
 

@@ -43,6 +43,10 @@ class DatasetSpec:
     val_fraction: float = bounded(0.1, ge=0, lt=1)
     seed: int = 0
     skip_corrupt: bool = False  # build from the rest of a dataset with corrupt or unreadable files (`--skip-corrupt`)
+    #: the skills sidecar (``<episode>.skills-<source>.mcap``) that labels each step with its skill and subgoal, for
+    #: hierarchical learners: ``expert`` (the scripted expert's phases) or a ``reel discover`` run's id; "": none
+    skills: str = ""
+    subgoal_horizon: int = bounded(30, ge=1)  # steps: a step's subgoal is the state this far on, within its segment
     extra: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:

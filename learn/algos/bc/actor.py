@@ -49,12 +49,19 @@ class WindowActor:
             out[f"image/{camera}"] = np.asarray(frame[f"image/{camera}"]).transpose(2, 0, 1)
         return out
 
-    @torch.no_grad()
-    def act(self, frame: dict[str, np.ndarray]) -> PolicyStep:
+    def _window(self, frame: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
+        """``frame`` added to the history, and the window ending with it as a batch of one."""
         self.history.append(self._normalised(frame))
         window = [self.history[0]] * (self.spec.history - len(self.history)) + list(self.history)
         batch = {k: torch.from_numpy(np.stack([f[k] for f in window]))[None] for k in window[0]}
         if self.text is not None:
             batch["language"] = self._instruction()
+        return batch
+
+    def _action(self, batch: dict[str, torch.Tensor]) -> np.ndarray:
         action = self.checkpoint.stats.denormalize("action", self.checkpoint.model.act(batch)[0].numpy())
-        return PolicyStep(np.asarray(action, dtype=float))
+        return np.asarray(action, dtype=float)
+
+    @torch.no_grad()
+    def act(self, frame: dict[str, np.ndarray]) -> PolicyStep:
+        return PolicyStep(self._action(self._window(frame)))

@@ -1,0 +1,41 @@
+# HBC (robomimic's hierarchical BC) on the kitchen task with the segments given: the scripted expert's phases
+# (data.skills: expert), or a discovery run's (data.skills: <run id> from `reel discover`). The low level is the shipped
+# low-dim BC-RNN recipe (one LSTM of 256, GMM head) with the subgoal beside each step; the planner picks the skill and
+# the subgoal (the state 30 steps on within the segment) from the current observation, at 4 Hz.
+#   reel train --config learn/configs/hbc_kitchen.yaml --set data=DEMOS --set out=RUN
+data:
+  episodes: demos
+  where: "outcome = 'success'"
+  obs_keys: [gripper, ee_pos, ee_quat, objects, objects_rel]
+  history: 10
+  horizon: 1
+  control_hz: 20.0
+  val_fraction: 0.1
+  skills: expert
+  subgoal_horizon: 30
+algo: hbc
+model:  # hbc's settings (learn/algos/hbc/config.py)
+  head: gmm
+  modes: 5
+  rnn_hidden: 256
+  rnn_layers: 1
+  hidden: []
+  gmm_acting: mode
+  planner_hidden: [256, 256]
+  meta_every: 5
+  subgoal_noise: 0.1
+rollout:  # checkpoints chosen by success in kitchen rollouts (about 1,050 steps for the expert)
+  every: 2000
+  start: 2000
+  episodes: 10
+  max_steps: 1500
+  task: kitchen
+optim:
+  lr: 0.001
+  weight_decay: 0.0
+  steps: 6000
+  batch_size: 100
+  grad_clip: 10.0
+out: runs/hbc_kitchen
+checkpoint_every: 1000
+log_every: 50
