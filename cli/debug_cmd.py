@@ -102,11 +102,16 @@ def _compare(run, policy, args) -> int:
         raise NotResimulable(f"{run.path} has no recorded actions to compare with")
     worst = max(rows, key=lambda r: r.error)
     fmt = lambda v: " ".join(f"{x:+.3f}" for x in v)  # noqa: E731
-    shown = [(r.step, fmt(r.recorded), fmt(r.predicted), f"{r.error:.4f}") for r in _rows(rows, worst)]
+    skills = any(r.skill_index >= 0 for r in rows)  # a hierarchical policy: which skill answered, too
+    shown = [(r.step, fmt(r.recorded), fmt(r.predicted), f"{r.error:.4f}", *([str(r.skill_index)] * skills))
+             for r in _rows(rows, worst)]  # fmt: skip
     title = f"{run.path.name}: {args.policy} against {len(rows)} recorded actions ({rows[0].space} + gripper)"
-    console.print(table(title, ["step", "recorded", "policy", "error"], shown, right=["step", "error"]))
+    columns = ["step", "recorded", "policy", "error", *(["skill"] * skills)]
+    console.print(table(title, columns, shown, right=["step", "error", "skill"]))
     if args.rrd:
         series = {"error": [r.error for r in rows]}
+        if skills:
+            series["skill"] = [float(r.skill_index) for r in rows]
         for k in range(len(rows[0].recorded)):
             series[f"recorded/{k}"] = [r.recorded[k] for r in rows]
             series[f"policy/{k}"] = [r.predicted[k] for r in rows]

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from roboreel.cli.main import main as reel
 from roboreel.learn.acting import load_actor
 from roboreel.learn.algos.hbc.actor import PlanningActor
 from roboreel.learn.config import TrainConfig
@@ -47,7 +48,7 @@ def test_a_step_belongs_to_its_segment_and_its_subgoal_lies_ahead_within_it(tmp_
         skill_labels(episode, stamps, "other", horizon=30)
 
 
-def test_hbc_learns_from_the_experts_phases_and_acts_with_its_skills(kitchen_demos, tmp_path):
+def test_hbc_learns_from_the_experts_phases_and_acts_with_its_skills(kitchen_demos, tmp_path, capsys):
     cfg = config(kitchen_demos, tmp_path / "run")
     train_set, _, _ = build_datasets(cfg.data, cfg.cache_dir)
     assert train_set.skills == 5, "the kitchen plan's five steps"
@@ -63,6 +64,9 @@ def test_hbc_learns_from_the_experts_phases_and_acts_with_its_skills(kitchen_dem
     assert all(0 <= s.skill_index < 5 for s in steps) and steps[0].subgoal.shape == (batch["subgoal"].shape[1],)
     plans = [s.skill_index for s in steps]
     assert all(plans[i] == plans[i - i % 5] for i in range(len(plans))), "a plan is held for meta_every steps"
+    assert reel(["debug", str(episodes_in(kitchen_demos)[0]), "--policy", str(result.out)]) == 0
+    header = next(line for line in capsys.readouterr().out.splitlines() if "recorded" in line and "policy" in line)
+    assert header.split("┃")[-2].strip() == "skill", "reel debug --policy shows the skill that answered"
     again = load_actor(result.checkpoint)  # through safetensors: the same actions
     again.reset()
     for frame, step in zip(frames, steps, strict=True):

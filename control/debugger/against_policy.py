@@ -26,6 +26,7 @@ class ActionComparison:
     space: str
     recorded: np.ndarray  # the action's values, then the gripper
     predicted: np.ndarray
+    skill_index: int = -1  # the skill a hierarchical policy answered with; -1 for the others
 
     @property
     def error(self) -> float:
@@ -44,13 +45,14 @@ def compare_policy(run: RecordedRun, policy: Policy, progress: Callable[[int], N
         streams = [s for s in robot_streams(reader, run.robot) if s not in NOT_OBSERVED]
         stamps = np.array([step.stamp for _, step in steps], dtype=np.int64)
         for (index, step), observation in zip(steps, observations_at(reader, run.robot, streams, stamps), strict=True):
-            command = policy.act(observation).command
+            decision = policy.act(observation)
+            command = decision.command
             recorded = step.actions[-1]
             if command.space != recorded.space:
                 raise PolicyError(
                     f"{run.path}: step {index} recorded a {recorded.space} action, the policy answers {command.space}"
                 )
             out.append(ActionComparison(index, step.stamp, recorded.space, np.append(recorded.values, recorded.gripper),
-                                        np.append(command.values, command.gripper)))  # fmt: skip
+                                        np.append(command.values, command.gripper), decision.skill_index))  # fmt: skip
             progress(1)
     return out
