@@ -32,11 +32,16 @@ KS = (1, 3, 6, 9, 11)
 NOTES = "## Reading"
 
 
-def record(demos: Path, wanted: int) -> None:
+def record(demos: Path, wanted: int, perturb: str = "") -> None:
+    """Record what ``demos`` lacks of ``wanted`` demonstrations; ``perturb`` (POS,ROT,CORR): DART-perturbed."""
     have = len(episodes_in(demos)) if demos.exists() else 0
+    noise = []
+    if perturb:
+        position, rotation, correlation = perturb.split(",")
+        noise = ["--perturb-position", position, "--perturb-rotation", rotation, "--perturb-correlation", correlation]
     if have < wanted:
         reel("record", "--task", "kitchen", "--device", "scripted", "--episodes", str(wanted - have),
-             "--seed", str(have), "--out", str(demos))  # fmt: skip
+             "--seed", str(have), "--out", str(demos), *noise)  # fmt: skip
 
 
 def discovered(demos: Path, settings: list[str], work: Path) -> dict:
@@ -72,9 +77,9 @@ def policy(name: str, config: str, demos: Path, args: argparse.Namespace) -> dic
     return {"train_s": json.loads(timing.read_text())["train_s"], **result}
 
 
-def policy_row(name: str, result: dict) -> str:
+def policy_row(name: str, demonstrations: str, result: dict) -> str:
     per_seed = ", ".join(f"{s['success_rate']:.0%}" for s in result["per_seed"])
-    return (f"| {name} | {result['train_s']:.0f} | {per_seed} | **{result['success_rate']:.1%} ± "
+    return (f"| {name} | {demonstrations} | {result['train_s']:.0f} | {per_seed} | **{result['success_rate']:.1%} ± "
             f"{result['std']:.1%}** |")  # fmt: skip
 
 
@@ -93,6 +98,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=20, help="rollouts per seed")
     parser.add_argument("--max-steps", type=int, default=1500, help="control steps before a rollout fails (the "
                         "expert takes about 1,050)")  # fmt: skip
+    parser.add_argument("--perturb", default="", metavar="POS,ROT,CORR",
+                        help="also train and evaluate the policies on DART-perturbed demonstrations (`reel record "
+                             "--perturb-*`: noise std in m and rad, its correlation), recorded to a folder of its own")
     parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work" / "buds_kitchen")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "buds_kitchen.md")
     args = parser.parse_args(argv)
@@ -125,11 +133,19 @@ def main(argv: list[str] | None = None) -> int:
               f"Each trained for {args.steps:,} steps on the same demonstrations (the successful ones), the checkpoint "
               f"chosen by 10 selection rollouts every 2,000 steps, then `reel eval --seeds 0..{args.seeds - 1} "
               f"--episodes {args.episodes} --max-steps {args.max_steps}`.", "",
-              "| policy | train (s) | success per seed | mean ± std |", "| --- | --- | --- | --- |"]  # fmt: skip
-    for name, label, config in (("bc_rnn", "flat BC-RNN (`bc_rnn_lowdim.yaml`)", "bc_rnn_lowdim.yaml"),
-                                ("hbc_expert", "HBC on the expert's phases (`hbc_kitchen.yaml`)", "hbc_kitchen.yaml")):
-        lines.append(policy_row(label, policy(name, config, demos, args)))
-        args.out.write_text("\n".join([*lines, "", *notes]) + "\n")
+              "| policy | demonstrations | train (s) | success per seed | mean ± std |",
+              "| --- | --- | --- | --- | --- |"]  # fmt: skip
+    sets = [("", demos, "clean")]
+    if args.perturb:
+        perturbed = args.work / f"demos-perturbed-{args.perturb.replace(',', '-')}"
+        record(perturbed, args.demos, args.perturb)
+        sets.append(("-perturbed", perturbed, f"DART-perturbed ({args.perturb})"))
+    for suffix, folder, described in sets:
+        for name, label, config in (("bc_rnn", "flat BC-RNN (`bc_rnn_lowdim.yaml`)", "bc_rnn_lowdim.yaml"),
+                                    ("hbc_expert", "HBC on the expert's phases (`hbc_kitchen.yaml`)",
+                                     "hbc_kitchen.yaml")):  # fmt: skip
+            lines.append(policy_row(label, described, policy(name + suffix, config, folder, args)))
+            args.out.write_text("\n".join([*lines, "", *notes]) + "\n")
     print(args.out.read_text())
     return 0
 
