@@ -72,9 +72,11 @@ def policy(name: str, config: str, demos: Path, args: argparse.Namespace) -> dic
         reel("train", "--config", str(ROOT / "learn" / "configs" / config), *overrides)
         timing.write_text(json.dumps({"train_s": time.perf_counter() - start}) + "\n")
     seeds = ",".join(str(s) for s in range(args.seeds))
-    result = json.loads(reel("eval", str(run), "--task", "kitchen", "--episodes", str(args.episodes), "--seeds", seeds,
-                             "--max-steps", str(args.max_steps), "--json", capture=True))  # fmt: skip
-    return {"train_s": json.loads(timing.read_text())["train_s"], **result}
+    evaluated = run / f"experiment-eval-{args.seeds}x{args.episodes}-{args.max_steps}.json"  # kept: a rerun resumes
+    if not evaluated.exists() or evaluated.stat().st_mtime < timing.stat().st_mtime:
+        evaluated.write_text(reel("eval", str(run), "--task", "kitchen", "--episodes", str(args.episodes), "--seeds",
+                                  seeds, "--max-steps", str(args.max_steps), "--json", capture=True))  # fmt: skip
+    return {"train_s": json.loads(timing.read_text())["train_s"], **json.loads(evaluated.read_text())}
 
 
 def policy_row(name: str, demonstrations: str, result: dict) -> str:
