@@ -157,9 +157,9 @@ def _check_messages(reader: EpisodeReader) -> list[Problem]:
 def _check_metadata(path: Path, reader: EpisodeReader) -> list[Problem]:
     record = reader.metadata_records().get(METADATA_NAME)
     has_info = INFO_TOPIC in {t.topic for t in reader.topics()}
-    if record is None and not has_info and owner_of(path) is not None:  # annotations beside an episode
-        return []
     if record is None and not has_info:
+        if owner_of(path) is not None:  # a sidecar: annotations beside their episode
+            return []
         return [
             Problem(
                 "warning",

@@ -250,8 +250,8 @@ def summary_crc_matches(file: BinaryIO) -> bool:
 
 
 def _data_end(file: BinaryIO) -> tuple[int, int] | None:
-    """Where the data section ends and the CRC its DataEnd record holds (0: written without one), placed by the
-    footer; None when the file has no footer or the record there is not a DataEnd."""
+    """Where the data section ends and the CRC its DataEnd record holds, placed by the footer; None when there is
+    no CRC to check: no footer, no DataEnd record there, or one written without a CRC (0)."""
     footer = _footer(file)
     if footer is None:
         return None
@@ -261,7 +261,7 @@ def _data_end(file: BinaryIO) -> tuple[int, int] | None:
         return None
     file.seek(at)
     opcode, length, crc = struct.unpack("<BQI", file.read(_DATA_END_RECORD))
-    return (at, crc) if opcode == Opcode.DATA_END and length == 4 else None
+    return (at, crc) if opcode == Opcode.DATA_END and length == 4 and crc != 0 else None
 
 
 def _data_crc_holds(fd: int, end: int, crc: int) -> bool:
@@ -279,9 +279,7 @@ def data_crc_matches(file: BinaryIO) -> bool | None:
     """Whether the data section's CRC (its DataEnd record's, which mcap's reader does not check) holds; None when
     the file carries none (a writer without data CRCs, or no footer to find it by)."""
     data_end = _data_end(file)
-    if data_end is None or data_end[1] == 0:
-        return None
-    return _data_crc_holds(file.fileno(), *data_end)
+    return None if data_end is None else _data_crc_holds(file.fileno(), *data_end)
 
 
 #: Why a file whose data section fails its CRC, with every chunk intact, is damaged.
@@ -405,9 +403,7 @@ class IndexCheck:
             return None
         if summary is None or not summary.chunk_indexes:
             return None
-        data_end = _data_end(file)
-        data_crc = data_end if data_end is not None and data_end[1] != 0 else None
-        return cls(file, summary.chunk_indexes, max(1, min(stretches, len(summary.chunk_indexes))), data_crc)
+        return cls(file, summary.chunk_indexes, max(1, min(stretches, len(summary.chunk_indexes))), _data_end(file))
 
 
 def intact_by_index(file: BinaryIO) -> bool:

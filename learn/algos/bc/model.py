@@ -41,9 +41,12 @@ class BCPolicy(nn.Module):
         hidden = self.config.hidden
         return (mlp([step_features, *hidden]) if hidden else nn.Identity()), (hidden or (step_features,))[-1]
 
+    def step_inputs(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """(N, T, F): every step of the window encoded, what the body reads (BC-RNN's LSTM, at every step)."""
+        return torch.cat(list(self.encoder(batch).values()), dim=-1)
+
     def features(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        steps = torch.cat(list(self.encoder(batch).values()), dim=-1)  # (N, T, F)
-        return self.body(steps[:, -1])
+        return self.body(self.step_inputs(batch)[:, -1])
 
     def loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         return self.head.loss(self.features(batch), batch["action"][:, 0].float())

@@ -106,6 +106,6 @@ class StreamingActor(WindowActor):
         batch = {k: torch.from_numpy(v)[None, None] for k, v in self._normalised(frame).items()}
         if self.text is not None:
             batch["language"] = self._instruction()
-        x = torch.cat(list(model.encoder(batch).values()), dim=-1)[0]  # (1, F): this frame's features
+        x = model.step_inputs(batch)[0]  # (1, F): this frame's features
         action = model.head.act(model.body(self._advance(x)))
         return PolicyStep(np.asarray(self.checkpoint.stats.denormalize("action", action[0].numpy()), dtype=float))

@@ -17,7 +17,7 @@ class BCRNNPolicy(BCPolicy):
 
     def step_features(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """(N, T, F): the LSTM's output at every step of the window."""
-        out, _ = self.rnn(torch.cat(list(self.encoder(batch).values()), dim=-1))
+        out, _ = self.rnn(self.step_inputs(batch))
         return self.body(out)
 
     def features(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:

@@ -38,16 +38,16 @@ class HBCPolicy(BCRNNPolicy):
     def build(self, step_features: int) -> tuple[nn.Module, int]:
         return super().build(step_features + self.subgoal_dim)
 
-    def step_features(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        steps = torch.cat(list(self.encoder(batch).values()), dim=-1)
+    def step_inputs(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """BC-RNN's inputs with the subgoal beside every step."""
+        steps = super().step_inputs(batch)
         goal = batch["subgoal"].float()
         if self.training and self.config.subgoal_noise:
             goal = goal + self.config.subgoal_noise * torch.randn_like(goal)
-        out, _ = self.rnn(torch.cat([steps, goal[:, None].expand(-1, steps.shape[1], -1)], dim=-1))
-        return self.body(out)
+        return torch.cat([steps, goal[:, None].expand(-1, steps.shape[1], -1)], dim=-1)
 
     def plan_features(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        return self.planner(torch.cat(list(self.encoder(batch).values()), dim=-1)[:, -1])
+        return self.planner(super().step_inputs(batch)[:, -1])
 
     def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         action = self.loss(batch)
