@@ -224,6 +224,9 @@ def test_an_intact_episode_is_checked_by_its_data_crc_without_decompressing_a_ch
         check = IndexCheck.by_index(f, stretches=4)
         with check:
             assert not check.intact()
+            # intact() stops at the first damaged stretch, and closing cancels the checks not yet begun: wait for all
+            verdicts = {chunk for segment in check.segments for chunk in segment.checks}
+            assert sum(not verdict.result() for verdict in verdicts) == 1
     assert len(decompressed) == len(chunk_offsets(flipped))
 
 
