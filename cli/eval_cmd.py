@@ -80,6 +80,10 @@ def run_eval(args: argparse.Namespace) -> int:
         name = args.task + (f" ({args.variant})" if args.variant else "")
         columns = ["seed", "success rate", "successes"]
         console.print(table(f"{args.run_dir}: {name}", columns, rows, right=["success rate"]))
+        if skills := result.skill_table():
+            rollouts = sum(s.episodes for s in result.per_seed)
+            columns = ["skill", "rollouts ran it", "failed in it"]
+            console.print(table(f"skill by skill, over {rollouts} rollouts", columns, skills, right=columns))
     console.print(f"rollouts in {args.run_dir / 'eval' / args.task}; tables {csv_path}, {md_path}")
     if args.stop.is_set():
         console.print(f"{args.stop.reason}: the rates above count only the rollouts done before it")

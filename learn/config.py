@@ -89,7 +89,8 @@ class TrainConfig:
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
         if not isinstance(data, dict):
             raise ConfigError(f"a training config is a mapping of settings, got {data!r}")
-        data = _legacy(shorthand(data))
+        # a BUDS config holds its discovery settings too (`reel discover` reads them): not the learner's
+        data = _legacy(shorthand({k: v for k, v in data.items() if k != "discovery"}))
         algo = build(_Algo, {"algo": data["algo"]} if "algo" in data else {}).algo
         return build(cls, data, "", {"model": get_algorithm(algo).config})
 

@@ -7,9 +7,12 @@ policy's outputs) under ``<run>/eval/<task>/seed-<S>/``, so a failure can be vie
 re-simulated like any demonstration. An evaluation seed fixes both the resets (``seed *
 10000 + i`` for rollout ``i``) and the policy's sampling; the result is the success rate
 per seed and their mean and standard deviation, written next to the run as CSV and
-Markdown. A suite evaluates each of its tasks and writes the per-task table as well. A requested
-stop (``stop``: SIGTERM and the like, ``cli.stopping``) ends the evaluation after the rollout under
-way: the result holds the rollouts done, and says it was stopped.
+Markdown. For a hierarchical policy each rollout also keeps the skills it ran, in order
+(``SeedResult.skills``), and ``skill_table`` says how many rollouts reached each skill and
+how many failed in it: where a long task breaks down. A suite evaluates each of its tasks
+and writes the per-task table as well. A requested stop (``stop``: SIGTERM and the like,
+``cli.stopping``) ends the evaluation after the rollout under way: the result holds the
+rollouts done, and says it was stopped.
 """
 
 from __future__ import annotations
@@ -42,6 +45,9 @@ class SeedResult:
     successes: int
     episodes: int
     paths: tuple[Path, ...]
+    #: per rollout, the skills a hierarchical policy ran in order (each stretch once), and whether it succeeded
+    skills: tuple[tuple[int, ...], ...] = ()
+    succeeded: tuple[bool, ...] = ()
 
     @property
     def success_rate(self) -> float:
@@ -64,6 +70,13 @@ class Evaluation:
     def std(self) -> float:
         return float(np.std([s.success_rate for s in self.per_seed]))
 
+    def skill_table(self) -> list[tuple[int, int, int]]:
+        """Per skill a hierarchical policy ran: (skill, rollouts that ran it, failed rollouts that ended in it),
+        in order of skill; [] for a flat policy."""
+        runs = [(run, ok) for s in self.per_seed for run, ok in zip(s.skills, s.succeeded, strict=True) if run]
+        every = sorted({k for run, _ in runs for k in run})
+        return [(k, sum(k in run for run, _ in runs), sum(run[-1] == k and not ok for run, ok in runs)) for k in every]
+
     def to_json(self) -> str:
         return json.dumps(
             {
@@ -74,7 +87,13 @@ class Evaluation:
                 "std": self.std,
                 "stopped": self.stopped,
                 "per_seed": [
-                    {"seed": s.seed, "success_rate": s.success_rate, "successes": s.successes, "episodes": s.episodes}
+                    {
+                        "seed": s.seed,
+                        "success_rate": s.success_rate,
+                        "successes": s.successes,
+                        "episodes": s.episodes,
+                        **({"skills": [list(run) for run in s.skills]} if any(s.skills) else {}),
+                    }
                     for s in self.per_seed
                 ],
             },
@@ -153,7 +172,7 @@ def evaluate(
         for seed in seeds:
             torch.manual_seed(seed)
             out = run / "eval" / task_name / f"seed-{seed}"
-            paths, successes = [], 0
+            paths, successes, skills, succeeded = [], 0, [], []
             for i in range(episodes):
                 if stop.is_set():
                     break
@@ -163,9 +182,11 @@ def evaluate(
                 rollout = rollouts.run(out, reset_seed, max_steps=max_steps, metadata=metadata)
                 paths.append(rollout.path)
                 successes += rollout.success
+                skills.append(tuple(policy.skills_run))
+                succeeded.append(bool(rollout.success))
                 progress(1)
             if paths:
-                results.append(SeedResult(seed, successes, len(paths), tuple(paths)))
+                results.append(SeedResult(seed, successes, len(paths), tuple(paths), tuple(skills), tuple(succeeded)))
     return Evaluation(run, task_name, variant, tuple(results), stop.is_set())
 
 

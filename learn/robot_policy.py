@@ -5,6 +5,8 @@ built every sample with; the actor (``learn.acting``, any registered algorithm) 
 into an action, and the action into the ``Command`` the robot takes, with the skill and
 subgoal the actor reports (published in ``<robot>/policy_output``). An actor that can work
 ahead of the next frame (``prepare_next``, BC-RNN's) is asked to once the answer is sent.
+The skills a hierarchical actor ran in the episode so far are kept in order (``skills_run``),
+so an evaluation can say how far each rollout got, skill by skill.
 """
 
 from __future__ import annotations
@@ -25,12 +27,16 @@ class ActorPolicy:
         self.actor = actor
         self.spec = actor.spec
         self._prepare = getattr(actor, "prepare_next", None)
+        self.skills_run: list[int] = []  # the skills this episode ran, in order, each stretch once; [] for flat ones
 
     def reset(self, language: str = "") -> None:
         self.actor.reset(language)
+        self.skills_run = []
 
     def act(self, observation: Observation) -> Decision:
         step = self.actor.act(observation_frame(self.spec, observation))
+        if step.skill_index >= 0 and self.skills_run[-1:] != [step.skill_index]:
+            self.skills_run.append(step.skill_index)
         action = np.asarray(step.action, dtype=float)
         command = Command(self.actor.action_space, action[:-1], float(np.clip(action[-1], -1, 1)))
         return Decision(command, step.skill_index, step.subgoal)

@@ -80,8 +80,10 @@ def test_the_planner_picks_only_skills_the_run_has(kitchen_demos, tmp_path):
     result = train(cfg)
     model = load_actor(result.out).checkpoint.model
     batch = {f"obs/{k}": torch.randn(256, 3, n) * 10 for k, n in model.encoder.low_dims.items()}
-    skill, subgoal = model.plan(batch)
-    assert int(skill.max()) < 5 and subgoal.shape == (256, model.subgoal_dim)
+    plan = model.plan(batch)
+    assert int(plan.skill.max()) < 5 and plan.subgoal.shape == (256, model.subgoal_dim)
+    assert model.seen.seen.all(), "the kitchen's five phases are all trained on"
+
 
 
 def test_hbc_without_segments_says_which_setting(kitchen_demos, tmp_path):

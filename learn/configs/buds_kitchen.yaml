@@ -1,10 +1,18 @@
 # BUDS on the five-step kitchen task (stove on, pot on stove, butter in pot, pot to the serving area, stove off): the
-# dissertation's settings for its Kitchen task. Discovery writes <episode>.skills-<run id>.mcap beside each episode.
+# dissertation's settings for its Kitchen task. Discovery writes <episode>.skills-<run id>.mcap beside each episode
+# (discovery: below, which `reel train` leaves alone); training reads them (data.skills: the run id it printed):
 #   reel discover DEMOS --config learn/configs/buds_kitchen.yaml
+#   reel train --config learn/configs/buds_kitchen.yaml --set data=DEMOS --set data.skills=RUN_ID --set out=RUN
 data:
   episodes: demos
   where: "outcome = 'success'"
+  obs_keys: [gripper, ee_pos, ee_quat, objects, objects_rel]
+  history: 10
+  horizon: 1
   control_hz: 20.0
+  val_fraction: 0.1
+  skills: expert
+  subgoal_horizon: 30
 discovery:  # learn/skills/config.py
   features: lowdim
   obs_keys: [gripper, ee_pos, objects_rel]
@@ -16,3 +24,34 @@ discovery:  # learn/skills/config.py
   short_skill: 35
   gamma: 0.0
   seed: 0
+algo: buds
+model:  # buds' settings (learn/algos/buds/config.py): each skill's policy is the shipped low-dim BC-RNN recipe (one
+  # LSTM of 256, GMM head) with omega beside each step; the meta-controller a conditional VAE at 4 Hz
+  head: gmm
+  modes: 5
+  rnn_hidden: 256
+  rnn_layers: 1
+  hidden: []
+  gmm_acting: mode
+  goal_hidden: [64]
+  goal_latent: 32
+  input_noise: 0.1
+  meta_hidden: [256, 256]
+  meta_latent: 16
+  kl_weight: 0.01
+  meta_every: 5
+rollout:  # checkpoints chosen by success in kitchen rollouts (about 1,050 steps for the expert)
+  every: 2000
+  start: 2000
+  episodes: 10
+  max_steps: 1500
+  task: kitchen
+optim:
+  lr: 0.001
+  weight_decay: 0.0
+  steps: 6000
+  batch_size: 100
+  grad_clip: 10.0
+out: runs/buds_kitchen
+checkpoint_every: 1000
+log_every: 50

@@ -12,6 +12,8 @@ the planner's subgoal stands in for the true one (``actor.PlanningActor``).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -21,6 +23,21 @@ from ...models.encoders import mlp
 from ...registry import Shapes
 from ..bc_rnn.model import BCRNNPolicy
 from .config import HBCConfig
+from .seen import SeenSkills
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What a hierarchical policy's planner picked for each row: the skill, and the subgoal the low level reads
+    from the batch under ``key`` (HBC's is a state, ``subgoal``; BUDS's a subgoal encoder's latent, ``goal``)."""
+
+    skill: torch.Tensor  # (N,) skill indices
+    subgoal: torch.Tensor  # (N, D)
+    key: str
+
+    def inputs(self) -> dict[str, torch.Tensor]:
+        """The plan as the low level's batch keys."""
+        return {"skill": self.skill, self.key: self.subgoal}
 
 
 class HBCPolicy(BCRNNPolicy):
@@ -34,6 +51,7 @@ class HBCPolicy(BCRNNPolicy):
         self.planner = mlp([observation, *config.planner_hidden])
         self.skill_head = nn.Linear(config.planner_hidden[-1], shapes.skills)
         self.subgoal_head = nn.Linear(config.planner_hidden[-1], self.subgoal_dim)
+        self.seen = SeenSkills(shapes.skills)
 
     def build(self, step_features: int) -> tuple[nn.Module, int]:
         return super().build(step_features + self.subgoal_dim)
@@ -50,6 +68,7 @@ class HBCPolicy(BCRNNPolicy):
         return self.planner(super().step_inputs(batch)[:, -1])
 
     def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        self.seen.note(batch["skill"])
         action = self.loss(batch)
         plan = self.plan_features(batch)
         skill = F.cross_entropy(self.skill_head(plan), batch["skill"].long())
@@ -58,7 +77,8 @@ class HBCPolicy(BCRNNPolicy):
         return {"loss": loss, "action_loss": action, "skill_loss": skill, "subgoal_loss": subgoal}
 
     @torch.no_grad()
-    def plan(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
-        """The skill (its index) and the subgoal the planner picks for the window's last step."""
+    def plan(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None) -> Plan:
+        """The skill (its index, among those trained on) and the subgoal the planner picks for the window's last
+        step; deterministic (``generator`` is for planners that sample)."""
         features = self.plan_features(batch)
-        return self.skill_head(features).argmax(-1), self.subgoal_head(features)
+        return Plan(self.seen.pick(self.skill_head(features)), self.subgoal_head(features), "subgoal")
