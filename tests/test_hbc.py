@@ -85,7 +85,6 @@ def test_the_planner_picks_only_skills_the_run_has(kitchen_demos, tmp_path):
     assert model.seen.seen.all(), "the kitchen's five phases are all trained on"
 
 
-
 def test_hbc_without_segments_says_which_setting(kitchen_demos, tmp_path):
     with pytest.raises(ConfigError, match=r"data\.skills"):
         train(config(kitchen_demos, tmp_path / "run", skills=""))
