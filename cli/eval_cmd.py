@@ -80,6 +80,8 @@ def run_eval(args: argparse.Namespace) -> int:
         name = args.task + (f" ({args.variant})" if args.variant else "")
         columns = ["seed", "success rate", "successes"]
         console.print(table(f"{args.run_dir}: {name}", columns, rows, right=["success rate"]))
+        if failures := result.failure_table():
+            console.print(table("why the failed rollouts failed", ["reason", "rollouts"], failures, right=["rollouts"]))
         if skills := result.skill_table():
             rollouts = sum(s.episodes for s in result.per_seed)
             columns = ["skill", "rollouts ran it", "failed in it"]

@@ -9,16 +9,18 @@ re-simulated like any demonstration. An evaluation seed fixes both the resets (`
 per seed and their mean and standard deviation, written next to the run as CSV and
 Markdown. For a hierarchical policy each rollout also keeps the skills it ran, in order
 (``SeedResult.skills``), and ``skill_table`` says how many rollouts reached each skill and
-how many failed in it: where a long task breaks down. A suite evaluates each of its tasks
-and writes the per-task table as well. A requested stop (``stop``: SIGTERM and the like,
-``cli.stopping``) ends the evaluation after the rollout under way: the result holds the
-rollouts done, and says it was stopped.
+how many failed in it: where a long task breaks down. Why the others failed is counted too
+(``failure_table``: a rollout out of steps says which of the goal's predicates were unmet).
+A suite evaluates each of its tasks and writes the per-task table as well. A requested stop
+(``stop``: SIGTERM and the like, ``cli.stopping``) ends the evaluation after the rollout
+under way: the result holds the rollouts done, and says it was stopped.
 """
 
 from __future__ import annotations
 
 import json
 import threading
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,6 +50,7 @@ class SeedResult:
     #: per rollout, the skills a hierarchical policy ran in order (each stretch once), and whether it succeeded
     skills: tuple[tuple[int, ...], ...] = ()
     succeeded: tuple[bool, ...] = ()
+    reasons: tuple[str, ...] = ()  # per rollout, why it ended as it did ("ran out of steps (1500) with ... unmet")
 
     @property
     def success_rate(self) -> float:
@@ -77,6 +80,11 @@ class Evaluation:
         every = sorted({k for run, _ in runs for k in run})
         return [(k, sum(k in run for run, _ in runs), sum(run[-1] == k and not ok for run, ok in runs)) for k in every]
 
+    def failure_table(self) -> list[tuple[str, int]]:
+        """Why the failed rollouts failed: each reason and how many ended with it, the most common first."""
+        failed = Counter(r for s in self.per_seed for r, ok in zip(s.reasons, s.succeeded, strict=True) if not ok)
+        return failed.most_common()
+
     def to_json(self) -> str:
         return json.dumps(
             {
@@ -92,6 +100,7 @@ class Evaluation:
                         "success_rate": s.success_rate,
                         "successes": s.successes,
                         "episodes": s.episodes,
+                        "reasons": list(s.reasons),
                         **({"skills": [list(run) for run in s.skills]} if any(s.skills) else {}),
                     }
                     for s in self.per_seed
@@ -172,7 +181,7 @@ def evaluate(
         for seed in seeds:
             torch.manual_seed(seed)
             out = run / "eval" / task_name / f"seed-{seed}"
-            paths, successes, skills, succeeded = [], 0, [], []
+            paths, successes, skills, succeeded, reasons = [], 0, [], [], []
             for i in range(episodes):
                 if stop.is_set():
                     break
@@ -184,9 +193,11 @@ def evaluate(
                 successes += rollout.success
                 skills.append(tuple(policy.skills_run))
                 succeeded.append(bool(rollout.success))
+                reasons.append(rollout.reason)
                 progress(1)
             if paths:
-                results.append(SeedResult(seed, successes, len(paths), tuple(paths), tuple(skills), tuple(succeeded)))
+                done = (tuple(skills), tuple(succeeded), tuple(reasons))
+                results.append(SeedResult(seed, successes, len(paths), tuple(paths), *done))
     return Evaluation(run, task_name, variant, tuple(results), stop.is_set())
 
 

@@ -310,7 +310,7 @@ class RecordingSession:
 
     def _drive(self, result: EpisodeResult, reset_stamp: int) -> str:
         """Observation, decision, command, until the operator ends the episode; returns the ending event."""
-        answered, step = None, 0
+        answered, step, status = None, 0, None
         self._phases = []
         while step < self.config.max_steps:
             observation = None if self.stopped else self._next_observation(reset_stamp, answered, step)
@@ -318,6 +318,7 @@ class RecordingSession:
                 result.reason = self._stop.reason  # type: ignore[union-attr]
                 return "stopped"
             answered, stamp = observation.key, observation.stamp
+            status = observation.task_status or status
             decision = self.operator.act(observation)
             self._last_stamp = stamp
             if decision.skill is not None and (not self._phases or self._phases[-1][1] != decision.skill):
@@ -338,7 +339,7 @@ class RecordingSession:
             if decision.event in ("success", "failure", "discard"):
                 result.reason = decision.reason
                 return decision.event
-        result.reason = f"ran out of steps ({self.config.max_steps})"
+        result.reason = f"ran out of steps ({self.config.max_steps})" + _unmet(status)
         return "failure"
 
     def _save_ring(self, result: EpisodeResult) -> None:
@@ -370,3 +371,9 @@ class RecordingSession:
         for sub in self._subscribers:
             sub.close()
         self._publishers.close()
+
+
+def _unmet(status: Message | None) -> str:
+    """What of the goal did not hold at the last task status (how far a failed rollout got), as a reason's tail."""
+    unmet = [p.predicate for p in status.predicates if not p.value] if status is not None else []  # type: ignore[attr-defined]
+    return f" with {', '.join(unmet)} unmet" if unmet else ""

@@ -104,12 +104,15 @@ def test_reel_eval_reads_a_hierarchical_rollout_skill_by_skill(kitchen_demos, tm
     capsys.readouterr()
     args = [str(result.out), "--task", "kitchen", "--episodes", "2", "--seeds", "0", "--max-steps", "40"]
     assert reel(["eval", *args, "--json"]) == 0
-    runs = json.loads(capsys.readouterr().out)["per_seed"][0]["skills"]
+    seed = json.loads(capsys.readouterr().out)["per_seed"][0]
+    runs = seed["skills"]
+    assert seed["reasons"] == ["ran out of steps (40) with In(butter_1, pot_1), On(pot_1, main_table_serving_region) "
+                               "unmet"] * 2, "what of the goal a rollout left undone"  # fmt: skip
     assert len(runs) == 2 and all(run and all(0 <= k < 5 for k in run) for run in runs)
     assert all(a != b for run in runs for a, b in itertools.pairwise(run)), "each stretch of a skill once"
     assert reel(["eval", *args]) == 0
     out = capsys.readouterr().out
-    assert "skill by skill, over 2 rollouts" in out
+    assert "skill by skill, over 2 rollouts" in out and "why the failed rollouts failed" in out
     first = runs[0][0]
     below = out[out.index("skill by skill") :].splitlines()
     row = next(line for line in below if line.startswith("│") and line.split("│")[1].strip() == str(first))
