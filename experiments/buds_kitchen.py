@@ -1,22 +1,26 @@
 """BUDS on the five-step kitchen task: skill discovery against the scripted expert's phases, and the policies.
 
 Records the scripted expert's demonstrations of ``kitchen`` at the default speed (unless the
-work folder holds enough; each writes its phases beside it), then runs ``reel discover``
-with ``learn/configs/buds_kitchen.yaml`` as shipped, with the change-point baseline
+work folder holds enough; each writes its phases beside it; DART-perturbed with ``--perturb``,
+the shipped low-dim recipe's data), then runs ``reel discover`` with
+``learn/configs/buds_kitchen.yaml`` as shipped, with the change-point baseline
 (``discovery.segmenter=changepoint``) and for each fixed number of skills K, and tabulates
 the adjusted Rand index of each against the expert's phases. Then it trains, with the same
-budget on the same demonstrations, the flat BC-RNN (``bc_rnn_lowdim.yaml``) and HBC on the
-expert's phases (``hbc_kitchen.yaml``), and evaluates each with ``reel eval`` (seeds x
-rollouts). Everything goes to ``experiments/results/buds_kitchen.md``. A discovery run is
-reused when its sidecars are there (its id is a hash of its settings and the episodes), a
-trained run when it finished, so a stopped run resumes.
+budget on the same demonstrations, the flat BC-RNN (``bc_rnn_lowdim.yaml``), HBC on the
+expert's phases (``hbc_kitchen.yaml``), BUDS on each discovery run (``buds_kitchen.yaml``
+with ``data.skills`` its id), and evaluates each with ``reel eval`` (seeds x rollouts),
+in that order, so the rows that matter most are measured first. Everything goes to
+``experiments/results/buds_kitchen.md``. A discovery run is reused when its sidecars are
+there (its id is a hash of its settings and the episodes), a trained run when it finished,
+an evaluation when it is newer than its run, so a stopped run resumes.
 
-    python experiments/buds_kitchen.py --demos 100
+    python experiments/buds_kitchen.py --demos 100 --perturb 0.003,0.01,0.5
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import sys
 import time
@@ -45,8 +49,9 @@ def record(demos: Path, wanted: int, perturb: str = "") -> None:
 
 
 def discovered(demos: Path, settings: list[str], work: Path) -> dict:
-    """``reel discover --json`` with ``settings``, saved in ``work`` under its run id (reused when there)."""
-    key = work / ("discover-" + "-".join(s.replace("discovery.", "").replace("=", "") for s in settings or ["default"]))
+    """``reel discover --json`` with ``settings`` on ``demos``, saved in ``work`` (reused when its sidecars are)."""
+    what = "-".join(s.replace("discovery.", "").replace("=", "") for s in settings or ["default"])
+    key = work / f"discover-{demos.name}-{what}"
     saved = key.with_suffix(".json")
     if saved.exists():
         answer = json.loads(saved.read_text())
@@ -58,12 +63,25 @@ def discovered(demos: Path, settings: list[str], work: Path) -> dict:
     return answer
 
 
-def policy(name: str, config: str, demos: Path, args: argparse.Namespace) -> dict:
-    """Train ``config`` on ``demos`` (unless a finished run is there) and evaluate it: ``reel eval --json``."""
-    run = args.work / name
+def evaluation_of(run: Path, args: argparse.Namespace) -> Path:
+    """Where the evaluation of ``run`` with ``args``'s seeds, rollouts and step budget is kept (a rerun resumes)."""
+    return run / f"experiment-eval-{args.seeds}x{args.episodes}-{args.max_steps}.json"
+
+
+def measured(run: Path, args: argparse.Namespace) -> dict | None:
+    """What an earlier run of this experiment measured of ``run``, if it did."""
+    timing, evaluated = run / "experiment.json", evaluation_of(run, args)
+    if not (timing.exists() and evaluated.exists()):
+        return None
+    return {"train_s": json.loads(timing.read_text())["train_s"], **json.loads(evaluated.read_text())}
+
+
+def policy(run: Path, config: str, demos: Path, args: argparse.Namespace, more: tuple[str, ...] = ()) -> dict:
+    """Train ``config`` on ``demos`` into ``run`` with the ``more`` settings (unless a finished run is there) and
+    evaluate it: ``reel eval --json``."""
     settings = [f"data={demos}", f"out={run}", f"optim.steps={args.steps}", "rollout.task=kitchen",
-                f"rollout.max_steps={args.max_steps}", "rollout.every=2000", "rollout.start=2000",
-                "rollout.episodes=10"]  # fmt: skip
+                f"rollout.max_steps={args.max_steps}", f"rollout.every={args.select_every}",
+                f"rollout.start={args.select_every}", "rollout.episodes=10", *more]  # fmt: skip
     timing = run / "experiment.json"
     if not ((run / "latest").exists() and (run / "latest").read_text().strip() == f"step-{args.steps}"
             and timing.exists()):  # fmt: skip
@@ -72,17 +90,21 @@ def policy(name: str, config: str, demos: Path, args: argparse.Namespace) -> dic
         reel("train", "--config", str(ROOT / "learn" / "configs" / config), *overrides)
         timing.write_text(json.dumps({"train_s": time.perf_counter() - start}) + "\n")
     seeds = ",".join(str(s) for s in range(args.seeds))
-    evaluated = run / f"experiment-eval-{args.seeds}x{args.episodes}-{args.max_steps}.json"  # kept: a rerun resumes
+    evaluated = evaluation_of(run, args)
     if not evaluated.exists() or evaluated.stat().st_mtime < timing.stat().st_mtime:
         evaluated.write_text(reel("eval", str(run), "--task", "kitchen", "--episodes", str(args.episodes), "--seeds",
                                   seeds, "--max-steps", str(args.max_steps), "--json", capture=True))  # fmt: skip
-    return {"train_s": json.loads(timing.read_text())["train_s"], **json.loads(evaluated.read_text())}
+    return measured(run, args)
 
 
-def policy_row(name: str, demonstrations: str, result: dict) -> str:
+def policy_row(name: str, demonstrations: str, result: dict | None) -> str:
+    if result is None:
+        return f"| {name} | {demonstrations} | - | not measured yet | - | - |"
     per_seed = ", ".join(f"{s['success_rate']:.0%}" for s in result["per_seed"])
+    reasons = collections.Counter(r for s in result["per_seed"] for r in s.get("reasons", []) if "ran out" in r)
+    why = "; ".join(f"{n}: {r.split(' with ')[-1]}" for r, n in reasons.most_common(2)) or "-"
     return (f"| {name} | {demonstrations} | {result['train_s']:.0f} | {per_seed} | **{result['success_rate']:.1%} ± "
-            f"{result['std']:.1%}** |")  # fmt: skip
+            f"{result['std']:.1%}** | {why} |")  # fmt: skip
 
 
 def row(name: str, answer: dict) -> str:
@@ -95,59 +117,82 @@ def row(name: str, answer: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n", 1)[0])
     parser.add_argument("--demos", type=int, default=100)
-    parser.add_argument("--steps", type=int, default=6000, help="training steps of every policy (the same budget)")
+    parser.add_argument("--steps", type=int, default=20000, help="training steps of every policy (the same budget)")
+    parser.add_argument("--select-every", type=int, default=5000, help="steps between selection rollouts (10 each)")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--episodes", type=int, default=20, help="rollouts per seed")
     parser.add_argument("--max-steps", type=int, default=1500, help="control steps before a rollout fails (the "
                         "expert takes about 1,050)")  # fmt: skip
-    parser.add_argument("--perturb", default="", metavar="POS,ROT,CORR",
-                        help="also train and evaluate the policies on DART-perturbed demonstrations (`reel record "
-                             "--perturb-*`: noise std in m and rad, its correlation), recorded to a folder of its own")
+    parser.add_argument(
+        "--perturb",
+        default="",
+        metavar="POS,ROT,CORR",
+        help="DART-perturbed demonstrations (`reel record --perturb-*`: noise std in m and rad, its "
+        "correlation), recorded to a folder of their own, for everything",
+    )
+    parser.add_argument(
+        "--only",
+        nargs="*",
+        default=None,
+        metavar="ROW",
+        help="train and evaluate only these policies (bc_rnn, hbc_expert, buds, buds_changepoint, "
+        "buds_k1 ...); the table keeps what earlier runs measured",
+    )
     parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work" / "buds_kitchen")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "buds_kitchen.md")
     args = parser.parse_args(argv)
-    demos = args.work / "demos"
+    folder = "demos" + (f"-perturbed-{args.perturb.replace(',', '-')}" if args.perturb else "")
+    demos = args.work / folder
+    described = f"DART-perturbed ({args.perturb})" if args.perturb else "clean"
     args.work.mkdir(parents=True, exist_ok=True)
-    record(demos, args.demos)
-    runs = [("BUDS (agglomeration), at most 8 skills: the shipped config", []),
-            ("change points (`ruptures`), at most 8 skills", ["discovery.segmenter=changepoint"])]  # fmt: skip
-    runs += [(f"BUDS, K = {k} skills", [f"discovery.skills={k}"]) for k in KS]
+    record(demos, args.demos, args.perturb)
+    runs = [
+        ("buds", "BUDS (agglomeration), at most 8 skills: the shipped config", []),
+        ("buds_changepoint", "change points (`ruptures`), at most 8 skills", ["discovery.segmenter=changepoint"]),
+    ]
+    runs += [(f"buds_k{k}", f"BUDS, K = {k} skills", [f"discovery.skills={k}"]) for k in KS]  # fmt: skip
     text = args.out.read_text() if args.out.exists() else ""
-    notes = text[text.index(NOTES):].splitlines() if NOTES in text else []
+    notes = text[text.index(NOTES) :].splitlines() if NOTES in text else []
+    flags = f" --perturb {args.perturb}" if args.perturb else ""
     lines = [
         "# BUDS on the kitchen task: skills found against the expert's phases",
         "",
-        f"`python experiments/buds_kitchen.py --demos {args.demos}`: {args.demos} scripted demonstrations of `kitchen` "
-        "(stove on, pot on the stove, butter in the pot, pot to the serving area, stove off) at the default speed, "
-        "each with the expert's phases beside it (one per step of its plan); `reel discover DEMOS --config "
-        "learn/configs/buds_kitchen.yaml [--set ...]`. ARI: the adjusted Rand index of the discovered segments "
-        "against the expert's phases, per demonstration, mean ± std (1: the same boundaries).",
+        f"`python experiments/buds_kitchen.py --demos {args.demos}{flags}`: {args.demos} scripted demonstrations of "
+        f"`kitchen` ({described}; stove on, pot on the stove, butter in the pot, pot to the serving area, stove off) "
+        "at the default speed, each with the expert's phases beside it (one per step of its plan); `reel discover "
+        "DEMOS --config learn/configs/buds_kitchen.yaml [--set ...]`. ARI: the adjusted Rand index of the discovered "
+        "segments against the expert's phases, per demonstration, mean ± std (1: the same boundaries).",
         "",
         "## Segmentation",
         "",
         "| discovery | skills found | segments a demonstration | ARI | run |",
         "| --- | --- | --- | --- | --- |",
     ]
-    for name, settings in runs:
-        lines.append(row(name, discovered(demos, settings, args.work)))
+    found = {}
+    for key, name, settings in runs:
+        found[key] = discovered(demos, settings, args.work)
+        lines.append(row(name, found[key]))
         args.out.write_text("\n".join([*lines, "", *notes]) + "\n")
     lines += ["", "## Policies", "",
               f"Each trained for {args.steps:,} steps on the same demonstrations (the successful ones), the checkpoint "
-              f"chosen by 10 selection rollouts every 2,000 steps, then `reel eval --seeds 0..{args.seeds - 1} "
-              f"--episodes {args.episodes} --max-steps {args.max_steps}`.", "",
-              "| policy | demonstrations | train (s) | success per seed | mean ± std |",
-              "| --- | --- | --- | --- | --- |"]  # fmt: skip
-    sets = [("", demos, "clean")]
-    if args.perturb:
-        perturbed = args.work / f"demos-perturbed-{args.perturb.replace(',', '-')}"
-        record(perturbed, args.demos, args.perturb)
-        sets.append(("-perturbed", perturbed, f"DART-perturbed ({args.perturb})"))
-    for suffix, folder, described in sets:
-        for name, label, config in (("bc_rnn", "flat BC-RNN (`bc_rnn_lowdim.yaml`)", "bc_rnn_lowdim.yaml"),
-                                    ("hbc_expert", "HBC on the expert's phases (`hbc_kitchen.yaml`)",
-                                     "hbc_kitchen.yaml")):  # fmt: skip
-            lines.append(policy_row(label, described, policy(name + suffix, config, folder, args)))
-            args.out.write_text("\n".join([*lines, "", *notes]) + "\n")
+              f"chosen by 10 selection rollouts every {args.select_every:,} steps, then `reel eval --seeds "
+              f"0..{args.seeds - 1} --episodes {args.episodes} --max-steps {args.max_steps}`. BUDS rows: "
+              "`buds_kitchen.yaml` with `data.skills` the discovery run of the same name above.", "",
+              "| policy | demonstrations | train (s) | success per seed | mean ± std | left unmet (most common) |",
+              "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+    policies = [
+        # acting as the hierarchical ones do (their configs' gmm_acting: sample), so only the hierarchy differs
+        ("bc_rnn", "flat BC-RNN (`bc_rnn_lowdim.yaml`, sampling)", "bc_rnn_lowdim.yaml", ("model.gmm_acting=sample",)),
+        ("hbc_expert", "HBC on the expert's phases (`hbc_kitchen.yaml`)", "hbc_kitchen.yaml", ()),
+    ]
+    policies += [(key, name.split(":")[0], "buds_kitchen.yaml", (f"data.skills={found[key]['run_id']}",))
+                 for key, name, _ in runs]  # fmt: skip
+    for key, label, config, more in policies:
+        run = args.work / "runs" / folder / key
+        wanted = args.only is None or key in args.only
+        result = policy(run, config, demos, args, more) if wanted else measured(run, args)
+        lines.append(policy_row(label, described, result))
+        args.out.write_text("\n".join([*lines, "", *notes]) + "\n")
     print(args.out.read_text())
     return 0
 

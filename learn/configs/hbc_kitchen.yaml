@@ -20,20 +20,23 @@ model:  # hbc's settings (learn/algos/hbc/config.py)
   rnn_hidden: 256
   rnn_layers: 1
   hidden: []
-  gmm_acting: mode
+  # sample: the component drawn by its weight. Taking the most likely one, the hand holding the butter over the pot
+  # never lets go (the release is the less likely mode at every step of a state that then stays the same): 0 of 6
+  # rollouts of BUDS at step 15,000 against 1 of 6 sampling (experiments/results/buds_kitchen.md)
+  gmm_acting: sample
   planner_hidden: [256, 256]
   meta_every: 5
   subgoal_noise: 0.1
 rollout:  # checkpoints chosen by success in kitchen rollouts (about 1,050 steps for the expert)
-  every: 2000
-  start: 2000
+  every: 5000
+  start: 5000
   episodes: 10
   max_steps: 1500
   task: kitchen
 optim:
   lr: 0.001
   weight_decay: 0.0
-  steps: 6000
+  steps: 20000
   batch_size: 100
   grad_clip: 10.0
 out: runs/hbc_kitchen
