@@ -51,8 +51,7 @@ def record(demos: Path, wanted: int, perturb: str = "") -> None:
 def discovered(demos: Path, settings: list[str], work: Path) -> dict:
     """``reel discover --json`` with ``settings`` on ``demos``, saved in ``work`` (reused when its sidecars are)."""
     what = "-".join(s.replace("discovery.", "").replace("=", "") for s in settings or ["default"])
-    key = work / f"discover-{demos.name}-{what}"
-    saved = key.with_suffix(".json")
+    saved = work / f"discover-{demos.name}-{what}.json"
     if saved.exists():
         answer = json.loads(saved.read_text())
         if all(Path(p).exists() for p in answer["sidecars"]):
@@ -150,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         ("buds", "BUDS (agglomeration), at most 8 skills: the shipped config", []),
         ("buds_changepoint", "change points (`ruptures`), at most 8 skills", ["discovery.segmenter=changepoint"]),
     ]
-    runs += [(f"buds_k{k}", f"BUDS, K = {k} skills", [f"discovery.skills={k}"]) for k in KS]  # fmt: skip
+    runs += [(f"buds_k{k}", f"BUDS, K = {k}", [f"discovery.skills={k}"]) for k in KS]  # fmt: skip
     text = args.out.read_text() if args.out.exists() else ""
     notes = text[text.index(NOTES) :].splitlines() if NOTES in text else []
     flags = f" --perturb {args.perturb}" if args.perturb else ""
