@@ -3,18 +3,23 @@ score against the expert's phases, and ``reel discover`` on recorded kitchen dem
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from roboreel.cli.main import main as reel
+from roboreel.learn.data.cache import EpisodeCache
+from roboreel.learn.errors import ConfigError
 from roboreel.learn.skills.agglomerate import agglomerate, leaf_bounds, mid_level
 from roboreel.learn.skills.changepoint import changepoint_segments
 from roboreel.learn.skills.config import DiscoverConfig, DiscoveryConfig
+from roboreel.learn.skills.derived import objects_near
 from roboreel.learn.skills.discover import Discovery, Segmented, discover
-from roboreel.learn.skills.features import Demonstration
+from roboreel.learn.skills.features import Demonstration, load_demonstrations
 from roboreel.learn.skills.partition import first_seen_order, merge_short, partition
 from roboreel.learn.skills.score import against_expert, step_labels
 from roboreel.replay.index import episodes_in
@@ -123,3 +128,23 @@ def test_reel_discover_writes_the_sidecars_and_scores_them_against_the_expert(ki
     assert 1 <= report["skills"] <= 8
     assert reel(["discover", str(kitchen_demos), "--config", str(CONFIG), "--set", "discovery.max_skills=0"]) == 2
     assert "discovery.max_skills takes an int >= 1, got 0" in capsys.readouterr().err
+
+
+def test_objects_near_weighs_the_object_the_hand_is_at_and_unknown_features_are_named():
+    rel = np.array([[0.0, 0.0, 0.0, 0.3, 0.4, 0.0], [0.03, 0.04, 0.0, 0.6, 0.8, 0.0]])  # two objects, two steps
+    near = objects_near(rel, 0.05)
+    np.testing.assert_allclose(near, np.log([[0.05, 0.55], [0.10, 1.05]]))
+    assert near[1, 0] - near[0, 0] > near[1, 1] - near[0, 1], "5 cm from the hand moves it more than 50 cm far off"
+    with pytest.raises(ConfigError, match=r"unknown feature keys \['objects_far'\].*objects_near"):
+        DiscoveryConfig(obs_keys=("gripper", "objects_far"))
+
+
+def test_discovery_reads_derived_features_beside_observations(kitchen_demos, tmp_path):
+    config = DiscoverConfig.load(CONFIG, [f"data={kitchen_demos}", f"cache={tmp_path / 'cache'}"])
+    assert config.discovery.obs_keys == ("gripper", "objects_near")
+    paths = [(p, p.stem) for p in episodes_in(kitchen_demos)]
+    cache = EpisodeCache(config.cache_dir)
+    (demonstration,) = load_demonstrations(paths[:1], config.data, config.discovery, cache)
+    arrays = cache.load(paths[0][0], dataclasses.replace(config.data, obs_keys=("objects_rel",), history=1, horizon=1))
+    objects = arrays["obs/objects_rel"].shape[1] // 3
+    assert demonstration.features.shape == (len(arrays["stamps"]), 2 + objects), "two fingers, one value an object"

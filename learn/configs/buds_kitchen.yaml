@@ -15,7 +15,10 @@ data:
   subgoal_horizon: 30
 discovery:  # learn/skills/config.py
   features: lowdim
-  obs_keys: [gripper, ee_pos, objects_rel]
+  # the gripper and each object's log distance from the hand (learn/skills/derived.py): ARI 0.65 against the expert's
+  # phases on 98 demonstrations, where the gripper, hand position and objects from the hand gave 0.50
+  obs_keys: [gripper, objects_near]
+  near: 0.05
   segmenter: agglomerative
   leaf: 10
   min_length: 35

@@ -13,17 +13,20 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from ..data.spec import DatasetSpec
-from ..settings import bounded, build, load_yaml, shorthand
+from ..data.spec import LOW_DIM_KEYS, DatasetSpec
+from ..errors import ConfigError
+from ..settings import bounded, build, check_ranges, load_yaml, shorthand
+from .derived import DERIVED
 
 
 @dataclass(frozen=True)
 class DiscoveryConfig:
     #: per-step features: ``lowdim`` is the observation keys below, each key scaled to unit spread over the data
     features: Literal["lowdim"] = "lowdim"
-    #: proprioception and the objects seen from the hand (``learn.data.spec.LOW_DIM_KEYS``); the hand's orientation
-    #: is left out, as it barely changes while the hand points down (with it: ARI 0.34 on the kitchen's phases)
-    obs_keys: tuple[str, ...] = ("gripper", "ee_pos", "objects_rel")
+    #: proprioception and the objects seen from the hand: observation keys (``learn.data.spec.LOW_DIM_KEYS``) or
+    #: features derived from them (``features.DERIVED``: ``objects_near``, each object's log distance from the hand)
+    obs_keys: tuple[str, ...] = ("gripper", "objects_near")
+    near: float = bounded(0.05, gt=0)  # m: ``objects_near`` is log(distance + near), so closer than this is "at" it
     #: ``agglomerative``: BUDS's temporal agglomeration; ``changepoint``: ruptures' kernel change points (a baseline)
     segmenter: Literal["agglomerative", "changepoint"] = "agglomerative"
     leaf: int = bounded(10, ge=1)  # steps of a leaf of the agglomeration
@@ -33,6 +36,13 @@ class DiscoveryConfig:
     short_skill: float = bounded(35.0, ge=0)  # steps: a skill whose segments average fewer is merged (capped K)
     gamma: float = bounded(0.0, ge=0)  # the RBF affinity's gamma; 0: 1 / the median squared distance
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        unknown = [k for k in self.obs_keys if k not in LOW_DIM_KEYS and k not in DERIVED]
+        if unknown:
+            known = ", ".join([*LOW_DIM_KEYS, *DERIVED])
+            raise ConfigError(f"unknown feature keys {unknown}; known: {known}", "discovery.obs_keys")
+        check_ranges(self)
 
     def key(self) -> str:
         """What the segments depend on, as a short hash: part of a discovery run's id."""

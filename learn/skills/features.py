@@ -4,6 +4,14 @@ The low-dimensional backend (the default) reads the observation keys the discove
 names through the decoded-episode cache (the one training uses), side by side per step,
 each key centred and scaled to unit spread over all the demonstrations: L2 distances would
 otherwise be the metres of the objects' positions and ignore the gripper.
+
+Besides the observations it may name features derived from them (``DERIVED``). The default,
+``objects_near``, is each object's distance from the hand on a log scale, log(d + near): a
+step of a skill is about the object the hand is at, and a log makes centimetres near it
+count as much as decimetres far off, where positions would weigh most the objects the hand
+is far from. On 98 kitchen demonstrations the expert's phases are matched at ARI 0.65 with
+the gripper and ``objects_near``, against 0.50 with the gripper, hand position and
+``objects_rel`` (``experiments/results/buds_kitchen.md``).
 """
 
 from __future__ import annotations
@@ -19,6 +27,17 @@ from ..data.align import DatasetError
 from ..data.cache import EpisodeCache
 from ..data.spec import DatasetSpec
 from .config import DiscoveryConfig
+from .derived import DERIVED
+
+
+def _reads(key: str) -> str:
+    """The observation key a feature is read from."""
+    return DERIVED[key][0] if key in DERIVED else key
+
+
+def _feature(key: str, arrays: dict, config: DiscoveryConfig) -> np.ndarray:
+    rows = np.asarray(arrays[f"obs/{_reads(key)}"], dtype=np.float64)
+    return DERIVED[key][1](rows, config) if key in DERIVED else rows
 
 
 @dataclass(frozen=True)
@@ -35,11 +54,12 @@ def load_demonstrations(
     episodes: list[tuple[Path, str]], spec: DatasetSpec, config: DiscoveryConfig, cache: EpisodeCache
 ) -> list[Demonstration]:
     """The ``(path, episode id)`` episodes as demonstrations, in the order given."""
-    spec = dataclasses.replace(spec, obs_keys=config.obs_keys, cameras=(), history=1, horizon=1)
+    reads = tuple(dict.fromkeys(_reads(key) for key in config.obs_keys))
+    spec = dataclasses.replace(spec, obs_keys=reads, cameras=(), history=1, horizon=1)
     raw = []
     for path, episode_id in episodes:
         arrays = cache.load(path, spec)
-        blocks = [np.asarray(arrays[f"obs/{key}"], dtype=np.float64) for key in config.obs_keys]
+        blocks = [_feature(key, arrays, config) for key in config.obs_keys]
         rows = np.concatenate(blocks, axis=1)
         widths = [b.shape[1] for b in blocks]
         if len(rows) < 2:
