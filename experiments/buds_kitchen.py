@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import hashlib
 import json
 import sys
 import time
@@ -51,7 +52,8 @@ def record(demos: Path, wanted: int, perturb: str = "") -> None:
 def discovered(demos: Path, settings: list[str], work: Path) -> dict:
     """``reel discover --json`` with ``settings`` on ``demos``, saved in ``work`` (reused when its sidecars are)."""
     what = "-".join(s.replace("discovery.", "").replace("=", "") for s in settings or ["default"])
-    saved = work / f"discover-{demos.name}-{what}.json"
+    shipped = hashlib.blake2b(CONFIG.read_bytes(), digest_size=4).hexdigest()  # a changed config: discovered again
+    saved = work / f"discover-{demos.name}-{shipped}-{what}.json"
     if saved.exists():
         answer = json.loads(saved.read_text())
         if all(Path(p).exists() for p in answer["sidecars"]):
@@ -179,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
               "`buds_kitchen.yaml` with `data.skills` the discovery run of the same name above.", "",
               "| policy | demonstrations | train (s) | success per seed | mean ± std | left unmet (most common) |",
               "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+    # a policy's folder: its row and, for a BUDS row, the discovery run its segments come from (a new config, a new run)
     policies = [
         # acting as the hierarchical ones do (their configs' gmm_acting: sample), so only the hierarchy differs
         ("bc_rnn", "flat BC-RNN (`bc_rnn_lowdim.yaml`, sampling)", "bc_rnn_lowdim.yaml", ("model.gmm_acting=sample",)),
@@ -187,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     policies += [(key, name.split(":")[0], "buds_kitchen.yaml", (f"data.skills={found[key]['run_id']}",))
                  for key, name, _ in runs]  # fmt: skip
     for key, label, config, more in policies:
-        run = args.work / "runs" / folder / key
+        run = args.work / "runs" / folder / "-".join([key, *[m.split("=")[1] for m in more if "data.skills" in m]])
         wanted = args.only is None or key in args.only
         result = policy(run, config, demos, args, more) if wanted else measured(run, args)
         lines.append(policy_row(label, described, result))
