@@ -36,10 +36,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def run_discover(args: argparse.Namespace) -> int:
     config = DiscoverConfig.load(args.config, [*args.overrides, f"data={args.data}"])
-    columns = (TextColumn("segmenting"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
     with Progress(*columns, console=console, transient=True, disable=args.json) as progress:
-        bar = progress.add_task("segment", total=None)
-        found = discover(config, on_demonstration=lambda: progress.advance(bar))
+        learned = config.discovery.features == "fusion"
+        features = progress.add_task("learning the fusion model", total=config.discovery.fusion_steps, visible=learned)
+        bar = progress.add_task("segmenting", total=None)
+        found = discover(config, lambda: progress.advance(bar), lambda: progress.advance(features))
     written = found.write()
     agreement = against_expert(found)
     if args.json:

@@ -152,6 +152,8 @@ def main(argv: list[str] | None = None) -> int:
         ("buds_changepoint", "change points (`ruptures`), at most 8 skills", ["discovery.segmenter=changepoint"]),
     ]
     runs += [(f"buds_k{k}", f"BUDS, K = {k}", [f"discovery.skills={k}"]) for k in KS]  # fmt: skip
+    runs.append(("buds_fusion", "BUDS on the fusion model's features (cameras and proprioception)",
+                 ["discovery.features=fusion"]))  # fmt: skip
     text = args.out.read_text() if args.out.exists() else ""
     notes = text[text.index(NOTES) :].splitlines() if NOTES in text else []
     flags = f" --perturb {args.perturb}" if args.perturb else ""

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from roboreel.cli.main import main as reel
 from roboreel.learn.data.cache import EpisodeCache
@@ -148,3 +149,48 @@ def test_discovery_reads_derived_features_beside_observations(kitchen_demos, tmp
     arrays = cache.load(paths[0][0], dataclasses.replace(config.data, obs_keys=("objects_rel",), history=1, horizon=1))
     objects = arrays["obs/objects_rel"].shape[1] // 3
     assert demonstration.features.shape == (len(arrays["stamps"]), 2 + objects), "two fingers, one value an object"
+
+
+def image_config(demos: Path, tmp_path: Path, features: str, *more: str) -> DiscoverConfig:
+    settings = [f"data={demos}", f"cache={tmp_path / 'cache'}", f"discovery.features={features}",
+                "discovery.image_size=32", "discovery.frame_stride=40", "discovery.fusion_steps=15", *more]  # fmt: skip
+    return DiscoverConfig.load(CONFIG, settings)
+
+
+def test_the_fusion_model_learns_features_from_frames_rendered_again_and_is_seeded(kitchen_demos, tmp_path):
+    config = image_config(kitchen_demos, tmp_path, "fusion")
+    paths = [(p, p.stem) for p in episodes_in(kitchen_demos)]
+    cache = EpisodeCache(config.cache_dir)
+    steps = []
+    first = load_demonstrations(paths, config.data, config.discovery, cache, lambda: steps.append(1))
+    assert len(steps) == 15, "one progress call per training step"
+    assert [d.features.shape[1] for d in first] == [32] * 3, "the posterior mean, latent 32"
+    rendered = sorted((tmp_path / "cache").glob("frames-*.npz"))
+    assert len(rendered) == 3, "each demonstration's frames kept, rendered once"
+    with np.load(rendered[0]) as frames:
+        assert frames["agentview"].shape[1:] == (32, 32, 3) and frames["agentview"].std() > 10, "a scene, not blank"
+    f = first[0].features
+    assert np.array_equal(f[0], f[39]) and not np.array_equal(f[39], f[40]), "a frame every 40 steps, held"
+    again = load_demonstrations(paths, config.data, config.discovery, cache)
+    for a, b in zip(first, again, strict=True):
+        np.testing.assert_array_equal(a.features, b.features)
+    found = discover(config)
+    assert found.run_id != discover(image_config(kitchen_demos, tmp_path, "lowdim")).run_id
+    assert all(d.segments() for d in found.demonstrations)
+
+
+def test_a_pretrained_encoder_is_an_exported_program_and_a_missing_one_is_named(kitchen_demos, tmp_path):
+    encoder = torch.nn.Sequential(torch.nn.Conv2d(3, 4, 8, 8), torch.nn.Flatten(), torch.nn.Linear(64, 5))
+    path = tmp_path / "encoder.pt2"
+    torch.export.save(torch.export.export(encoder.eval(), (torch.zeros(64, 3, 32, 32),)), str(path))
+    config = image_config(kitchen_demos, tmp_path, "pretrained", f"discovery.encoder={path}")
+    paths = [(p, p.stem) for p in episodes_in(kitchen_demos)][:1]
+    (demonstration,) = load_demonstrations(paths, config.data, config.discovery, EpisodeCache(config.cache_dir))
+    assert demonstration.features.shape[1] == 2 * 5 + 2 + 3, "5 values a camera, then the gripper and the hand"
+    missing = image_config(kitchen_demos, tmp_path, "pretrained", f"discovery.encoder={tmp_path / 'none.pt2'}")
+    with pytest.raises(ConfigError, match=r"none\.pt2' is no file; export it with torch\.export"):
+        load_demonstrations(paths, missing.data, missing.discovery, EpisodeCache(missing.cache_dir))
+    (tmp_path / "bad.pt2").write_bytes(b"not a program")
+    bad = image_config(kitchen_demos, tmp_path, "pretrained", f"discovery.encoder={tmp_path / 'bad.pt2'}")
+    with pytest.raises(ConfigError, match=r"bad\.pt2 is not an exported torch program"):
+        load_demonstrations(paths, bad.data, bad.discovery, EpisodeCache(bad.cache_dir))

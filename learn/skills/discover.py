@@ -80,14 +80,19 @@ def mid_level_segments(demonstration: Demonstration, config: DiscoveryConfig) ->
     return mid_level(agglomerate(demonstration.features, config.leaf), config.min_length, aim)
 
 
-def discover(config: DiscoverConfig, on_demonstration: Callable[[], None] | None = None) -> Discovery:
+def discover(
+    config: DiscoverConfig,
+    on_demonstration: Callable[[], None] | None = None,
+    on_feature_step: Callable[[], None] | None = None,
+) -> Discovery:
     """Discover the skills of the episodes ``config.data`` selects; ``on_demonstration()`` after each is
-    segmented (progress)."""
+    segmented, ``on_feature_step()`` after each step of training the fusion model (progress)."""
     index = episode_index(config.data)
     episodes = [(Path(p), e) for p, e in zip(index["path"], index["episode_id"], strict=True)]
     episodes.sort(key=lambda pe: pe[0].name)
     settings = config.discovery
-    demonstrations = load_demonstrations(episodes, config.data, settings, EpisodeCache(config.cache_dir))
+    cache = EpisodeCache(config.cache_dir)
+    demonstrations = load_demonstrations(episodes, config.data, settings, cache, on_feature_step)
     cuts = []
     for demonstration in demonstrations:
         cuts.append(mid_level_segments(demonstration, settings))

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,6 +29,9 @@ from ..data.cache import EpisodeCache
 from ..data.spec import DatasetSpec
 from .config import DiscoveryConfig
 from .derived import DERIVED
+from .frames import frame_steps, held, rendered_frames
+from .fusion import fusion_features
+from .pretrained import pretrained_features
 
 
 def _reads(key: str) -> str:
@@ -51,30 +55,70 @@ class Demonstration:
 
 
 def load_demonstrations(
-    episodes: list[tuple[Path, str]], spec: DatasetSpec, config: DiscoveryConfig, cache: EpisodeCache
+    episodes: list[tuple[Path, str]],
+    spec: DatasetSpec,
+    config: DiscoveryConfig,
+    cache: EpisodeCache,
+    on_step: Callable[[], None] | None = None,
 ) -> list[Demonstration]:
-    """The ``(path, episode id)`` episodes as demonstrations, in the order given."""
-    reads = tuple(dict.fromkeys(_reads(key) for key in config.obs_keys))
+    """The ``(path, episode id)`` episodes as demonstrations, in the order given; ``on_step()`` after each step of
+    training the fusion model (progress)."""
+    keys = config.obs_keys if config.features == "lowdim" else config.proprio_keys
+    reads = tuple(dict.fromkeys(_reads(key) for key in keys))
     spec = dataclasses.replace(spec, obs_keys=reads, cameras=(), history=1, horizon=1)
     raw = []
     for path, episode_id in episodes:
         arrays = cache.load(path, spec)
-        blocks = [_feature(key, arrays, config) for key in config.obs_keys]
-        rows = np.concatenate(blocks, axis=1)
-        widths = [b.shape[1] for b in blocks]
-        if len(rows) < 2:
-            raise DatasetError(f"{path}: {len(rows)} control step(s); a demonstration to segment needs more")
-        if raw and rows.shape[1] != raw[0][2].shape[1]:
+        blocks = [_feature(key, arrays, config) for key in keys]
+        steps = len(blocks[0])
+        if steps < 2:
+            raise DatasetError(f"{path}: {steps} control step(s); a demonstration to segment needs more")
+        if raw and [b.shape[1] for b in blocks] != [b.shape[1] for b in raw[0][2]]:
             raise DatasetError(
-                f"{path}: {rows.shape[1]} feature values a step, {raw[0][0]} has {raw[0][2].shape[1]} (another "
-                f"task's objects?); discover skills over demonstrations of one scene, or leave objects_rel out"
+                f"{path}: {sum(b.shape[1] for b in blocks)} feature values a step, {raw[0][0]} has "
+                f"{sum(b.shape[1] for b in raw[0][2])} (another task's objects?); discover skills over "
+                "demonstrations of one scene"
             )
-        raw.append((path, episode_id, rows, np.asarray(arrays["stamps"], dtype=np.int64)))
-    stacked = np.concatenate([rows for _, _, rows, _ in raw])
-    edges = np.cumsum([0, *widths])
-    # One scale per key (the root mean variance of its values), not per value: a value that barely moves (the
-    # hand's orientation while it points down) would otherwise be blown up to the size of the hand's travel.
-    scale = np.concatenate([np.full(b - a, max(float(np.sqrt(stacked[:, a:b].var(axis=0).mean())), 1e-9))
-                            for a, b in itertools.pairwise(edges)])  # fmt: skip
-    mean = stacked.mean(axis=0)
-    return [Demonstration(path, episode_id, (rows - mean) / scale, stamps) for path, episode_id, rows, stamps in raw]
+        raw.append((path, episode_id, blocks, np.asarray(arrays["stamps"], dtype=np.int64)))
+    per_key = [_standardised([blocks[k] for _, _, blocks, _ in raw]) for k in range(len(keys))]
+    blocks = [list(demo) for demo in zip(*per_key, strict=True)]
+    if config.features != "lowdim":
+        seen = image_features([(path, stamps) for path, _, _, stamps in raw], blocks, config, cache.directory, on_step)
+        blocks = [[image] if config.features == "fusion" else [image, *rest]
+                  for image, rest in zip(_standardised(seen), blocks, strict=True)]  # fmt: skip
+    return [Demonstration(path, episode_id, np.concatenate(demo, axis=1), stamps)
+            for (path, episode_id, _, stamps), demo in zip(raw, blocks, strict=True)]  # fmt: skip
+
+
+def _standardised(rows: list[np.ndarray]) -> list[np.ndarray]:
+    """One feature's rows of every demonstration, centred over all of them and scaled by one number, the root mean
+    variance of its values, not one per value: a value that barely moves (the hand's orientation while it points
+    down) would otherwise be blown up to the size of the hand's travel."""
+    stacked = np.concatenate(rows)
+    mean, scale = stacked.mean(axis=0), max(float(np.sqrt(stacked.var(axis=0).mean())), 1e-9)
+    return [(r - mean) / scale for r in rows]
+
+
+def image_features(
+    demonstrations: list[tuple[Path, np.ndarray]],
+    proprio: list[list[np.ndarray]],
+    config: DiscoveryConfig,
+    cache: Path,
+    on_step: Callable[[], None] | None = None,
+) -> list[np.ndarray]:
+    """Per demonstration (path, observation stamps), each step's image features (steps, D): the fusion model's
+    latent (trained here on every demonstration's frames and ``proprio``, the normalised proprioception blocks) or
+    the pretrained encoder's embedding, of the frame rendered at or before the step."""
+    frames = [rendered_frames(path, stamps, config.cameras, config.image_size, config.frame_stride, cache)
+              for path, stamps in demonstrations]  # fmt: skip
+    counts = [len(next(iter(f.values()))) for f in frames]
+    together = {c: np.concatenate([f[c] for f in frames]) for c in config.cameras}
+    if config.features == "fusion":
+        rendered = [np.concatenate(blocks, axis=1)[frame_steps(len(blocks[0]), config.frame_stride)]
+                    for blocks in proprio]  # fmt: skip
+        values = fusion_features(together, np.concatenate(rendered), config, on_step)
+    else:
+        values = pretrained_features(together, config.encoder)
+    edges = np.cumsum([0, *counts])
+    return [held(values[a:b], len(stamps), config.frame_stride)
+            for (a, b), (_, stamps) in zip(itertools.pairwise(edges), demonstrations, strict=True)]  # fmt: skip
