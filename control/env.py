@@ -157,6 +157,14 @@ class PandaEnv:
             out[name] = np.concatenate([self.data.xpos[body], self.data.xquat[body]])
         return out
 
+    def articulation_values(self) -> dict[str, dict[str, float]]:
+        """Every part's articulations' joint values (m or rad), by part and articulation name."""
+        return {
+            name: {key: float(self.data.qpos[self.model.joint(art.joint).qposadr[0]]) for key, art in arts.items()}
+            for name, part in self.scene.parts.items()
+            if (arts := part.articulations)
+        }
+
     def observe(self) -> dict[str, np.ndarray]:
         tcp = self.tcp_pose()
         quat = np.zeros(4)

@@ -55,7 +55,7 @@ def ee_pose(env: PandaEnv, stamp: int) -> Message:
 
 
 def object_states(env: PandaEnv, stamp: int) -> Message:
-    return build.object_states(env.object_poses(), stamp)
+    return build.object_states(env.object_poses(), stamp, joints=env.articulation_values())
 
 
 def frame_transforms(env: PandaEnv, cameras: dict[str, CameraFrame], stamp: int) -> Message:

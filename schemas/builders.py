@@ -142,11 +142,18 @@ def frame_transforms(parent: str, poses: Mapping[str, np.ndarray], stamp: int) -
     return msg
 
 
-def object_states(poses: Mapping[str, Sequence[float]], stamp: int, frame_id: str = WORLD_FRAME) -> Message:
-    """Object poses given as x, y, z, qw, qx, qy, qz."""
+def object_states(
+    poses: Mapping[str, Sequence[float]],
+    stamp: int,
+    frame_id: str = WORLD_FRAME,
+    joints: Mapping[str, Mapping[str, float]] | None = None,
+) -> Message:
+    """Object poses given as x, y, z, qw, qx, qy, qz, with each part's articulation values (``joints``: part ->
+    articulation name -> value)."""
     msg = ObjectStates(frame_id=frame_id)
     for name, pose in poses.items():
         obj = msg.objects.add(name=name)
+        obj.joints.update({k: float(v) for k, v in (joints or {}).get(name, {}).items()})
         p, o = obj.pose.position, obj.pose.orientation
         p.x, p.y, p.z = (float(v) for v in pose[:3])
         o.w, o.x, o.y, o.z = (float(v) for v in pose[3:7])

@@ -40,6 +40,7 @@ def write_known_episode(
     tf: bool = True,
     gripper=lambda k: (-1) ** k,
     language: str = "",
+    articulated: bool = False,
 ) -> Path:
     """Joint states at 100 Hz whose position is their index; TCP, objects and actions at 20 Hz numbered by step;
     each action answers the observation 3 ms before it. One joint state stamped 1 ns after an obs_stamp
@@ -62,7 +63,9 @@ def write_known_episode(
             writer.write("panda/ee_pose", builders.stamped(pose, stamp), log_time=stamp)
             if objects:
                 poses = {"b_block": [-k, 0, 0, 1, 0, 0, 0], "a_block": [k, 0, 0, 1, 0, 0, 0]}
-                writer.write("panda/object_states", builders.object_states(poses, stamp), log_time=stamp)
+                joints = {"b_block": {"lid": 0.1 * k, "knob": -k}, "a_block": {"door": 2 * k}} if articulated else None
+                states = builders.object_states(poses, stamp, joints=joints)
+                writer.write("panda/object_states", states, log_time=stamp)
             obs = stamp + 3 * MS
             if k == 3:
                 writer.write("panda/joint_states", _joints(arm, -999.0, obs + 1), log_time=obs + 1)
@@ -113,6 +116,15 @@ def test_objects_from_the_hand_need_the_base_pose_and_say_so(tmp_path):
     path = write_known_episode(tmp_path / "other", "no-tf", tf=False)
     with pytest.raises(DatasetError, match=r"no panda_link0 in panda/tf, needed for objects_rel"):
         align_episode(path, spec)
+
+
+def test_articulations_are_every_joint_by_part_and_name_and_an_episode_without_them_says_so(tmp_path):
+    spec = DatasetSpec(episodes=str(tmp_path), obs_keys=("articulations",))
+    rows = align_episode(write_known_episode(tmp_path, "joints", articulated=True), spec)["obs/articulations"]
+    k = np.arange(len(rows), dtype=np.float32)
+    np.testing.assert_allclose(rows, np.stack([2 * k, -k, 0.1 * k], axis=1), atol=1e-6)  # a.door, b.knob, b.lid
+    with pytest.raises(DatasetError, match=r"plain.*obs/articulations holds no values.*leave it out of obs_keys"):
+        align_episode(write_known_episode(tmp_path, "plain"), spec)
 
 
 def test_the_cache_decodes_once_and_again_when_the_episode_changes(tmp_path):

@@ -91,3 +91,11 @@ def test_hbc_without_segments_says_which_setting(kitchen_demos, tmp_path):
     with pytest.raises(DatasetError, match=r"skills-nothing\.mcap"):
         train(config(kitchen_demos, tmp_path / "run", skills="nothing"))
     assert not (tmp_path / "run").exists(), "a failed run leaves no folder"
+
+
+def test_a_kitchen_demonstration_shows_the_stove_knob_turned_on_and_off(kitchen_demos, tmp_path):
+    """Without the knob's angle no low-dimensional policy can tell whether the stove is on: the robot publishes
+    every articulation's joint with the part's pose."""
+    spec = config(kitchen_demos, tmp_path / "run", obs_keys=["articulations"]).data
+    knob = align_episode(episodes_in(kitchen_demos)[0], spec)["obs/articulations"][:, 0]
+    assert knob[0] == 0.0 and knob.max() >= 0.5 and knob[-1] <= 0.1, "TurnOn from 0.5 rad, TurnOff up to 0.1"

@@ -92,4 +92,7 @@ def align_episode(path: str | Path, spec: DatasetSpec) -> dict[str, np.ndarray]:
     for key in frames[0] if frames else ():
         rows = np.stack([f[key] for f in frames])
         out[key] = rows if key.startswith("image/") else rows.astype(np.float32)
+        if rows.ndim == 2 and rows.shape[1] == 0:
+            why = "an episode recorded before its robot published them, or a scene without any"
+            raise DatasetError(f"{path}: {key} holds no values ({why}): record it again, or leave it out of obs_keys")
     return out

@@ -78,6 +78,13 @@ def _objects(observation: Mapping[str, Message]) -> np.ndarray:
     return np.array([v for o in sorted(states.objects, key=lambda o: o.name) for v in _pose(o.pose)])  # type: ignore[attr-defined]
 
 
+def _articulations(observation: Mapping[str, Message]) -> np.ndarray:
+    """Every articulation's joint value (a knob's angle, a drawer's travel), by part and then articulation name."""
+    states = _stream(observation, "object_states", "articulations")
+    objects = sorted(states.objects, key=lambda o: o.name)  # type: ignore[attr-defined]
+    return np.array([o.joints[name] for o in objects for name in sorted(o.joints)], dtype=np.float64)
+
+
 def _objects_rel(observation: Mapping[str, Message]) -> np.ndarray:
     objects = _objects(observation)
     tcp = _stream(observation, "ee_pose", "objects_rel")
@@ -100,6 +107,7 @@ LOW_DIM: dict[str, tuple[str, Callable[[Mapping[str, Message]], np.ndarray]]] = 
     "ee_quat": ("ee_pose", lambda o: np.array(_pose(o["ee_pose"].pose)[3:])),
     "objects": ("object_states", _objects),
     "objects_rel": ("object_states", _objects_rel),
+    "articulations": ("object_states", _articulations),
 }
 #: The streams ``objects_rel`` reads besides its own.
 RELATIVE_TO = ("ee_pose", "tf")

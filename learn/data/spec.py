@@ -26,6 +26,7 @@ LOW_DIM_KEYS = {
     "ee_quat": "ee_pose",  # TCP orientation (w, x, y, z)
     "objects": "object_states",  # every object's position and orientation (x, y, z, qw, qx, qy, qz), by name
     "objects_rel": "object_states",  # every object's position from the TCP, by name (``features.py``)
+    "articulations": "object_states",  # every articulation's joint value (a knob's angle), by part and name
 }
 
 

@@ -27,7 +27,7 @@ from foxglove_schemas_protobuf import Pose_pb2 as foxglove_dot_Pose__pb2
 from . import tensor_pb2 as roboreel_dot_tensor__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x12roboreel/sim.proto\x12\x08roboreel\x1a\x1fgoogle/protobuf/timestamp.proto\x1a\x13\x66oxglove/Pose.proto\x1a\x15roboreel/tensor.proto\"\xa2\x02\n\x08SimState\x12-\n\ttimestamp\x18\x01 \x01(\x0b\x32\x1a.google.protobuf.Timestamp\x12\x1e\n\x04qpos\x18\x02 \x01(\x0b\x32\x10.roboreel.Tensor\x12\x1e\n\x04qvel\x18\x03 \x01(\x0b\x32\x10.roboreel.Tensor\x12\x1d\n\x03\x61\x63t\x18\x04 \x01(\x0b\x32\x10.roboreel.Tensor\x12\x0c\n\x04time\x18\x05 \x01(\x01\x12,\n\x05\x65xtra\x18\x06 \x03(\x0b\x32\x1d.roboreel.SimState.ExtraEntry\x12\x0c\n\x04step\x18\x07 \x01(\x04\x1a>\n\nExtraEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\x1f\n\x05value\x18\x02 \x01(\x0b\x32\x10.roboreel.Tensor:\x02\x38\x01\"9\n\x0bObjectState\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x1c\n\x04pose\x18\x02 \x01(\x0b\x32\x0e.foxglove.Pose\"w\n\x0cObjectStates\x12-\n\ttimestamp\x18\x01 \x01(\x0b\x32\x1a.google.protobuf.Timestamp\x12\x10\n\x08\x66rame_id\x18\x02 \x01(\t\x12&\n\x07objects\x18\x03 \x03(\x0b\x32\x15.roboreel.ObjectStateb\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x12roboreel/sim.proto\x12\x08roboreel\x1a\x1fgoogle/protobuf/timestamp.proto\x1a\x13\x66oxglove/Pose.proto\x1a\x15roboreel/tensor.proto\"\xa2\x02\n\x08SimState\x12-\n\ttimestamp\x18\x01 \x01(\x0b\x32\x1a.google.protobuf.Timestamp\x12\x1e\n\x04qpos\x18\x02 \x01(\x0b\x32\x10.roboreel.Tensor\x12\x1e\n\x04qvel\x18\x03 \x01(\x0b\x32\x10.roboreel.Tensor\x12\x1d\n\x03\x61\x63t\x18\x04 \x01(\x0b\x32\x10.roboreel.Tensor\x12\x0c\n\x04time\x18\x05 \x01(\x01\x12,\n\x05\x65xtra\x18\x06 \x03(\x0b\x32\x1d.roboreel.SimState.ExtraEntry\x12\x0c\n\x04step\x18\x07 \x01(\x04\x1a>\n\nExtraEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\x1f\n\x05value\x18\x02 \x01(\x0b\x32\x10.roboreel.Tensor:\x02\x38\x01\"\x9b\x01\n\x0bObjectState\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x1c\n\x04pose\x18\x02 \x01(\x0b\x32\x0e.foxglove.Pose\x12\x31\n\x06joints\x18\x03 \x03(\x0b\x32!.roboreel.ObjectState.JointsEntry\x1a-\n\x0bJointsEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x01:\x02\x38\x01\"w\n\x0cObjectStates\x12-\n\ttimestamp\x18\x01 \x01(\x0b\x32\x1a.google.protobuf.Timestamp\x12\x10\n\x08\x66rame_id\x18\x02 \x01(\t\x12&\n\x07objects\x18\x03 \x03(\x0b\x32\x15.roboreel.ObjectStateb\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -36,12 +36,16 @@ if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
   _globals['_SIMSTATE_EXTRAENTRY']._loaded_options = None
   _globals['_SIMSTATE_EXTRAENTRY']._serialized_options = b'8\001'
+  _globals['_OBJECTSTATE_JOINTSENTRY']._loaded_options = None
+  _globals['_OBJECTSTATE_JOINTSENTRY']._serialized_options = b'8\001'
   _globals['_SIMSTATE']._serialized_start=110
   _globals['_SIMSTATE']._serialized_end=400
   _globals['_SIMSTATE_EXTRAENTRY']._serialized_start=338
   _globals['_SIMSTATE_EXTRAENTRY']._serialized_end=400
-  _globals['_OBJECTSTATE']._serialized_start=402
-  _globals['_OBJECTSTATE']._serialized_end=459
-  _globals['_OBJECTSTATES']._serialized_start=461
-  _globals['_OBJECTSTATES']._serialized_end=580
+  _globals['_OBJECTSTATE']._serialized_start=403
+  _globals['_OBJECTSTATE']._serialized_end=558
+  _globals['_OBJECTSTATE_JOINTSENTRY']._serialized_start=513
+  _globals['_OBJECTSTATE_JOINTSENTRY']._serialized_end=558
+  _globals['_OBJECTSTATES']._serialized_start=560
+  _globals['_OBJECTSTATES']._serialized_end=679
 # @@protoc_insertion_point(module_scope)
