@@ -49,8 +49,9 @@ def record(demos: Path, wanted: int, perturb: str = "") -> None:
              "--seed", str(have), "--out", str(demos), *noise)  # fmt: skip
 
 
-def discovered(demos: Path, settings: list[str], work: Path) -> dict:
-    """``reel discover --json`` with ``settings`` on ``demos``, saved in ``work`` (reused when its sidecars are)."""
+def discovered(demos: Path, settings: list[str], work: Path, run: bool = True) -> dict | None:
+    """``reel discover --json`` with ``settings`` on ``demos``, saved in ``work`` (reused when its sidecars are);
+    None where it was not saved and ``run`` is False."""
     what = "-".join(s.replace("discovery.", "").replace("=", "") for s in settings or ["default"])
     shipped = hashlib.blake2b(CONFIG.read_bytes(), digest_size=4).hexdigest()  # a changed config: discovered again
     saved = work / f"discover-{demos.name}-{shipped}-{what}.json"
@@ -58,6 +59,8 @@ def discovered(demos: Path, settings: list[str], work: Path) -> dict:
         answer = json.loads(saved.read_text())
         if all(Path(p).exists() for p in answer["sidecars"]):
             return answer
+    if not run:
+        return None
     overrides = [a for s in settings for a in ("--set", s)]
     answer = json.loads(reel("discover", str(demos), "--config", str(CONFIG), *overrides, "--json", capture=True))
     saved.write_text(json.dumps(answer))
@@ -108,7 +111,9 @@ def policy_row(name: str, demonstrations: str, result: dict | None) -> str:
             f"{result['std']:.1%}** | {why} |")  # fmt: skip
 
 
-def row(name: str, answer: dict) -> str:
+def row(name: str, answer: dict | None) -> str:
+    if answer is None:
+        return f"| {name} | - | - | not measured yet | - |"
     demonstrations = answer["demonstrations"].values()
     segments = sum(len(d["segments"]) for d in demonstrations) / len(demonstrations)
     ari = f"{answer['ari_mean']:.3f} ± {answer['ari_std']:.3f}" if answer["ari"] else "-"
@@ -173,7 +178,9 @@ def main(argv: list[str] | None = None) -> int:
     ]
     found = {}
     for key, name, settings in runs:
-        found[key] = discovered(demos, settings, args.work)
+        # the fusion model's (minutes of rendering and training) only when its row is wanted or nothing is named
+        costly = "discovery.features=fusion" in settings and args.only is not None and key not in args.only
+        found[key] = discovered(demos, settings, args.work, run=not costly)
         lines.append(row(name, found[key]))
         args.out.write_text("\n".join([*lines, "", *notes]) + "\n")
     lines += ["", "## Policies", "",
@@ -185,12 +192,18 @@ def main(argv: list[str] | None = None) -> int:
               "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
     # a policy's folder: its row and, for a BUDS row, the discovery run its segments come from (a new config, a new run)
     policies = [
-        # acting as the hierarchical ones do (their configs' gmm_acting: sample), so only the hierarchy differs
-        ("bc_rnn", "flat BC-RNN (`bc_rnn_lowdim.yaml`, sampling)", "bc_rnn_lowdim.yaml", ("model.gmm_acting=sample",)),
+        # acting on what the hierarchical ones see, as they do (their configs' obs_keys, gmm_acting: sample), so only
+        # the hierarchy differs
+        (
+            "bc_rnn",
+            "flat BC-RNN (`bc_rnn_lowdim.yaml`, sampling)",
+            "bc_rnn_lowdim.yaml",
+            ("model.gmm_acting=sample", "data.obs_keys=[gripper,ee_pos,ee_quat,objects,objects_rel,articulations]"),
+        ),
         ("hbc_expert", "HBC on the expert's phases (`hbc_kitchen.yaml`)", "hbc_kitchen.yaml", ()),
     ]
     policies += [(key, name.split(":")[0], "buds_kitchen.yaml", (f"data.skills={found[key]['run_id']}",))
-                 for key, name, _ in runs]  # fmt: skip
+                 for key, name, _ in runs if found[key] is not None]  # fmt: skip
     for key, label, config, more in policies:
         run = args.work / "runs" / folder / "-".join([key, *[m.split("=")[1] for m in more if "data.skills" in m]])
         wanted = args.only is None or key in args.only

@@ -6,7 +6,9 @@
 data:
   episodes: demos
   where: "outcome = 'success'"
-  obs_keys: [gripper, ee_pos, ee_quat, objects, objects_rel]
+  # articulations: the stove knob's angle (without it the knob is turned past where the expert stops, and turning
+  # it off again is blind)
+  obs_keys: [gripper, ee_pos, ee_quat, objects, objects_rel, articulations]
   history: 10
   horizon: 1
   control_hz: 20.0
