@@ -122,8 +122,20 @@ def test_unknown_task_and_impossible_layout_are_clear_errors():
 
 
 def test_suites_have_ten_tasks_sharing_one_scene():
-    for suite, names in SUITES.items():
+    for suite in ("suite_goal", "suite_object"):
+        names = SUITES[suite]
         assert len(names) == 10
         scenes = {tuple(sorted(e.name for e in get_task(n).entities)) for n in names}
         assert len(scenes) == 1, suite
         assert len({tuple(map(str, get_task(n).goal)) for n in names}) == 10
+
+
+def test_the_multitask_kitchen_is_three_goals_from_three_layouts_of_the_kitchens_scene():
+    tasks = [get_task(n) for n in SUITES["suite_kitchen"]]
+    assert len(tasks) == 9 and {tuple(sorted(e.name for e in t.entities)) for t in tasks} == {
+        tuple(sorted(e.name for e in get_task("kitchen").entities))
+    }
+    assert len({tuple(map(str, t.goal)) for t in tasks}) == 3 and len({t.language for t in tasks}) == 3
+    assert len({t.regions for t in tasks}) == 3, "one set of starting regions a layout"
+    serve, kitchen = get_task("suite_kitchen/serve_l1"), get_task("kitchen")
+    assert (serve.goal, serve.plan, serve.regions) == (kitchen.goal, kitchen.plan, kitchen.regions), "serve from l1"

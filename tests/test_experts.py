@@ -22,7 +22,8 @@ from roboreel.schemas.command import Command
 
 CORE = ["pick_place_cube", "stack_blocks", "bowl_on_plate", "open_drawer", "close_drawer", "kitchen"]
 LIBERO_DRAWER = Path(__file__).parent / "data" / "tasks" / "libero_open_drawer_bowl.bddl"
-SUITE_TASKS = SUITES["suite_goal"] + SUITES["suite_object"]
+#: The multitask kitchen's layouts other than kitchen's own, with its whole plan (the other goals are parts of it).
+SUITE_TASKS = SUITES["suite_goal"] + SUITES["suite_object"] + ["suite_kitchen/serve_l2", "suite_kitchen/serve_l3"]
 
 
 def _rate(name: str | Path, seeds: range) -> tuple[float, list]:

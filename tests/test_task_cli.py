@@ -16,7 +16,7 @@ def test_task_list_names_tasks_and_suites(capsys):
     assert {"pick_place_cube", "stack_blocks", "bowl_on_plate", "open_drawer", "close_drawer", "kitchen"} <= set(
         listing["tasks"]
     )
-    assert set(listing["suites"]) == {"suite_goal", "suite_object"}
+    assert set(listing["suites"]) == {"suite_goal", "suite_object", "suite_kitchen"}
 
 
 def test_task_show_kitchen_and_a_bddl_file(capsys):

@@ -127,35 +127,66 @@ def close_drawer() -> TaskSpec:
     return _cabinet_task("close_drawer", "close the top drawer of the cabinet", init_open=True)
 
 
-def kitchen() -> TaskSpec:
-    """Turn the stove on, cook the ingredient in the pot, serve it, turn the stove off."""
-    stove, pot, food = "flat_stove_1", "pot_1", "butter_1"
-    return _task(
-        "kitchen",
+_STOVE, _POT, _FOOD = "flat_stove_1", "pot_1", "butter_1"
+_ON_STOVE = _p("On", _POT, f"{_STOVE}_cook_region")
+_SERVED = _p("On", _POT, f"{TABLE}_serving_region")
+#: Where the pot and the butter start (x_min, y_min, x_max, y_max on the table), by layout: ``kitchen``'s, the
+#: butter nearer the middle, and the pot nearer the serving area with the butter behind it. The pot's handle faces
+#: the robot: on the stove an outward handle would sit beyond the Panda's reach.
+KITCHEN_LAYOUTS: dict[str, tuple[Box, Box]] = {
+    "l1": ((-0.13, 0.15, -0.11, 0.17), (-0.2, -0.14, -0.16, -0.1)),
+    "l2": ((-0.13, 0.15, -0.11, 0.17), (-0.08, -0.05, -0.04, -0.01)),
+    "l3": ((-0.08, 0.16, -0.06, 0.18), (-0.2, 0.0, -0.16, 0.04)),
+}
+#: The kitchen's goals, each a final state reached through a plan the expert follows: (language, goal, plan).
+KITCHEN_GOALS: dict[str, tuple[str, tuple[Predicate, ...], tuple[Predicate, ...]]] = {
+    "serve": (
         "turn on the stove, put the pot on it, put the butter in the pot, "
         "move the pot to the serving area and turn off the stove",
-        {pot: "pot", food: "butter"},
-        {stove: "stove"},
+        (_p("In", _FOOD, _POT), _SERVED, _p("TurnOff", _STOVE)),
+        (_p("TurnOn", _STOVE), _ON_STOVE, _p("In", _FOOD, _POT), _SERVED, _p("TurnOff", _STOVE)),
+    ),
+    "cook": (
+        "turn on the stove, put the pot on it and put the butter in the pot",
+        (_p("TurnOn", _STOVE), _ON_STOVE, _p("In", _FOOD, _POT)),
+        (_p("TurnOn", _STOVE), _ON_STOVE, _p("In", _FOOD, _POT)),
+    ),
+    "plate": (
+        "put the butter in the pot and move the pot to the serving area",
+        (_p("In", _FOOD, _POT), _SERVED),
+        (_p("In", _FOOD, _POT), _SERVED),
+    ),
+}
+
+
+def kitchen_task(goal: str = "serve", layout: str = "l1", name: str = "") -> TaskSpec:
+    """A kitchen goal from one of its layouts: the stove, the pot and the butter, the serving area. ``kitchen`` is
+    the five-step ``serve`` from ``l1``; the multitask kitchen (``suite_kitchen``) is every goal from every layout,
+    which share their skills."""
+    language, final, plan = KITCHEN_GOALS[goal]
+    pot_box, food_box = KITCHEN_LAYOUTS[layout]
+    return _task(
+        name or f"suite_kitchen/{goal}_{layout}",
+        language,
+        {_POT: "pot", _FOOD: "butter"},
+        {_STOVE: "stove"},
         [
             _region("flat_stove_1_region", (0.04, -0.23, 0.06, -0.21), (3.14159, 3.14159)),
-            # Handle toward the robot: on the stove an outward handle would sit beyond the Panda's reach.
-            _region("pot_1_region", (-0.13, 0.15, -0.11, 0.17), (2.94, 3.34)),
-            _region("butter_1_region", (-0.2, -0.14, -0.16, -0.1), (-0.5, 0.5)),
+            _region("pot_1_region", pot_box, (2.94, 3.34)),
+            _region("butter_1_region", food_box, (-0.5, 0.5)),
             _region("serving_region", (0.06, 0.12, 0.12, 0.2)),
-            Region("flat_stove_1_cook_region", stove, "cook_region"),
+            Region("flat_stove_1_cook_region", _STOVE, "cook_region"),
         ],
-        [_on_table(stove), _on_table(pot), _on_table(food), _p("TurnOff", stove)],
-        [_p("In", food, pot), _p("On", pot, f"{TABLE}_serving_region"), _p("TurnOff", stove)],
-        interest=(stove, pot, food),
-        # The goal is the final state; the expert follows the seed's sequence to it.
-        plan=(
-            _p("TurnOn", stove),
-            _p("On", pot, f"{stove}_cook_region"),
-            _p("In", food, pot),
-            _p("On", pot, f"{TABLE}_serving_region"),
-            _p("TurnOff", stove),
-        ),
+        [_on_table(_STOVE), _on_table(_POT), _on_table(_FOOD), _p("TurnOff", _STOVE)],
+        list(final),
+        interest=(_STOVE, _POT, _FOOD),
+        plan=plan,  # the goal is the final state; the expert follows the seed's sequence to it
     )
+
+
+def kitchen() -> TaskSpec:
+    """Turn the stove on, cook the ingredient in the pot, serve it, turn the stove off."""
+    return kitchen_task("serve", "l1", name="kitchen")
 
 
 # --- suite_goal: one fixed layout, ten goals ---------------------------------------------
@@ -266,8 +297,12 @@ BUILTIN: dict[str, Callable[[], TaskSpec]] = {
 SUITES: dict[str, list[str]] = {
     "suite_goal": [f"suite_goal/{k}" for k in SUITE_GOAL_GOALS],
     "suite_object": [f"suite_object/pick_{c}" for c in SUITE_OBJECTS],
+    "suite_kitchen": [f"suite_kitchen/{g}_{layout}" for g in KITCHEN_GOALS for layout in KITCHEN_LAYOUTS],
 }
 for _key in SUITE_GOAL_GOALS:
     BUILTIN[f"suite_goal/{_key}"] = lambda k=_key: _suite_goal_task(k)
 for _category in SUITE_OBJECTS:
     BUILTIN[f"suite_object/pick_{_category}"] = lambda c=_category: _suite_object_task(c)
+for _goal in KITCHEN_GOALS:
+    for _layout in KITCHEN_LAYOUTS:
+        BUILTIN[f"suite_kitchen/{_goal}_{_layout}"] = lambda g=_goal, la=_layout: kitchen_task(g, la)
