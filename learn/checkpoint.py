@@ -82,6 +82,7 @@ def load_checkpoint(directory: str | Path) -> Checkpoint:
         action_dim=meta.get("action_dim", len(stats["action"].mean)),
         language_dim=meta.get("language_dim", 0),
         skills=meta.get("skills", 0),
+        instructions=tuple(meta.get("instructions", ())),
     )
     model = get_algorithm(algo).build(config, shapes)
     model.load_state_dict(load_file(directory / "model.safetensors"))

@@ -48,6 +48,9 @@ class Shapes:
     action_dim: int
     language_dim: int = 0  # the instruction vector's size; 0 without language conditioning
     skills: int = 0  # the skills the steps are labelled with (``data.skills``); 0 without
+    #: with skills, the distinct language instructions of the episodes (their tasks), sorted: a hierarchical learner
+    #: may keep a planner per task (BUDS's meta-controller), which a batch's ``instruction`` indexes
+    instructions: tuple[str, ...] = ()
 
 
 class Algorithm:

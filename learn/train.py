@@ -130,6 +130,7 @@ def data_shapes(train: EpisodeDataset) -> Shapes:
         action_dim=first["action"].shape[1],
         language_dim=0 if train.language is None else train.language.shape[1],
         skills=train.skills,
+        instructions=train.instructions,
     )
 
 

@@ -12,6 +12,7 @@ import pytest
 import torch
 
 from roboreel.cli.main import main as reel
+from roboreel.control.tasks.registry import get_task
 from roboreel.learn.acting import load_actor
 from roboreel.learn.algos.buds.model import BUDSPolicy
 from roboreel.learn.algos.hbc.actor import PlanningActor
@@ -25,10 +26,10 @@ from roboreel.schemas import skills
 OBS = ["gripper", "ee_pos", "objects_rel"]
 
 
-def config(demos: Path, out: Path, source: str, **model) -> TrainConfig:
+def config(demos: Path | list[str], out: Path, source: str, **model) -> TrainConfig:
     return TrainConfig.from_dict({
         "algo": "buds",
-        "data": {"episodes": str(demos), "obs_keys": OBS, "history": 3, "val_fraction": 0.0, "skills": source},
+        "data": {"episodes": demos if isinstance(demos, list) else str(demos), "obs_keys": OBS, "history": 3, "val_fraction": 0.0, "skills": source},
         "model": {"rnn_hidden": 16, "rnn_layers": 1, "hidden": [], "modes": 2, "goal_hidden": [16],
                   "goal_latent": 8, "meta_hidden": [32], "meta_latent": 4, **model},
         "optim": {"steps": 20, "batch_size": 32}, "out": str(out), "cache": str(out.parent / "cache"),
@@ -87,8 +88,8 @@ def test_the_meta_controller_never_selects_a_skill_the_run_does_not_have(kitchen
     result = train(config(kitchen_demos, tmp_path / "run", "test-gap"))
     model = load_actor(result.out).checkpoint.model
     with torch.no_grad():  # the controller made to prefer the missing skill as much as it can
-        model.meta.skill_head.bias[1] = 1e6
-    batch = {f"obs/{k}": torch.randn(512, 3, n) * 10 for k, n in model.meta.encoder.low_dims.items()}
+        model.metas[0].skill_head.bias[1] = 1e6
+    batch = {f"obs/{k}": torch.randn(512, 3, n) * 10 for k, n in model.metas[0].encoder.low_dims.items()}
     plan = model.plan(batch, torch.Generator().manual_seed(1))
     assert 1 not in plan.skill.tolist() and set(plan.skill.tolist()) <= {0, 2, 3, 4}
     assert plan.subgoal.shape == (512, 8)
@@ -117,3 +118,28 @@ def test_reel_eval_reads_a_hierarchical_rollout_skill_by_skill(kitchen_demos, tm
     below = out[out.index("skill by skill") :].splitlines()
     row = next(line for line in below if line.startswith("│") and line.split("│")[1].strip() == str(first))
     assert row.split("│")[2].strip() == str(sum(first in run for run in runs)), "rollouts that ran the skill"
+
+
+def test_multitask_buds_keeps_a_meta_controller_per_task_and_shares_the_skills(tmp_path):
+    """Train(Multi): two kitchen goals' demonstrations, the skills shared, each task's meta-controller trained on its
+    own; acting, the task's instruction picks its controller."""
+    folders = []
+    for task in ("suite_kitchen/cook_l1", "suite_kitchen/plate_l2"):
+        out = tmp_path / task.split("/")[1]
+        assert reel(["record", "--task", task, "--device", "scripted", "--episodes", "1", "--out", str(out)]) == 0
+        relabelled(out, "test-multi", kept={0, 1, 2, 3, 4})
+        folders.append(str(out))
+    cfg = config(folders, tmp_path / "run", "test-multi")
+    actor = load_actor(train(cfg).out)
+    model = actor.checkpoint.model
+    cook, plate = get_task("suite_kitchen/cook_l1").language, get_task("suite_kitchen/plate_l2").language
+    assert model.instructions == tuple(sorted((cook, plate))) and len(model.metas) == 2
+    assert len(model.skills) == 3, "the cook plan's three phases, which the plate demonstration shares two of"
+    frames = frames_of(tmp_path / "cook_l1", cfg)[:5]
+    omegas = {}
+    for language in (cook, plate):
+        actor.reset(language)
+        omegas[language] = actor.act(frames[0]).subgoal
+    assert not np.array_equal(omegas[cook], omegas[plate]), "each task's own meta-controller"
+    with pytest.raises(ConfigError, match=r"a meta-controller for each of 2 tasks.*'make tea' is none of them"):
+        actor.reset("make tea")

@@ -104,6 +104,8 @@ class EpisodeDataset(Dataset):
         language: np.ndarray | None = None,  # (episodes, dim): each episode's instruction, encoded
         tasks: tuple[str, ...] = (),  # each episode's task id (what a run rolls out on, learn.selection)
         skills: int = 0,  # the skills the episodes' steps are labelled with (``skill``, ``subgoal_step``), if any
+        instructions: tuple[str, ...] = (),  # with skills: every instruction of the data, sorted
+        episode_instructions: tuple[str, ...] = (),  # with skills: each episode's (``instruction``: its index)
     ) -> None:
         self.episodes, self.spec, self.stats, self.language = episodes, spec, stats, language
         self.tasks = tasks
@@ -118,11 +120,12 @@ class EpisodeDataset(Dataset):
             self.rows = {k: stats.normalize(k, np.concatenate([np.asarray(e[k]) for e in episodes])) for k in keys}
         cameras = [k for k in (episodes[0] if episodes else ()) if k.startswith("image/")]
         self.frames = {k: [FrameFile.of(e[k]) for e in episodes] for k in cameras}
-        self.skills = skills
+        self.skills, self.instructions = skills, instructions
         if skills and episodes:  # each sample's skill, and the row of its subgoal's state
             self.skill = np.concatenate([e["skill"] for e in episodes])
             rows = [start + e["subgoal_step"] for start, e in zip(self.starts, episodes, strict=True)]
             self.subgoal_row = np.concatenate(rows)
+            self.instruction_of = np.array([instructions.index(t) for t in episode_instructions], dtype=np.int64)
 
     def __len__(self) -> int:
         return len(self.episode_of)
@@ -150,6 +153,7 @@ class EpisodeDataset(Dataset):
             batch["language"] = torch.from_numpy(self.language[episode])
         if self.skills:  # the skill of the window's last step, and its subgoal: that state's observations, side by side
             batch["skill"] = torch.from_numpy(self.skill[index])
+            batch["instruction"] = torch.from_numpy(self.instruction_of[episode])
             goal = self.subgoal_row[index]
             batch["subgoal"] = torch.from_numpy(np.concatenate([self.rows[k][goal] for k in self.subgoal_keys], -1))
         return batch
@@ -302,12 +306,14 @@ def build_datasets(
             arrays["skill"], arrays["subgoal_step"] = skill_labels(path, arrays["stamps"], spec.skills,
                                                                    spec.subgoal_horizon)  # fmt: skip
         skills = 1 + max(int(a["skill"].max()) for a in [*train, *val])
-    train_tasks, val_tasks = (tuple(tasks[str(p)] for p in paths) for paths in (train_paths, val_paths))
-    return (
-        EpisodeDataset(train, spec, stats, _instructions(train_paths, instructions, language), train_tasks, skills),
-        EpisodeDataset(val, spec, stats, _instructions(val_paths, instructions, language), val_tasks, skills),
-        stats,
-    )
+    distinct = tuple(sorted({instructions[str(p)] or "" for p in [*train_paths, *val_paths]})) if skills else ()
+    sets = []
+    for paths, arrays in ((train_paths, train), (val_paths, val)):
+        texts = tuple(instructions[str(p)] or "" for p in paths) if skills else ()
+        encoded = _instructions(paths, instructions, language)
+        sets.append(EpisodeDataset(arrays, spec, stats, encoded, tuple(tasks[str(p)] for p in paths), skills,
+                                   distinct, texts))  # fmt: skip
+    return sets[0], sets[1], stats
 
 
 def _instructions(paths: list[Path], instructions: dict[str, str], language: TextEncoder | None) -> np.ndarray | None:

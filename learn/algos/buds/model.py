@@ -25,7 +25,7 @@ from ..hbc.model import Plan
 from ..hbc.seen import SeenSkills
 from .config import BUDSConfig
 from .meta import MetaController
-from .skill import GOAL, SkillPolicy
+from .skill import OMEGA, SkillPolicy
 
 
 class BUDSPolicy(nn.Module):
@@ -37,7 +37,9 @@ class BUDSPolicy(nn.Module):
         self.config = config
         self.subgoal_dim = sum(shapes.low_dims.values())  # every low-dim observation of the subgoal's state
         self.skills = nn.ModuleList(SkillPolicy(shapes, config, self.subgoal_dim) for _ in range(shapes.skills))
-        self.meta = MetaController(shapes, config)
+        self.instructions = shapes.instructions
+        # a meta-controller per task (its instruction), the skills shared: BUDS's multitask Train(Multi)
+        self.metas = nn.ModuleList(MetaController(shapes, config) for _ in range(max(1, len(shapes.instructions))))
         self.seen = SeenSkills(shapes.skills)
 
     def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
@@ -49,19 +51,42 @@ class BUDSPolicy(nn.Module):
             rows = skill == k
             policy = self.skills[k]
             part = {key: value[rows] for key, value in batch.items()}
-            part[GOAL] = policy.omega(part["subgoal"])
-            goal[rows] = part[GOAL].detach()
+            part[OMEGA] = policy.omega(part["subgoal"])
+            goal[rows] = part[OMEGA].detach()
             action = action + policy.loss(part) * rows.float().mean()
-        meta = self.meta(batch, skill, goal)
+        meta = self._meta_losses(batch, skill, goal)
         c = self.config
         loss = action + c.skill_weight * meta["skill_loss"] + c.subgoal_weight * meta["subgoal_loss"]
         return {"loss": loss + c.kl_weight * meta["kl"], "action_loss": action, **meta}
 
+    def _meta_losses(self, batch: dict[str, torch.Tensor], skill: torch.Tensor, goal: torch.Tensor) -> dict:
+        """Each task's meta-controller's ELBO terms on its rows, weighted by their share of the batch."""
+        task = batch.get("instruction", torch.zeros_like(skill)).long()
+        total: dict[str, torch.Tensor] = {}
+        for k in task.unique().tolist():
+            rows = task == k
+            part = {key: value[rows] for key, value in batch.items()}
+            for name, value in self.metas[k](part, skill[rows], goal[rows]).items():
+                total[name] = total.get(name, 0.0) + value * rows.float().mean()
+        return total
+
+    def instruction_of(self, language: str) -> int:
+        """The meta-controller of the task ``language`` describes (the only one, whatever it says, for one task)."""
+        if len(self.metas) == 1:
+            return 0
+        if language not in self.instructions:
+            known = "; ".join(repr(g) for g in self.instructions)
+            raise ConfigError(f"this policy has a meta-controller for each of {len(self.instructions)} tasks and "
+                              f"{language!r} is none of them; give one of: {known}")  # fmt: skip
+        return self.instructions.index(language)
+
     @torch.no_grad()
     def plan(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None) -> Plan:
-        """The skill (among those trained on) and omega the meta-controller decodes for the window's last step."""
-        logits, omega = self.meta.sample(batch, generator)
-        return Plan(self.seen.pick(logits), omega, GOAL)
+        """The skill (among those trained on) and omega the task's meta-controller (``batch["instruction"]``, the
+        first without) decodes for the window's last step."""
+        task = int(batch["instruction"][0]) if "instruction" in batch else 0
+        logits, omega = self.metas[task].sample(batch, generator)
+        return Plan(self.seen.pick(logits), omega, OMEGA)
 
     @torch.no_grad()
     def act(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:

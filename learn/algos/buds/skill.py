@@ -17,7 +17,7 @@ from ..bc_rnn.model import BCRNNPolicy
 from .config import BUDSConfig
 
 #: The batch key of omega, the subgoal's latent that a skill's policy is conditioned on.
-GOAL = "goal"
+OMEGA = "omega"
 
 
 class SkillPolicy(BCRNNPolicy):
@@ -39,5 +39,5 @@ class SkillPolicy(BCRNNPolicy):
 
     def step_inputs(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         steps = self.noisy(super().step_inputs(batch))
-        goal = batch[GOAL]
+        goal = batch[OMEGA]
         return torch.cat([steps, goal[:, None].expand(-1, steps.shape[1], -1)], dim=-1)

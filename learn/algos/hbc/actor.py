@@ -27,15 +27,19 @@ class PlanningActor(WindowActor):
         self._plan: Plan | None = None
         self._steps = 0
         self._draws = torch.Generator().manual_seed(PLAN_SEED)
+        self._task = torch.zeros(1, dtype=torch.long)  # which of a multitask planner's tasks this episode is
 
     def reset(self, language: str = "") -> None:
         super().reset(language)
         self._plan, self._steps = None, 0
         self._draws.manual_seed(PLAN_SEED)
+        instruction_of = getattr(self.checkpoint.model, "instruction_of", None)
+        self._task = torch.tensor([instruction_of(language) if instruction_of is not None else 0])
 
     @torch.no_grad()
     def act(self, frame: dict[str, np.ndarray]) -> PolicyStep:
         batch = self._window(frame)
+        batch["instruction"] = self._task
         if self._plan is None or self._steps % self.every == 0:
             self._plan = self.checkpoint.model.plan(batch, self._draws)
         batch.update(self._plan.inputs())
