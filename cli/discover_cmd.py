@@ -18,15 +18,17 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     cmd = subparsers.add_parser(
         "discover",
         help="discover skills in unsegmented demonstrations and write them beside each episode",
-        description="Segment every demonstration of DATA in time and partition the segments into skills shared by "
-        "all of them, as BUDS does (temporal agglomeration, then spectral clustering). The config's `discovery:` "
-        "section says how (learn/configs/buds_kitchen.yaml); --set key=value overrides one setting. Writes "
-        "<episode>.skills-<id>.mcap next to each episode, the id derived from the settings and the episodes' "
-        "contents, and reel view shows it as a track of its own. Seeded: the same data, settings and seed give "
-        "byte-identical sidecars. Where the scripted expert recorded the episodes, the segments are scored against "
-        "its phases (<episode>.skills-expert.mcap) by the adjusted Rand index.",
+        description="Segment every demonstration of DATA (one or more directories) in time and partition the "
+        "segments into skills shared by all of them, as BUDS does (temporal agglomeration, then spectral "
+        "clustering). The config's `discovery:` section says how (learn/configs/buds_kitchen.yaml); --set "
+        "key=value overrides one setting. Writes <episode>.skills-<id>.mcap next to each episode, the id derived "
+        "from the settings and the episodes' contents, and reel view shows it as a track of its own. Seeded: the "
+        "same data, settings and seed give byte-identical sidecars. Where the scripted expert recorded the "
+        "episodes, the segments are scored against its phases (<episode>.skills-expert.mcap) by the adjusted Rand "
+        "index.",
     )
-    cmd.add_argument("data", type=Path, help="the dataset directory")
+    cmd.add_argument("data", type=Path, nargs="+", help="the dataset directory, or several (one partition into "
+                     "skills for all their demonstrations: a multitask domain's skills)")  # fmt: skip
     cmd.add_argument("--config", type=Path, required=True, help="config with a discovery: section (YAML)")
     cmd.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                      help="override a setting, e.g. discovery.max_skills=6 (repeatable)")  # fmt: skip
@@ -35,7 +37,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_discover(args: argparse.Namespace) -> int:
-    config = DiscoverConfig.load(args.config, [*args.overrides, f"data={args.data}"])
+    data = str(args.data[0]) if len(args.data) == 1 else "[" + ",".join(str(d) for d in args.data) + "]"
+    config = DiscoverConfig.load(args.config, [*args.overrides, f"data={data}"])
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
     with Progress(*columns, console=console, transient=True, disable=args.json) as progress:
         learned = config.discovery.features == "fusion"

@@ -24,6 +24,7 @@ from roboreel.replay.index import episodes_in
 from roboreel.schemas import skills
 
 OBS = ["gripper", "ee_pos", "objects_rel"]
+CONFIG = Path(__file__).resolve().parents[1] / "learn" / "configs" / "buds_kitchen.yaml"
 
 
 def config(demos: Path | list[str], out: Path, source: str, **model) -> TrainConfig:
@@ -120,21 +121,24 @@ def test_reel_eval_reads_a_hierarchical_rollout_skill_by_skill(kitchen_demos, tm
     assert row.split("│")[2].strip() == str(sum(first in run for run in runs)), "rollouts that ran the skill"
 
 
-def test_multitask_buds_keeps_a_meta_controller_per_task_and_shares_the_skills(tmp_path):
-    """Train(Multi): two kitchen goals' demonstrations, the skills shared, each task's meta-controller trained on its
-    own; acting, the task's instruction picks its controller."""
+def test_multitask_buds_keeps_a_meta_controller_per_task_and_shares_the_skills(tmp_path, capsys):
+    """Train(Multi): two kitchen goals' demonstrations, skills discovered over both and shared, each task's
+    meta-controller trained on its own; acting, the task's instruction picks its controller."""
     folders = []
     for task in ("suite_kitchen/cook_l1", "suite_kitchen/plate_l2"):
         out = tmp_path / task.split("/")[1]
         assert reel(["record", "--task", task, "--device", "scripted", "--episodes", "1", "--out", str(out)]) == 0
-        relabelled(out, "test-multi", kept={0, 1, 2, 3, 4})
         folders.append(str(out))
-    cfg = config(folders, tmp_path / "run", "test-multi")
+    capsys.readouterr()
+    assert reel(["discover", *folders, "--config", str(CONFIG), "--json"]) == 0
+    found = json.loads(capsys.readouterr().out)
+    assert len(found["demonstrations"]) == 2, "one partition over both directories"
+    cfg = config(folders, tmp_path / "run", found["run_id"])
     actor = load_actor(train(cfg).out)
     model = actor.checkpoint.model
     cook, plate = get_task("suite_kitchen/cook_l1").language, get_task("suite_kitchen/plate_l2").language
     assert model.instructions == tuple(sorted((cook, plate))) and len(model.metas) == 2
-    assert len(model.skills) == 3, "the cook plan's three phases, which the plate demonstration shares two of"
+    assert len(model.skills) == found["skills"], "one policy a skill, whichever task's steps it came from"
     frames = frames_of(tmp_path / "cook_l1", cfg)[:5]
     omegas = {}
     for language in (cook, plate):
