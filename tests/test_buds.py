@@ -30,7 +30,8 @@ CONFIG = Path(__file__).resolve().parents[1] / "learn" / "configs" / "buds_kitch
 def config(demos: Path | list[str], out: Path, source: str, **model) -> TrainConfig:
     return TrainConfig.from_dict({
         "algo": "buds",
-        "data": {"episodes": demos if isinstance(demos, list) else str(demos), "obs_keys": OBS, "history": 3, "val_fraction": 0.0, "skills": source},
+        "data": {"episodes": demos if isinstance(demos, list) else str(demos), "obs_keys": OBS, "history": 3,
+                 "val_fraction": 0.0, "skills": source},
         "model": {"rnn_hidden": 16, "rnn_layers": 1, "hidden": [], "modes": 2, "goal_hidden": [16],
                   "goal_latent": 8, "meta_hidden": [32], "meta_latent": 4, **model},
         "optim": {"steps": 20, "batch_size": 32}, "out": str(out), "cache": str(out.parent / "cache"),
