@@ -27,7 +27,7 @@ import sys
 import time
 from pathlib import Path
 
-from common import ROOT, reel
+from common import ROOT, kept_notes, reel
 
 from roboreel.replay.index import episodes_in
 
@@ -37,24 +37,26 @@ KS = (1, 3, 6, 9, 11)
 NOTES = "## Reading"
 
 
-def record(demos: Path, wanted: int, perturb: str = "") -> None:
-    """Record what ``demos`` lacks of ``wanted`` demonstrations; ``perturb`` (POS,ROT,CORR): DART-perturbed."""
+def record(demos: Path, wanted: int, perturb: str = "", task: str = "kitchen") -> None:
+    """Record what ``demos`` lacks of ``wanted`` demonstrations of ``task``; ``perturb`` (POS,ROT,CORR):
+    DART-perturbed."""
     have = len(episodes_in(demos)) if demos.exists() else 0
     noise = []
     if perturb:
         position, rotation, correlation = perturb.split(",")
         noise = ["--perturb-position", position, "--perturb-rotation", rotation, "--perturb-correlation", correlation]
     if have < wanted:
-        reel("record", "--task", "kitchen", "--device", "scripted", "--episodes", str(wanted - have),
+        reel("record", "--task", task, "--device", "scripted", "--episodes", str(wanted - have),
              "--seed", str(have), "--out", str(demos), *noise)  # fmt: skip
 
 
-def discovered(demos: Path, settings: list[str], work: Path, run: bool = True) -> dict | None:
-    """``reel discover --json`` with ``settings`` on ``demos``, saved in ``work`` (reused when its sidecars are);
-    None where it was not saved and ``run`` is False."""
+def discovered(demos: Path | list[Path], settings: list[str], work: Path, run: bool = True) -> dict | None:
+    """``reel discover --json`` with ``settings`` on ``demos`` (one folder, or several sharing one partition),
+    saved in ``work`` (reused when its sidecars are); None where it was not saved and ``run`` is False."""
+    folders = demos if isinstance(demos, list) else [demos]
     what = "-".join(s.replace("discovery.", "").replace("=", "") for s in settings or ["default"])
     shipped = hashlib.blake2b(CONFIG.read_bytes(), digest_size=4).hexdigest()  # a changed config: discovered again
-    saved = work / f"discover-{demos.name}-{shipped}-{what}.json"
+    saved = work / f"discover-{'+'.join(f.name for f in folders)}-{shipped}-{what}.json"
     if saved.exists():
         answer = json.loads(saved.read_text())
         if all(Path(p).exists() for p in answer["sidecars"]):
@@ -62,30 +64,33 @@ def discovered(demos: Path, settings: list[str], work: Path, run: bool = True) -
     if not run:
         return None
     overrides = [a for s in settings for a in ("--set", s)]
-    answer = json.loads(reel("discover", str(demos), "--config", str(CONFIG), *overrides, "--json", capture=True))
+    answer = json.loads(reel("discover", *map(str, folders), "--config", str(CONFIG), *overrides, "--json",
+                             capture=True))  # fmt: skip
     saved.write_text(json.dumps(answer))
     return answer
 
 
-def evaluation_of(run: Path, args: argparse.Namespace) -> Path:
-    """Where the evaluation of ``run`` with ``args``'s seeds, rollouts and step budget is kept (a rerun resumes)."""
-    return run / f"experiment-eval-{args.seeds}x{args.episodes}-{args.max_steps}.json"
+def evaluation_of(run: Path, args: argparse.Namespace, task: str = "kitchen") -> Path:
+    """Where the evaluation of ``run`` on ``task`` with ``args``'s seeds, rollouts and step budget is kept (a rerun
+    resumes); ``kitchen``'s, this experiment's own, is named without its task."""
+    on = "" if task == "kitchen" else "-" + task.replace("/", "__")
+    return run / f"experiment-eval{on}-{args.seeds}x{args.episodes}-{args.max_steps}.json"
 
 
-def measured(run: Path, args: argparse.Namespace) -> dict | None:
-    """What an earlier run of this experiment measured of ``run``, if it did."""
-    timing, evaluated = run / "experiment.json", evaluation_of(run, args)
+def measured(run: Path, args: argparse.Namespace, task: str = "kitchen") -> dict | None:
+    """What an earlier run of this experiment measured of ``run`` on ``task``, if it did."""
+    timing, evaluated = run / "experiment.json", evaluation_of(run, args, task)
     if not (timing.exists() and evaluated.exists()):
         return None
     return {"train_s": json.loads(timing.read_text())["train_s"], **json.loads(evaluated.read_text())}
 
 
-def policy(run: Path, config: str, demos: Path, args: argparse.Namespace, more: tuple[str, ...] = ()) -> dict:
-    """Train ``config`` on ``demos`` into ``run`` with the ``more`` settings (unless a finished run is there) and
-    evaluate it: ``reel eval --json``."""
-    settings = [f"data={demos}", f"out={run}", f"optim.steps={args.steps}", "rollout.task=kitchen",
-                f"rollout.max_steps={args.max_steps}", f"rollout.every={args.select_every}",
-                f"rollout.start={args.select_every}", "rollout.episodes=10", *more]  # fmt: skip
+def trained(run: Path, config: str, data: list[Path], args: argparse.Namespace, more: tuple[str, ...] = ()) -> None:
+    """Train ``config`` on the ``data`` folders into ``run`` with ``args``'s budget and the ``more`` settings,
+    unless a finished run is there; its time goes to ``run/experiment.json``."""
+    folders = str(data[0]) if len(data) == 1 else "[" + ",".join(map(str, data)) + "]"
+    settings = [f"data={folders}", f"out={run}", f"optim.steps={args.steps}", f"rollout.max_steps={args.max_steps}",
+                f"rollout.every={args.select_every}", f"rollout.start={args.select_every}", *more]  # fmt: skip
     timing = run / "experiment.json"
     if not ((run / "latest").exists() and (run / "latest").read_text().strip() == f"step-{args.steps}"
             and timing.exists()):  # fmt: skip
@@ -93,12 +98,22 @@ def policy(run: Path, config: str, demos: Path, args: argparse.Namespace, more: 
         overrides = [a for setting in settings for a in ("--set", setting)]
         reel("train", "--config", str(ROOT / "learn" / "configs" / config), *overrides)
         timing.write_text(json.dumps({"train_s": time.perf_counter() - start}) + "\n")
-    seeds = ",".join(str(s) for s in range(args.seeds))
-    evaluated = evaluation_of(run, args)
-    if not evaluated.exists() or evaluated.stat().st_mtime < timing.stat().st_mtime:
-        evaluated.write_text(reel("eval", str(run), "--task", "kitchen", "--episodes", str(args.episodes), "--seeds",
-                                  seeds, "--max-steps", str(args.max_steps), "--json", capture=True))  # fmt: skip
-    return measured(run, args)
+
+
+def evaluated(run: Path, args: argparse.Namespace, task: str = "kitchen") -> dict | None:
+    """``reel eval --json`` of ``run`` on ``task`` (kept, and reused while newer than the run)."""
+    saved, timing = evaluation_of(run, args, task), run / "experiment.json"
+    if not saved.exists() or saved.stat().st_mtime < timing.stat().st_mtime:
+        seeds = ",".join(str(s) for s in range(args.seeds))
+        saved.write_text(reel("eval", str(run), "--task", task, "--episodes", str(args.episodes), "--seeds", seeds,
+                              "--max-steps", str(args.max_steps), "--json", capture=True))  # fmt: skip
+    return measured(run, args, task)
+
+
+def policy(run: Path, config: str, demos: Path, args: argparse.Namespace, more: tuple[str, ...] = ()) -> dict | None:
+    """Train ``config`` on ``demos`` into ``run`` (selection rollouts on kitchen) and evaluate it on kitchen."""
+    trained(run, config, [demos], args, ("rollout.task=kitchen", "rollout.episodes=10", *more))
+    return evaluated(run, args)
 
 
 def policy_row(name: str, demonstrations: str, result: dict | None) -> str:
@@ -159,8 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     runs += [(f"buds_k{k}", f"BUDS, K = {k}", [f"discovery.skills={k}"]) for k in KS]  # fmt: skip
     runs.append(("buds_fusion", "BUDS on the fusion model's features (cameras and proprioception)",
                  ["discovery.features=fusion"]))  # fmt: skip
-    text = args.out.read_text() if args.out.exists() else ""
-    notes = text[text.index(NOTES) :].splitlines() if NOTES in text else []
+    notes = kept_notes(args.out, NOTES)
     flags = f" --perturb {args.perturb}" if args.perturb else ""
     lines = [
         "# BUDS on the kitchen task: skills found against the expert's phases",

@@ -24,6 +24,13 @@ REEL = [sys.executable, "-m", "roboreel.cli.main"]
 TIMING = "experiment.json"  # a run's training time, written by the experiment that trained it
 
 
+def kept_notes(out: Path, heading: str) -> list[str]:
+    """The notes under ``heading`` in the result file ``out`` (what the numbers say, written by hand), which a rerun
+    writing the tables again keeps."""
+    text = out.read_text() if out.exists() else ""
+    return text[text.index(heading) :].splitlines() if heading in text else []
+
+
 def reel(*args: str, capture: bool = False) -> str:
     done = subprocess.run([*REEL, *args], check=True, text=True, capture_output=capture)
     return done.stdout if capture else ""
