@@ -142,13 +142,15 @@ def test_objects_near_weighs_the_object_the_hand_is_at_and_unknown_features_are_
 
 def test_discovery_reads_derived_features_beside_observations(kitchen_demos, tmp_path):
     config = DiscoverConfig.load(CONFIG, [f"data={kitchen_demos}", f"cache={tmp_path / 'cache'}"])
-    assert config.discovery.obs_keys == ("gripper", "objects_near")
+    assert config.discovery.obs_keys == ("gripper", "objects_near", "articulations")
     paths = [(p, p.stem) for p in episodes_in(kitchen_demos)]
     cache = EpisodeCache(config.cache_dir)
     (demonstration,) = load_demonstrations(paths[:1], config.data, config.discovery, cache)
     arrays = cache.load(paths[0][0], dataclasses.replace(config.data, obs_keys=("objects_rel",), history=1, horizon=1))
     objects = arrays["obs/objects_rel"].shape[1] // 3
-    assert demonstration.features.shape == (len(arrays["stamps"]), 2 + objects), "two fingers, one value an object"
+    assert demonstration.features.shape == (len(arrays["stamps"]), 2 + objects + 1), (
+        "two fingers, one value an object, the stove's knob"
+    )
 
 
 def image_config(demos: Path, tmp_path: Path, features: str, *more: str) -> DiscoverConfig:

@@ -17,9 +17,10 @@ data:
   subgoal_horizon: 30
 discovery:  # learn/skills/config.py
   features: lowdim
-  # the gripper and each object's log distance from the hand (learn/skills/derived.py): ARI 0.65 against the expert's
-  # phases on 98 demonstrations, where the gripper, hand position and objects from the hand gave 0.50
-  obs_keys: [gripper, objects_near]
+  # the gripper, each object's log distance from the hand (learn/skills/derived.py) and the stove knob's angle: ARI
+  # 0.79 against the expert's phases on 99 DART-perturbed demonstrations (change points on the same: 0.58); without
+  # the knob 0.61, with the hand position and objects from the hand in place of the distances 0.49
+  obs_keys: [gripper, objects_near, articulations]
   near: 0.05
   segmenter: agglomerative
   leaf: 10

@@ -31,7 +31,7 @@ class DiscoveryConfig:
     features: Literal["lowdim", "fusion", "pretrained"] = "lowdim"
     #: proprioception and the objects seen from the hand: observation keys (``learn.data.spec.LOW_DIM_KEYS``) or
     #: features derived from them (``features.DERIVED``: ``objects_near``, each object's log distance from the hand)
-    obs_keys: tuple[str, ...] = ("gripper", "objects_near")
+    obs_keys: tuple[str, ...] = ("gripper", "objects_near", "articulations")
     near: float = bounded(0.05, gt=0)  # m: ``objects_near`` is log(distance + near), so closer than this is "at" it
     #: the image backends: which cameras, rendered again from the recorded simulator states (``frames.py``) at this
     #: size, one frame every ``frame_stride`` steps (a leaf's worth); the proprioception beside them

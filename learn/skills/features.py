@@ -9,9 +9,10 @@ Besides the observations it may name features derived from them (``DERIVED``). T
 ``objects_near``, is each object's distance from the hand on a log scale, log(d + near): a
 step of a skill is about the object the hand is at, and a log makes centimetres near it
 count as much as decimetres far off, where positions would weigh most the objects the hand
-is far from. On 98 kitchen demonstrations the expert's phases are matched at ARI 0.65 with
-the gripper and ``objects_near``, against 0.50 with the gripper, hand position and
-``objects_rel`` (``experiments/results/buds_kitchen.md``).
+is far from. With the gripper and the articulations (the stove's knob), 99 DART-perturbed
+kitchen demonstrations match the expert's phases at ARI 0.79; without the knob 0.61, and
+with the hand position and ``objects_rel`` in place of the distances 0.49
+(``experiments/results/buds_kitchen.md``).
 """
 
 from __future__ import annotations
