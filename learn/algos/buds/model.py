@@ -50,7 +50,7 @@ class BUDSPolicy(nn.Module):
         for k in skill.unique().tolist():
             rows = skill == k
             policy = self.skills[k]
-            part = {key: value[rows] for key, value in batch.items()}
+            part = _rows(batch, rows)
             part[OMEGA] = policy.omega(part["subgoal"])
             goal[rows] = part[OMEGA].detach()
             action = action + policy.loss(part) * rows.float().mean()
@@ -65,8 +65,7 @@ class BUDSPolicy(nn.Module):
         total: dict[str, torch.Tensor] = {}
         for k in task.unique().tolist():
             rows = task == k
-            part = {key: value[rows] for key, value in batch.items()}
-            for name, value in self.metas[k](part, skill[rows], goal[rows]).items():
+            for name, value in self.metas[k](_rows(batch, rows), skill[rows], goal[rows]).items():
                 total[name] = total.get(name, 0.0) + value * rows.float().mean()
         return total
 
@@ -95,7 +94,12 @@ class BUDSPolicy(nn.Module):
         actions = None
         for k in skill.unique().tolist():
             rows = skill == k
-            action = self.skills[k].act({key: value[rows] for key, value in batch.items()})
+            action = self.skills[k].act(_rows(batch, rows))
             actions = action.new_zeros(len(skill), action.shape[-1]) if actions is None else actions
             actions[rows] = action
         return actions
+
+
+def _rows(batch: dict[str, torch.Tensor], rows: torch.Tensor) -> dict[str, torch.Tensor]:
+    """The batch's ``rows`` (a mask): one skill's or one task's share."""
+    return {key: value[rows] for key, value in batch.items()}

@@ -29,7 +29,7 @@ from .seen import SeenSkills
 @dataclass(frozen=True)
 class Plan:
     """What a hierarchical policy's planner picked for each row: the skill, and the subgoal the low level reads
-    from the batch under ``key`` (HBC's is a state, ``subgoal``; BUDS's a subgoal encoder's latent, ``goal``)."""
+    from the batch under ``key`` (HBC's is a state, ``subgoal``; BUDS's a subgoal encoder's latent, ``omega``)."""
 
     skill: torch.Tensor  # (N,) skill indices
     subgoal: torch.Tensor  # (N, D)
