@@ -37,6 +37,7 @@ COMMANDS = {
     "discover": "discover_cmd",
     "train": "train_cmd",
     "eval": "eval_cmd",
+    "lifelong": "lifelong_cmd",
 }
 
 

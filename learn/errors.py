@@ -24,3 +24,7 @@ class CheckpointError(RoboreelError, ValueError):
 
 class TrainingError(RoboreelError, ValueError):
     """Training that cannot go on as configured (its loss diverged)."""
+
+
+class ResultsError(RoboreelError, ValueError):
+    """A lifelong results file that does not hold a run's success matrix; the message names the stage and task."""
