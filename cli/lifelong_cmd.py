@@ -3,22 +3,58 @@
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
-from roboreel.learn.lifelong.metrics import Metrics, across_seeds, load_results, metrics
+from roboreel.learn.lifelong.metrics import Metrics, across_seeds, load_results, metrics, parse_results
+from roboreel.learn.lifelong.protocol import ALGORITHMS, Protocol
+from roboreel.schemas.errors import RoboreelError
 
 from .render import console, print_json, table
+
+_DEFAULTS = Protocol(suite="", algo="lotus")
+_PROTOCOL_FLAGS = [
+    ("base_tasks", int, "tasks of the base stage"),
+    ("base_demos", int, "demonstrations a base task"),
+    ("lifelong_demos", int, "demonstrations a lifelong task"),
+    ("stages", int, "stages to run (0: every task of the suite)"),
+    ("points", int, "checkpoints evaluated a stage, the first before training"),
+    ("rollouts", int, "rollouts an evaluation"),
+    ("max_steps", int, "control steps before a rollout fails"),
+    ("base_steps", int, "training steps of the base stage"),
+    ("lifelong_steps", int, "training steps of a lifelong stage"),
+    ("buffer_steps", int, "ER's replay buffer: steps of demonstrations kept a task"),
+    ("join_threshold", float, "LOTUS: the silhouette above which a new segment joins its nearest skill"),
+]
+CONFIGS = Path(__file__).resolve().parents[1] / "learn" / "configs"
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     cmd = subparsers.add_parser(
         "lifelong",
         help="lifelong imitation learning: tasks learned stage after stage; LIBERO's FWT / NBT / AUC",
-        description="Lifelong imitation learning as LIBERO measures it. `reel lifelong metrics FILE.json` computes "
-        "forward transfer (FWT), negative backward transfer (NBT: forgetting, lower is better) and the area under "
-        "the success curve (AUC) from a run's results file.",
+        description="Lifelong imitation learning as LIBERO measures it. `reel lifelong --suite SUITE --algo ALGO "
+        "--seeds 0,1,2 --out DIR` runs the protocol: a base stage learns the suite's first tasks together, then "
+        "each stage one new task from a few demonstrations; each stage's checkpoints are evaluated on its new "
+        "tasks, its best kept and evaluated on every earlier task. The scripted expert records the "
+        "demonstrations (DIR/demos, shared by every run). A run stopped anywhere, even killed, goes on where it "
+        "stopped and gives the same numbers. Writes DIR/ALGO/seed-S/results.json, a heat map of its success "
+        "matrix, and DIR/metrics.csv and .md. `reel lifelong metrics FILE.json` computes forward transfer (FWT), "
+        "negative backward transfer (NBT: forgetting, lower is better) and the area under the success curve (AUC) "
+        "of a results file.",
     )
-    sub = cmd.add_subparsers(dest="lifelong_command", metavar="COMMAND", required=True)
+    cmd.add_argument("--suite", help="the task suite (libero_goal, libero_object, suite_goal, ...)")
+    cmd.add_argument("--algo", default="lotus", help=f"one or more of {', '.join(ALGORITHMS)}, comma-separated")
+    cmd.add_argument("--seeds", default="0", help="comma-separated seeds, a run each (default 0)")
+    cmd.add_argument("--out", type=Path, help="the folder of the runs (and of the demonstrations)")
+    budget = cmd.add_argument_group("the protocol (defaults: the seed's; scale them down alike for every algorithm)")
+    for name, kind, helptext in _PROTOCOL_FLAGS:
+        budget.add_argument(f"--{name.replace('_', '-')}", dest=name, type=kind, default=getattr(_DEFAULTS, name),
+                            help=f"{helptext} (default %(default)s)")  # fmt: skip
+    cmd.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a training setting of every stage, e.g. model.rnn_hidden=128")  # fmt: skip
+    cmd.set_defaults(run=run_lifelong, graceful=False)
+    sub = cmd.add_subparsers(dest="lifelong_command", metavar="COMMAND")
     shown = sub.add_parser(
         "metrics",
         help="FWT, NBT and AUC of one or more results files",
@@ -30,6 +66,93 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     shown.add_argument("files", type=Path, nargs="+", metavar="FILE.json", help="results.json of a run (or several)")
     shown.add_argument("--json", action="store_true", help="print the metrics as JSON")
     shown.set_defaults(run=run_metrics)
+
+
+class LifelongError(RoboreelError, ValueError):
+    """A ``reel lifelong`` command line that cannot run."""
+
+
+def run_lifelong(args: argparse.Namespace) -> int:
+    from roboreel.control.tasks.registry import suite_members  # the simulator's stack: only when a run starts
+    from roboreel.learn.lifelong.report import heat_map, metric_rows, write_tables
+    from roboreel.learn.lifelong.run import LifelongRun
+
+    if not args.suite or not args.out:
+        raise LifelongError("reel lifelong runs the protocol with --suite SUITE and --out DIR (or: reel lifelong "
+                            "metrics FILE.json)")  # fmt: skip
+    tasks = suite_members(args.suite)
+    if tasks is None:
+        raise LifelongError(f"unknown suite {args.suite!r}; see `reel task list`")
+    algos = [a.strip() for a in args.algo.split(",") if a.strip()]
+    seeds = _seeds(args.seeds)
+    protocols = [Protocol(args.suite, algo, seed, **{name: getattr(args, name) for name, _, _ in _PROTOCOL_FLAGS})
+                 for algo in algos for seed in seeds]  # fmt: skip
+    plan = protocols[0].plan(tasks)
+    demos = _demonstrations(args.out / "demos", plan, protocols[0])
+    for protocol in protocols:
+        out = args.out / protocol.key()
+        config = CONFIGS / ("lifelong_lotus.yaml" if protocol.hierarchical else "lifelong_bc_rnn.yaml")
+        console.print(f"[bold]{protocol.algo}, seed {protocol.seed}[/bold]: {len(plan)} stages into {out}")
+        run = LifelongRun(out, protocol, tasks, demos, config, args.overrides, lambda line: console.print("  " + line))
+        results = run.run()
+        stages = parse_results(results, str(out / "results.json"))
+        heat_map(stages, out / "success.png", f"{args.suite}: {protocol.algo}, seed {protocol.seed}")
+        console.print(_task_table(str(out / "results.json"), metrics(stages)))
+    runs: dict[str, list[Metrics]] = {}  # every finished run in DIR, this command's and earlier ones'
+    sizes: dict[str, list[list[int]]] = {}
+    for path in sorted(args.out.glob("*/seed-*/results.json")):
+        algo = path.parent.parent.name
+        runs.setdefault(algo, []).append(metrics(load_results(path)))
+        sizes.setdefault(algo, []).append(json.loads(path.read_text()).get("skills", []))
+    rows = metric_rows(runs, sizes)
+    csv, md = write_tables(rows, args.out / "metrics")
+    console.print(table(f"{args.suite}: mean ± standard error over seeds", ["algorithm", "FWT", "NBT", "AUC",
+                        "seeds", "skills after each stage"], rows))  # fmt: skip
+    console.print(f"tables: {csv}, {md}; heat maps: {args.out}/*/seed-*/success.png")
+    return 0
+
+
+def _seeds(text: str) -> list[int]:
+    try:
+        seeds = [int(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        raise LifelongError(f"--seeds {text!r}: comma-separated integers, e.g. 0,1,2") from None
+    if not seeds:
+        raise LifelongError("--seeds names no seed")
+    return seeds
+
+
+def _demonstrations(root: Path, plan: list[list[str]], protocol: Protocol) -> dict[str, Path]:
+    """A folder per task with the successful demonstrations its stage learns from, the scripted expert recording
+    what is missing (seeded: the same demonstrations for every run)."""
+    from roboreel.replay.index import episodes_in, scan
+
+    from .main import main as reel
+
+    folders = {}
+    for s, tasks in enumerate(plan, start=1):
+        for task in tasks:
+            folder = root / task.replace("/", "__")
+            folder.mkdir(parents=True, exist_ok=True)
+            wanted, tries = protocol.demos(s), 0
+            while (have := _successes(folder, scan)) < wanted:
+                if tries == 3:
+                    raise LifelongError(f"the scripted expert recorded {have} successes of {task} in {folder} "
+                                        f"after three tries; {wanted} are needed")  # fmt: skip
+                first = len(episodes_in(folder))
+                console.print(f"recording {wanted - have} demonstrations of {task} into {folder}")
+                argv = ["record", "--task", task, "--device", "scripted", "--episodes", str(wanted - have),
+                        "--seed", str(first), "--out", str(folder)]  # fmt: skip
+                if reel(argv) != 0:
+                    raise LifelongError(f"recording demonstrations of {task} into {folder} failed (above)")
+                tries += 1
+            folders[task] = folder
+    return folders
+
+
+def _successes(folder: Path, scan) -> int:
+    index = scan(folder)
+    return int(((index["status"] == "ok") & (index["outcome"] == "success")).sum()) if len(index) else 0
 
 
 def run_metrics(args: argparse.Namespace) -> int:

@@ -66,6 +66,9 @@ class TrainConfig:
     language: LanguageConfig = field(default_factory=LanguageConfig)
     rollout: RolloutConfig = field(default_factory=RolloutConfig)  # checkpoints chosen by success (selection.py)
     seed: int = 0
+    #: a checkpoint whose weights and normalisation statistics the run starts from (fine-tuning: a lifelong stage
+    #: goes on from the one before); "": a fresh model, statistics of its own data
+    init: str = ""
     checkpoint_every: int = bounded(500, ge=1)
     log_every: int = bounded(10, ge=1)
     cache: str = ""  # decoded-episode cache; default: <first data directory>/.cache

@@ -157,24 +157,32 @@ def train(
     progress: Callable[[int, float], None] = lambda s, loss: None,
     live: str | None = None,
     stop: threading.Event | None = None,
+    until: int | None = None,
 ) -> TrainResult:
     """Train ``config``; ``live`` is a rerun gRPC URL the curves also stream to (``learn.curves``); a set ``stop``
-    ends the run early, checkpointed."""
+    ends the run early, checkpointed; ``until`` ends it at that step, checkpointed (the schedule stays that of
+    ``optim.steps``: a run trained in pieces, resumed at each, is the run trained in one go with the data
+    stream restarted at each piece)."""
     rank, world = distributed()
     seed_everything(config.seed)
     out = Path(config.out)
     language = text_encoder(config.language)
+    start = load_checkpoint(config.init) if config.init else None
+    known = None if start is None else start.stats
     if rank == 0:  # one process decodes what is new; the others find it in the cache
-        train_set, val_set, stats = build_datasets(config.data, config.cache_dir, language)
+        train_set, val_set, stats = build_datasets(config.data, config.cache_dir, language, known)
     if world > 1:
         dist.barrier()
     if rank != 0:
-        train_set, val_set, stats = build_datasets(config.data, config.cache_dir, language)
+        train_set, val_set, stats = build_datasets(config.data, config.cache_dir, language, known)
     if len(train_set) == 0:
         raise TrainingError(f"the training episodes of {config.data.episodes} have no control steps")
     shapes, policy = data_shapes(train_set), build_model(config, train_set)
+    if start is not None and not resume:
+        policy.load_state_dict(start.model.state_dict())
     optimizer = torch.optim.AdamW(policy.parameters(), lr=config.optim.lr, weight_decay=config.optim.weight_decay)
     step = _resume(out, policy, optimizer) if resume else 0
+    last = config.optim.steps if until is None else min(until, config.optim.steps)
     # Resumed, the optimizer's groups carry their initial rates, and the schedule picks up at ``step``.
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, schedule(config.optim), last_epoch=step - 1)
     model = DistributedDataParallel(policy) if world > 1 else policy
@@ -196,7 +204,7 @@ def train(
             (out / "latest").write_text(saved.name + "\n")
             return saved
 
-        while step < config.optim.steps:
+        while step < last:
             if stop is not None and _stop_requested(stop, world):
                 stopped = True
                 if writer and not (checkpoint.name == f"step-{step}" and checkpoint.exists()):
@@ -229,6 +237,8 @@ def train(
                 checkpoint = save()
             if selection is not None and rolls_out:
                 log.success(step, selection.evaluate(checkpoint))
+        if writer and not stopped and not (out / "checkpoints" / f"step-{step}").exists():
+            checkpoint = save()  # a piece that ended between checkpoints (or before the first step)
         if world > 1:
             _check_replicas(policy, out, rank, world)
         if writer:

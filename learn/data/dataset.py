@@ -288,10 +288,11 @@ def split_episodes(paths: list[Path], spec: DatasetSpec) -> tuple[list[Path], li
 
 
 def build_datasets(
-    spec: DatasetSpec, cache_dir: str | Path, language: TextEncoder | None = None
+    spec: DatasetSpec, cache_dir: str | Path, language: TextEncoder | None = None, stats: Stats | None = None
 ) -> tuple[EpisodeDataset, EpisodeDataset, Stats]:
-    """Train and validation datasets, and the training statistics, from the cache (decoding what is new); with a
-    text encoder, every sample carries its episode's instruction encoded."""
+    """Train and validation datasets, and the training statistics (or ``stats``: those of the model a run starts
+    from, whose inputs must mean what they meant), from the cache (decoding what is new); with a text encoder,
+    every sample carries its episode's instruction encoded."""
     cache = EpisodeCache(cache_dir)
     index = episode_index(spec)
     instructions = dict(zip(index["path"], index["language_instruction"], strict=True))
@@ -299,7 +300,7 @@ def build_datasets(
     train_paths, val_paths = split_episodes(sorted(Path(p) for p in index["path"]), spec)
     train = [cache.load(p, spec) for p in train_paths]
     val = [cache.load(p, spec) for p in val_paths]
-    stats = Stats.of(train)
+    stats = Stats.of(train) if stats is None else stats
     skills = 0
     if spec.skills:  # each step's skill and subgoal, from the episodes' skills sidecars
         for path, arrays in zip([*train_paths, *val_paths], [*train, *val], strict=True):

@@ -44,14 +44,17 @@ class MetaController(nn.Module):
         return self.skill_head(h), self.goal_head(h)
 
     def forward(
-        self, batch: dict[str, torch.Tensor], skill: torch.Tensor, goal: torch.Tensor
+        self, batch: dict[str, torch.Tensor], skill: torch.Tensor, goal: torch.Tensor, open: torch.Tensor | None = None
     ) -> dict[str, torch.Tensor]:
-        """The ELBO's terms for the true ``skill`` (N,) and omega ``goal`` (N, goal_latent)."""
+        """The ELBO's terms for the true ``skill`` (N,) and omega ``goal`` (N, goal_latent); with ``open`` (K,
+        bool), the closed skills' logits are masked out before the cross-entropy (on logits, not probabilities)."""
         o = self.observation(batch)
         one_hot = F.one_hot(skill, self.skills).float()
         mean, log_var = self.posterior(torch.cat([o, one_hot, goal], dim=-1)).chunk(2, dim=-1)
         z = mean + torch.randn_like(mean) * (0.5 * log_var).exp()
         logits, omega = self.decode(o, z)
+        if open is not None:
+            logits = logits.masked_fill(~open, float("-inf"))
         kl = -0.5 * (1 + log_var - mean.square() - log_var.exp()).sum(-1).mean()
         return {"skill_loss": F.cross_entropy(logits, skill), "subgoal_loss": F.mse_loss(omega, goal), "kl": kl}
 

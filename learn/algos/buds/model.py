@@ -16,6 +16,8 @@ skill and omega with z ~ N(0, I), the skill among those the run was trained on
 
 from __future__ import annotations
 
+import dataclasses
+
 import torch
 from torch import nn
 
@@ -36,11 +38,29 @@ class BUDSPolicy(nn.Module):
                               "expert, the scripted expert's phases)", "data.skills")  # fmt: skip
         self.config = config
         self.subgoal_dim = sum(shapes.low_dims.values())  # every low-dim observation of the subgoal's state
-        self.skills = nn.ModuleList(SkillPolicy(shapes, config, self.subgoal_dim) for _ in range(shapes.skills))
+        slots = self.slots(shapes)
+        self.skills = nn.ModuleList(SkillPolicy(self.skill_shapes(shapes), config, self.subgoal_dim)
+                                    for _ in range(slots))  # fmt: skip
         self.instructions = shapes.instructions
-        # a meta-controller per task (its instruction), the skills shared: BUDS's multitask Train(Multi)
-        self.metas = nn.ModuleList(MetaController(shapes, config) for _ in range(max(1, len(shapes.instructions))))
-        self.seen = SeenSkills(shapes.skills)
+        planned = dataclasses.replace(shapes, skills=slots)
+        self.metas = nn.ModuleList(MetaController(planned, config) for _ in range(self.controllers(shapes)))
+        self.seen = SeenSkills(slots)
+
+    def slots(self, shapes: Shapes) -> int:
+        """How many skills the model has a policy and a logit for: the data's."""
+        return shapes.skills
+
+    def skill_shapes(self, shapes: Shapes) -> Shapes:
+        """What a skill's policy sees: everything the data has."""
+        return shapes
+
+    def controllers(self, shapes: Shapes) -> int:
+        """A meta-controller per task (its instruction), the skills shared: BUDS's multitask Train(Multi)."""
+        return max(1, len(shapes.instructions))
+
+    def open_skills(self) -> torch.Tensor | None:
+        """Which skills the meta-controller may pick (K,), or None for every one."""
+        return None
 
     def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         skill = batch["skill"].long()
@@ -51,6 +71,10 @@ class BUDSPolicy(nn.Module):
             rows = skill == k
             policy = self.skills[k]
             part = _rows(batch, rows)
+            if not self.trains(k):  # a skill left as it is: its omega is only the controller's target
+                with torch.no_grad():
+                    goal[rows] = policy.omega(part["subgoal"])
+                continue
             part[OMEGA] = policy.omega(part["subgoal"])
             goal[rows] = part[OMEGA].detach()
             action = action + policy.loss(part) * rows.float().mean()
@@ -59,13 +83,18 @@ class BUDSPolicy(nn.Module):
         loss = action + c.skill_weight * meta["skill_loss"] + c.subgoal_weight * meta["subgoal_loss"]
         return {"loss": loss + c.kl_weight * meta["kl"], "action_loss": action, **meta}
 
+    def trains(self, skill: int) -> bool:
+        """Whether ``skill``'s policy learns from its rows (BUDS's all do; a lifelong learner freezes some)."""
+        return True
+
     def _meta_losses(self, batch: dict[str, torch.Tensor], skill: torch.Tensor, goal: torch.Tensor) -> dict:
         """Each task's meta-controller's ELBO terms on its rows, weighted by their share of the batch."""
-        task = batch.get("instruction", torch.zeros_like(skill)).long()
+        several = len(self.metas) > 1 and "instruction" in batch
+        task = batch["instruction"].long() if several else torch.zeros_like(skill)
         total: dict[str, torch.Tensor] = {}
         for k in task.unique().tolist():
             rows = task == k
-            for name, value in self.metas[k](_rows(batch, rows), skill[rows], goal[rows]).items():
+            for name, value in self.metas[k](_rows(batch, rows), skill[rows], goal[rows], self.open_skills()).items():
                 total[name] = total.get(name, 0.0) + value * rows.float().mean()
         return total
 
@@ -85,6 +114,8 @@ class BUDSPolicy(nn.Module):
         first without) decodes for the window's last step."""
         task = int(batch["instruction"][0]) if "instruction" in batch else 0
         logits, omega = self.metas[task].sample(batch, generator)
+        if (open := self.open_skills()) is not None:
+            logits = logits.masked_fill(~open, float("-inf"))
         return Plan(self.seen.pick(logits), omega, OMEGA)
 
     @torch.no_grad()

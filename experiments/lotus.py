@@ -1,0 +1,110 @@
+"""LOTUS against its lifelong baselines (ER, sequential fine-tuning) and its frozen-library ablation, LIBERO's metrics.
+
+For each suite, ``reel lifelong --suite SUITE --algo lotus,er,sequential,lotus_frozen --seeds
+...`` into ``experiments/work/lotus/<suite>`` with the protocol's budget scaled as the flags
+say (the same for every algorithm), then the table of FWT / NBT / AUC (mean ± standard error
+over the seeds) and LOTUS's skills after each stage, with each stage's size and CPU time, into
+``experiments/results/lotus.md``. Runs resume where they stopped (``reel lifelong`` does), so
+the script is rerun until every row is measured; the notes under "## Reading" are kept.
+
+    python experiments/lotus.py --suites libero_goal --seeds 0
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from common import ROOT, kept_notes, reel
+
+from roboreel.learn.lifelong.metrics import across_seeds, load_results, metrics
+from roboreel.learn.lifelong.protocol import ALGORITHMS, Protocol
+
+NOTES = "## Reading"
+SEED = Protocol(suite="", algo="lotus")  # the seed's budget, which the flags scale down
+SCALED = ("base_demos", "lifelong_demos", "points", "rollouts", "base_steps", "lifelong_steps")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n", 1)[0])
+    parser.add_argument("--suites", nargs="+", default=["libero_goal", "libero_object", "suite_goal"])
+    parser.add_argument("--algos", default=",".join(ALGORITHMS))
+    parser.add_argument("--seeds", default="0,1,2")
+    parser.add_argument("--stages", type=int, default=0, help="stages a run (0: every task of the suite)")
+    parser.add_argument("--base-demos", type=int, default=20)
+    parser.add_argument("--lifelong-demos", type=int, default=10)
+    parser.add_argument("--points", type=int, default=3)
+    parser.add_argument("--rollouts", type=int, default=10)
+    parser.add_argument("--base-steps", type=int, default=3000)
+    parser.add_argument("--lifelong-steps", type=int, default=1000)
+    parser.add_argument("--max-steps", type=int, default=600)
+    parser.add_argument("--measure-only", action="store_true", help="write the table from what is there")
+    parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work" / "lotus")
+    parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "lotus.md")
+    args = parser.parse_args(argv)
+    budget = {name: getattr(args, name) for name in (*SCALED, "max_steps", "stages")}
+    flags = [a for name, value in budget.items() for a in (f"--{name.replace('_', '-')}", str(value))]
+    sections = []
+    for suite in args.suites:
+        work = args.work / suite
+        if not args.measure_only:
+            reel("lifelong", "--suite", suite, "--algo", args.algos, "--seeds", args.seeds, "--out", str(work), *flags)
+        sections += section(suite, work, args.algos.split(","))
+    scale = ", ".join(f"{n.replace('_', ' ')} {budget[n]} (the seed's {getattr(SEED, n)})" for n in SCALED)
+    lines = [
+        "# LOTUS and its lifelong baselines: LIBERO's FWT, NBT and AUC",
+        "",
+        f"`python experiments/lotus.py --suites {' '.join(args.suites)} --seeds {args.seeds}`: `reel lifelong` on "
+        f"each suite, every algorithm with the same budget, scaled down from the seed's to fit two CPU cores: "
+        f"{scale}; rollouts fail after {args.max_steps} steps. FWT and AUC: higher is better; NBT (forgetting): "
+        "lower is better; mean ± standard error over the seeds measured.",
+        "",
+        *sections,
+        *kept_notes(args.out, NOTES),
+    ]
+    args.out.write_text("\n".join(lines).rstrip() + "\n")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def section(suite: str, work: Path, algos: list[str]) -> list[str]:
+    lines = [f"## {suite}", "", "| algorithm | FWT | NBT | AUC | seeds | LOTUS's skills after each stage |",
+             "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+    costs = []
+    for algo in algos:
+        files = sorted(work.glob(f"{algo}/seed-*/results.json"))
+        done = [f for f in files if _finished(f)]
+        if not done:
+            lines.append(f"| {algo} | not measured yet | | | 0 | |")
+            continue
+        summary = across_seeds([metrics(load_results(f)) for f in done])
+        sizes = json.loads(done[0].read_text()).get("skills")
+        cells = ["-" if summary[k] is None else str(summary[k]) for k in ("fwt", "nbt", "auc")]
+        grown = " / ".join(map(str, sizes)) if sizes else "-"
+        lines.append(f"| {algo} | {' | '.join(cells)} | {len(done)} | {grown} |")
+        costs += [(algo, f.parent.name, stage) for f in done for stage in sorted(f.parent.glob("stage-*"))]
+    lines += ["", "Each stage's size and CPU time (training, evaluation):", "",
+              "| algorithm | seed | stage | demonstrations trained on | train CPU (s) | evaluation CPU (s) |",
+              "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+    for algo, seed, stage in costs:
+        spent = json.loads((stage / "time.json").read_text()) if (stage / "time.json").exists() else {}
+        data = json.loads((stage / "data.json").read_text())
+        lines.append(f"| {algo} | {seed} | {stage.name.removeprefix('stage-')} | {data['demonstrations']} "
+                     f"({data['steps']:,} steps) | "
+                     f"{spent.get('train_cpu_s', 0):.0f} | {spent.get('evaluate_cpu_s', 0):.0f} |")  # fmt: skip
+    return [*lines, ""]
+
+
+def _finished(results: Path) -> bool:
+    """Whether every stage of the run is there (results.json is rewritten after each stage)."""
+    data = json.loads(results.read_text())
+    protocol = Protocol(**data["protocol"])
+    from roboreel.control.tasks.registry import suite_members
+
+    return len(data["stages"]) == len(protocol.plan(suite_members(protocol.suite)))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,100 @@
+"""`reel lifelong` end to end on a tiny protocol: real recordings, training, rollouts; killed and resumed alike.
+
+The protocol is cut to two stages of suite_goal (two base tasks, one new), two demonstrations a
+base task and one a new one, a few training steps and one short rollout an evaluation: the
+success rates are all 0 at this size, so what is compared is what a rate cannot hide, the
+weights each stage kept and the library of skills.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from safetensors.torch import load_file
+
+from roboreel.cli.main import main as reel
+from roboreel.learn.lifelong.library import SkillLibrary
+
+TINY = ["--suite", "suite_goal", "--base-tasks", "2", "--stages", "2", "--base-demos", "2", "--lifelong-demos", "1",
+        "--points", "2", "--rollouts", "1", "--max-steps", "20", "--base-steps", "6", "--lifelong-steps", "4",
+        "--set", "model.rnn_hidden=16", "--set", "model.meta_hidden=[32]", "--set", "model.goal_hidden=[16]",
+        "--set", "model.max_skills=12", "--set", "optim.batch_size=16"]  # fmt: skip
+
+
+def _kept_weights(run: Path) -> list[str]:
+    """A digest of each stage's kept checkpoint's weights."""
+    digests = []
+    for stage in sorted(run.glob("stage-*")):
+        weights = load_file(stage / "run" / "checkpoints" / (stage / "kept").read_text().strip() / "model.safetensors")
+        digest = hashlib.blake2b(digest_size=8)
+        for name in sorted(weights):
+            digest.update(name.encode() + weights[name].numpy().tobytes())
+        digests.append(digest.hexdigest())
+    return digests
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("lifelong") / "a"
+    assert reel(["lifelong", *TINY, "--algo", "lotus", "--out", str(out)]) == 0
+    return out
+
+
+def test_a_run_writes_the_success_matrix_the_library_and_the_tables(uninterrupted):
+    run = uninterrupted / "lotus" / "seed-0"
+    results = json.loads((run / "results.json").read_text())
+    first, second = results["stages"]
+    assert first["tasks"] == ["suite_goal/put_bowl_on_plate", "suite_goal/put_cube_on_plate"] and first["after"] == {}
+    assert all(len(curve) == 2 for curve in first["during"].values()), "two points: before training and after"
+    assert set(second["after"]) == set(first["tasks"]), "stage 2's kept model evaluated on every earlier task"
+    library = SkillLibrary.load(run / "stage-2" / "library.json")
+    assert results["skills"] == library.sizes and len(library.sizes) == 2 and library.sizes[0] >= 2
+    rollouts = list((run / "stage-1" / "run" / "checkpoints" / "step-0" / "eval").rglob("*.mcap"))
+    assert len(rollouts) == 2, "every evaluation's rollouts are recorded episodes"
+    assert (run / "success.png").stat().st_size > 0
+    assert "| lotus |" in (uninterrupted / "metrics.md").read_text() and (uninterrupted / "metrics.csv").exists()
+    assert reel(["lifelong", "metrics", str(run / "results.json"), "--json"]) == 0
+
+
+def test_resume_keeps_the_mask_and_the_library(uninterrupted):
+    from roboreel.learn.checkpoint import load_checkpoint
+
+    run = uninterrupted / "lotus" / "seed-0"
+    sizes = SkillLibrary.load(run / "stage-2" / "library.json").sizes
+    for s, size in enumerate(sizes, start=1):
+        stage = run / f"stage-{s}"
+        model = load_checkpoint(stage / "run" / "checkpoints" / (stage / "kept").read_text().strip()).model
+        assert model.open.tolist() == [True] * size + [False] * (12 - size), f"stage {s} opens its library's skills"
+    before = (run / "stage-1" / "library.json").read_bytes()
+    assert reel(["lifelong", *TINY, "--algo", "lotus", "--out", str(uninterrupted)]) == 0, "a finished run again"
+    assert (run / "stage-1" / "library.json").read_bytes() == before
+
+
+def test_a_killed_run_resumes_to_the_same_results(uninterrupted, tmp_path):
+    out = tmp_path / "b"
+    shutil.copytree(uninterrupted / "demos", out / "demos")  # the same demonstrations; nothing else
+    argv = [sys.executable, "-m", "roboreel.cli.main", "lifelong", *TINY, "--algo", "lotus", "--out", str(out)]
+    process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    marker = out / "lotus" / "seed-0" / "stage-2" / "during" / "suite_goal__put_cube_in_basket" / "step-0.json"
+    deadline = time.monotonic() + 300
+    while not marker.exists() and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    assert marker.exists() and not (out / "lotus" / "seed-0" / "stage-2" / "done").exists(), "killed in stage 2"
+    assert reel(["lifelong", *TINY, "--algo", "lotus", "--out", str(out)]) == 0
+    a, b = uninterrupted / "lotus" / "seed-0", out / "lotus" / "seed-0"
+    assert (
+        json.loads((a / "results.json").read_text())["stages"] == json.loads((b / "results.json").read_text())["stages"]
+    )
+    assert _kept_weights(a) == _kept_weights(b), "the same weights kept at every stage"
+    assert SkillLibrary.load(a / "stage-2" / "library.json") == SkillLibrary.load(b / "stage-2" / "library.json")
