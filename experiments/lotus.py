@@ -19,6 +19,7 @@ from pathlib import Path
 
 from common import ROOT, kept_notes, reel
 
+from roboreel.control.tasks.registry import suite_members
 from roboreel.learn.lifelong.metrics import across_seeds, load_results, metrics
 from roboreel.learn.lifelong.protocol import ALGORITHMS, Protocol
 
@@ -40,6 +41,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--base-steps", type=int, default=3000)
     parser.add_argument("--lifelong-steps", type=int, default=1000)
     parser.add_argument("--max-steps", type=int, default=600)
+    parser.add_argument("--efficiency", default="15,20,25",
+                        help="ER's runs with these demonstrations a lifelong task, beside LOTUS's with "
+                        "--lifelong-demos (data efficiency); '' for none")  # fmt: skip
     parser.add_argument("--measure-only", action="store_true", help="write the table from what is there")
     parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work" / "lotus")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "lotus.md")
@@ -52,6 +56,14 @@ def main(argv: list[str] | None = None) -> int:
         if not args.measure_only:
             reel("lifelong", "--suite", suite, "--algo", args.algos, "--seeds", args.seeds, "--out", str(work), *flags)
         sections += section(suite, work, args.algos.split(","))
+        more = [int(n) for n in args.efficiency.split(",") if n.strip()]
+        for demos in more:
+            if not args.measure_only:
+                reel("lifelong", "--suite", suite, "--algo", "er", "--seeds", args.seeds,
+                     "--out", str(args.work / f"{suite}-er-{demos}-demos"), *flags,
+                     "--lifelong-demos", str(demos))  # fmt: skip
+        if more:
+            sections += efficiency(suite, work, args.work, args.lifelong_demos, more)
     scale = ", ".join(f"{n.replace('_', ' ')} {budget[n]} (the seed's {getattr(SEED, n)})" for n in SCALED)
     lines = [
         "# LOTUS and its lifelong baselines: LIBERO's FWT, NBT and AUC",
@@ -91,9 +103,23 @@ def section(suite: str, work: Path, algos: list[str]) -> list[str]:
     for algo, seed, stage in costs:
         spent = json.loads((stage / "time.json").read_text()) if (stage / "time.json").exists() else {}
         data = json.loads((stage / "data.json").read_text())
-        lines.append(f"| {algo} | {seed} | {stage.name.removeprefix('stage-')} | {data['demonstrations']} "
+        number = stage.name.removeprefix("stage-")
+        lines.append(f"| {algo} | {seed.removeprefix('seed-')} | {number} | {data['demonstrations']} "
                      f"({data['steps']:,} steps) | "
                      f"{spent.get('train_cpu_s', 0):.0f} | {spent.get('evaluate_cpu_s', 0):.0f} |")  # fmt: skip
+    return [*lines, ""]
+
+
+def efficiency(suite: str, work: Path, root: Path, lotus_demos: int, demos: list[int]) -> list[str]:
+    """ER's AUC with more demonstrations a lifelong task, against LOTUS's with ``lotus_demos``."""
+    lines = [f"### {suite}: data efficiency (AUC)", "", "| algorithm | demonstrations a lifelong task | AUC | seeds |",
+             "| --- | --- | --- | --- |"]  # fmt: skip
+    rows = [("lotus", lotus_demos, work), ("er", lotus_demos, work)]
+    rows += [("er", n, root / f"{suite}-er-{n}-demos") for n in demos]
+    for algo, n, folder in rows:
+        done = [f for f in sorted(folder.glob(f"{algo}/seed-*/results.json")) if _finished(f)]
+        auc = str(across_seeds([metrics(load_results(f)) for f in done])["auc"]) if done else "not measured yet"
+        lines.append(f"| {algo} | {n} | {auc} | {len(done)} |")
     return [*lines, ""]
 
 
@@ -101,8 +127,6 @@ def _finished(results: Path) -> bool:
     """Whether every stage of the run is there (results.json is rewritten after each stage)."""
     data = json.loads(results.read_text())
     protocol = Protocol(**data["protocol"])
-    from roboreel.control.tasks.registry import suite_members
-
     return len(data["stages"]) == len(protocol.plan(suite_members(protocol.suite)))
 
 

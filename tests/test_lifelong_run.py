@@ -98,3 +98,20 @@ def test_a_killed_run_resumes_to_the_same_results(uninterrupted, tmp_path):
     )
     assert _kept_weights(a) == _kept_weights(b), "the same weights kept at every stage"
     assert SkillLibrary.load(a / "stage-2" / "library.json") == SkillLibrary.load(b / "stage-2" / "library.json")
+
+
+def test_the_experiment_writes_its_table_from_the_runs_there(uninterrupted, tmp_path):
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "suite_goal").symlink_to(uninterrupted)
+    out = tmp_path / "lotus.md"
+    script = Path(__file__).resolve().parents[1] / "experiments" / "lotus.py"
+    argv = [sys.executable, str(script), "--suites", "suite_goal", "--seeds", "0", "--measure-only", "--work",
+            str(work), "--out", str(out), "--lifelong-demos", "1"]  # fmt: skip
+    subprocess.run(argv, check=True, capture_output=True)
+    text = out.read_text()
+    run = uninterrupted / "lotus" / "seed-0"
+    sizes = " / ".join(map(str, json.loads((run / "results.json").read_text())["skills"]))
+    assert f"| lotus | 0.00 ± 0.00 | 0.00 ± 0.00 | 0.00 ± 0.00 | 1 | {sizes} |" in text
+    assert "| er | not measured yet |" in text and "| er | 25 | not measured yet | 0 |" in text
+    assert "| lotus | 0 | 1 | 4 (" in text and "| lotus | 0 | 2 | 5 (" in text, "two a base task, one more"

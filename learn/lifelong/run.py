@@ -42,9 +42,6 @@ from ..train import train
 from .library import LibrarySettings, SkillLibrary
 from .protocol import Protocol
 
-#: The control rate the demonstrations' durations are counted in (the datasets' default), for ER's buffer.
-CONTROL_HZ = 20.0
-
 
 @dataclass(frozen=True)
 class Episode:
@@ -60,6 +57,11 @@ def _write_json(path: Path, data: object) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(json.dumps(data, indent=2) + "\n")
     os.replace(tmp, path)
+
+
+def _control_steps(row: dict) -> int:
+    """An episode's control steps, from its index row: the actions its robot applied (``<robot>/action``)."""
+    return sum(t["count"] for t in row["topics"] if t["topic"] == f"{row['robot']}/action")
 
 
 def _safe(task: str) -> str:
@@ -104,8 +106,7 @@ class LifelongRun:
         if len(rows) < wanted:
             raise ConfigError(f"{self.demos[task]} holds {len(rows)} successful demonstrations of {task}; stage "
                               f"{stage} learns from {wanted}: record more")  # fmt: skip
-        return [Episode(Path(r["path"]), r["episode_id"], task, round(r["duration_s"] * CONTROL_HZ))
-                for r in rows[:wanted]]  # fmt: skip
+        return [Episode(Path(r["path"]), r["episode_id"], task, _control_steps(r)) for r in rows[:wanted]]
 
     def buffer(self, task: str, stage: int) -> list[Episode]:
         """ER's replay of ``task`` (learned in ``stage``): its first demonstrations making ``buffer_steps`` steps."""
