@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 from roboreel.learn.lifelong.metrics import Metrics, across_seeds, load_results, metrics, parse_results
@@ -127,8 +129,6 @@ def _demonstrations(root: Path, plan: list[list[str]], protocol: Protocol) -> di
     what is missing (seeded: the same demonstrations for every run)."""
     from roboreel.replay.index import episodes_in, scan
 
-    from .main import main as reel
-
     folders = {}
     for s, tasks in enumerate(plan, start=1):
         for task in tasks:
@@ -141,9 +141,11 @@ def _demonstrations(root: Path, plan: list[list[str]], protocol: Protocol) -> di
                                         f"after three tries; {wanted} are needed")  # fmt: skip
                 first = len(episodes_in(folder))
                 console.print(f"recording {wanted - have} demonstrations of {task} into {folder}")
-                argv = ["record", "--task", task, "--device", "scripted", "--episodes", str(wanted - have),
-                        "--seed", str(first), "--out", str(folder)]  # fmt: skip
-                if reel(argv) != 0:
+                # a process of its own: a stop asked of this command ends it too (in this process, the recorder's
+                # own graceful stop would take the signal and leave this loop going on)
+                argv = [sys.executable, "-m", "roboreel.cli.main", "record", "--task", task, "--device", "scripted",
+                        "--episodes", str(wanted - have), "--seed", str(first), "--out", str(folder)]  # fmt: skip
+                if subprocess.run(argv).returncode != 0:
                     raise LifelongError(f"recording demonstrations of {task} into {folder} failed (above)")
                 tries += 1
             folders[task] = folder

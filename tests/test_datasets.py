@@ -250,3 +250,22 @@ def test_augmentations_keep_shape_share_parameters_across_history_and_change_the
     assert not torch.equal(shifted, images)
     assert float(shifted.float().mean()) == pytest.approx(float(images.float().mean()), rel=0.05)
 
+
+def test_episodes_of_scenes_with_other_objects_are_refused_where_objects_fill_the_observation(tmp_path):
+    """LIBERO-Object's tasks each have seven objects, a different seven: the `objects` vector has the same size in
+    both and would mean other objects, so a dataset mixing them is refused, naming both files."""
+    from roboreel.cli.main import main as reel
+
+    folders = []
+    for i, task in enumerate(("libero_object/pick_up_the_alphabet_soup_and_place_it_in_the_basket",
+                              "libero_object/pick_up_the_milk_and_place_it_in_the_basket")):  # fmt: skip
+        out = tmp_path / f"task-{i}"
+        argv = ["record", "--task", task, "--device", "scripted", "--episodes", "1", "--max-steps", "5"]
+        assert reel([*argv, "--out", str(out)]) == 0
+        folders.append(str(out))
+    spec = DatasetSpec(episodes=tuple(folders), where="", obs_keys=("gripper", "objects"), val_fraction=0.0)
+    with pytest.raises(DatasetError, match=r"scenes of other objects .* train on one scene's episodes") as refused:
+        build_datasets(spec, tmp_path / "cache")
+    assert all(folder in str(refused.value) for folder in folders)
+    one = DatasetSpec(episodes=tuple(folders), where="", obs_keys=("gripper", "ee_pos"), val_fraction=0.0)
+    assert len(build_datasets(one, tmp_path / "cache")[0].episodes) == 2, "without per-object keys they mix"

@@ -54,6 +54,10 @@ def _labels(reader: EpisodeReader, topics: set[str], applied: list) -> np.ndarra
     return np.array([[*a.values, a.gripper] for a in rows], dtype=np.float32)
 
 
+#: The aligned arrays' entry naming the objects of the episode's scene, in the order of the object observations.
+SCENE = "scene/objects"
+
+
 def align_episode(path: str | Path, spec: DatasetSpec) -> dict[str, np.ndarray]:
     """``stamps`` (obs stamps, ns), ``action`` (values + gripper), ``obs/<key>`` and ``image/<camera>`` rows."""
     path = Path(path)
@@ -76,8 +80,10 @@ def align_episode(path: str | Path, spec: DatasetSpec) -> dict[str, np.ndarray]:
             compressed, raw = camera_streams(camera)
             if f"{robot}/{compressed}" in topics:
                 streams.discard(raw)
-        frames = []
+        frames, scene = [], None
         for step, observation in enumerate(observations_at(reader, robot, streams, obs_stamps)):
+            if scene is None and "object_states" in observation:
+                scene = sorted(o.name for o in observation["object_states"].objects)  # type: ignore[attr-defined]
             try:
                 frames.append(observation_frame(spec, observation))
             except ObservationError as exc:
@@ -89,6 +95,8 @@ def align_episode(path: str | Path, spec: DatasetSpec) -> dict[str, np.ndarray]:
         "stamps": obs_stamps,
         "action": labels,
     }
+    if scene is not None:  # which object each slot of ``objects`` is: episodes of other scenes must not be mixed
+        out[SCENE] = np.array(scene, dtype=str)
     for key in frames[0] if frames else ():
         rows = np.stack([f[key] for f in frames])
         out[key] = rows if key.startswith("image/") else rows.astype(np.float32)

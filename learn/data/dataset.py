@@ -25,7 +25,7 @@ from torch.utils.data import Dataset
 
 from roboreel.replay.index import duplicate_ids, scan
 
-from .align import DatasetError
+from .align import SCENE, DatasetError
 from .cache import EpisodeCache
 from .language import TextEncoder
 from .skills import skill_labels
@@ -300,6 +300,7 @@ def build_datasets(
     train_paths, val_paths = split_episodes(sorted(Path(p) for p in index["path"]), spec)
     train = [cache.load(p, spec) for p in train_paths]
     val = [cache.load(p, spec) for p in val_paths]
+    _one_scene([*train_paths, *val_paths], [*train, *val], spec)
     stats = Stats.of(train) if stats is None else stats
     skills = 0
     if spec.skills:  # each step's skill and subgoal, from the episodes' skills sidecars
@@ -315,6 +316,28 @@ def build_datasets(
         sets.append(EpisodeDataset(arrays, spec, stats, encoded, tuple(tasks[str(p)] for p in paths), skills,
                                    distinct, texts))  # fmt: skip
     return sets[0], sets[1], stats
+
+
+#: The observations laid out object by object, by name: they mean the same only within one scene.
+PER_OBJECT = ("objects", "objects_rel", "articulations")
+
+
+def _one_scene(paths: list[Path], arrays: list[dict[str, np.ndarray]], spec: DatasetSpec) -> None:
+    """Refuses episodes of scenes with other objects when the observations hold them slot by slot: the same
+    number of values would mean other objects in other episodes, and a policy would learn nonsense silently
+    (LIBERO-Object's ten tasks each have seven objects, a different seven)."""
+    if not any(key in PER_OBJECT for key in spec.obs_keys):
+        return
+    scenes = [(path, tuple(a[SCENE].tolist())) for path, a in zip(paths, arrays, strict=True) if SCENE in a]
+    other = next(((path, scene) for path, scene in scenes if scene != scenes[0][1]), None)
+    if other is not None:
+        (first, objects), (path, theirs) = scenes[0], other
+        only = sorted(set(objects) ^ set(theirs))
+        raise DatasetError(
+            f"{first} and {path} are scenes of other objects ({', '.join(only[:4])}{' ...' if len(only) > 4 else ''} "
+            f"in one only), and the observations {', '.join(k for k in spec.obs_keys if k in PER_OBJECT)} hold "
+            "them object by object: train on one scene's episodes, or on cameras without those keys"
+        )
 
 
 def _instructions(paths: list[Path], instructions: dict[str, str], language: TextEncoder | None) -> np.ndarray | None:
