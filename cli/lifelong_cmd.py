@@ -8,8 +8,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
 from roboreel.learn.lifelong.metrics import Metrics, across_seeds, load_results, metrics, parse_results
 from roboreel.learn.lifelong.protocol import ALGORITHMS, Protocol
+from roboreel.learn.lifelong.report import Report, heat_map, metric_rows, write_tables
 from roboreel.schemas.errors import RoboreelError
 
 from .render import console, print_json, table
@@ -28,6 +31,7 @@ _PROTOCOL_FLAGS = [
     ("buffer_steps", int, "ER's replay buffer: steps of demonstrations kept a task"),
     ("join_threshold", float, "LOTUS: the silhouette above which a new segment joins its nearest skill"),
 ]
+_COLUMNS = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
 CONFIGS = Path(__file__).resolve().parents[1] / "learn" / "configs"
 
 
@@ -76,7 +80,6 @@ class LifelongError(RoboreelError, ValueError):
 
 def run_lifelong(args: argparse.Namespace) -> int:
     from roboreel.control.tasks.registry import suite_members  # the simulator's stack: only when a run starts
-    from roboreel.learn.lifelong.report import heat_map, metric_rows, write_tables
     from roboreel.learn.lifelong.run import LifelongRun
 
     if not args.suite or not args.out:
@@ -95,8 +98,8 @@ def run_lifelong(args: argparse.Namespace) -> int:
         out = args.out / protocol.key()
         config = CONFIGS / ("lifelong_lotus.yaml" if protocol.hierarchical else "lifelong_bc_rnn.yaml")
         console.print(f"[bold]{protocol.algo}, seed {protocol.seed}[/bold]: {len(plan)} stages into {out}")
-        run = LifelongRun(out, protocol, tasks, demos, config, args.overrides, lambda line: console.print("  " + line))
-        results = run.run()
+        with Progress(*_COLUMNS, console=console, transient=True) as progress:
+            results = LifelongRun(out, protocol, tasks, demos, config, args.overrides, _report(progress)).run()
         stages = parse_results(results, str(out / "results.json"))
         heat_map(stages, out / "success.png", f"{args.suite}: {protocol.algo}, seed {protocol.seed}")
         console.print(_task_table(str(out / "results.json"), metrics(stages)))
@@ -112,6 +115,16 @@ def run_lifelong(args: argparse.Namespace) -> int:
                         "seeds", "skills after each stage"], rows))  # fmt: skip
     console.print(f"tables: {csv}, {md}; heat maps: {args.out}/*/seed-*/success.png")
     return 0
+
+
+def _report(progress: Progress) -> Report:
+    """A line printed above the bar for each result; the bar says what is under way and how far it is."""
+    bar = progress.add_task("", total=None)
+
+    def work(what: str, done: int, total: int) -> None:
+        progress.update(bar, description=what, completed=done, total=total)
+
+    return Report(lambda line: progress.console.print("  " + line), work)
 
 
 def _seeds(text: str) -> list[int]:

@@ -1,4 +1,4 @@
-"""What a lifelong run shows at its end: the success matrix as a heat map, and the metric tables as CSV and Markdown.
+"""What a lifelong run says as it goes (``Report``), and shows at its end: its success matrix, its metric tables.
 
 The matrix has a row per stage's kept model and a column per task: the success of that
 model on that task, from the stage that learned it on (its best checkpoint's, then what
@@ -8,11 +8,21 @@ column; a row is what the robot can do after that stage.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .metrics import Metrics, Stage, across_seeds
+
+
+@dataclass(frozen=True)
+class Report:
+    """What a run says as it goes: a line a result, and how far the work under way is (what, done, of how many)."""
+
+    line: Callable[[str], None] = lambda text: None
+    work: Callable[[str, int, int], None] = lambda what, done, total: None
 
 
 def success_matrix(stages: list[Stage]) -> tuple[list[str], np.ndarray]:

@@ -22,7 +22,7 @@ import json
 import os
 import shutil
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +41,7 @@ from ..skills.features import load_demonstrations
 from ..train import train
 from .library import LibrarySettings, SkillLibrary
 from .protocol import Protocol
+from .report import Report
 
 
 @dataclass(frozen=True)
@@ -80,11 +81,11 @@ class LifelongRun:
         demos: dict[str, Path],
         config: Path,
         overrides: list[str] = (),
-        progress: Callable[[str], None] = lambda line: None,
+        report: Report | None = None,
     ) -> None:
         self.out, self.protocol, self.config, self.overrides = Path(out), protocol, Path(config), list(overrides)
         self.stages = protocol.plan(tasks)
-        self.demos, self.progress = demos, progress
+        self.demos, self.report = demos, report or Report()
         missing = [t for stage in self.stages for t in stage if t not in demos]
         if missing:
             raise ConfigError(f"no demonstrations of {missing[0]} were given")
@@ -158,7 +159,7 @@ class LifelongRun:
             checkpoint = root / "run" / "checkpoints" / f"step-{step}"
             if not all((root / "during" / _safe(t) / f"step-{step}.json").exists() for t in tasks):
                 with self.timed(root, "train"):
-                    self.train_piece(config, points[i - 1] if i else None, step)
+                    self.train_piece(config, points[i - 1] if i else None, step, f"stage {s}: training")
             for task in tasks:
                 saved = root / "during" / _safe(task) / f"step-{step}.json"
                 during[task].append(self.evaluated(root, saved, checkpoint, task, f"stage {s}, {task}, step {step}"))
@@ -194,19 +195,22 @@ class LifelongRun:
         ]
         return TrainConfig.load(self.config, overrides)
 
-    def train_piece(self, config: TrainConfig, previous: int | None, step: int) -> None:
+    def train_piece(self, config: TrainConfig, previous: int | None, step: int, what: str) -> None:
         """The stage's training up to ``step``, from the previous point's checkpoint (none: from the start)."""
         out = Path(config.out)
+        total = config.optim.steps
+        self.report.work(what, previous or 0, total)
+        progress = lambda done, loss: self.report.work(what, done, total)  # noqa: E731
         if previous is None:
             shutil.rmtree(out, ignore_errors=True)
-            train(config, until=step)
+            train(config, until=step, progress=progress)
             return
         checkpoints = out / "checkpoints"
         for later in checkpoints.glob("step-*"):  # what a killed piece left past its start goes
             if int(later.name.removeprefix("step-")) > previous:
                 shutil.rmtree(later)
         (out / "latest").write_text(f"step-{previous}\n")
-        train(config, resume=True, until=step)
+        train(config, resume=True, until=step, progress=progress)
 
     def evaluated(self, root: Path, saved: Path, checkpoint: Path, task: str, what: str) -> float:
         """The success rate of ``checkpoint`` on ``task``, read back from ``saved`` or measured and saved there (its
@@ -216,11 +220,20 @@ class LifelongRun:
         p = self.protocol
         # the evaluation's rollouts go under the checkpoint; one a killed run began is done again from its start
         shutil.rmtree(checkpoint / "eval" / task, ignore_errors=True)
+        done = 0
+
+        def rolled(n: int) -> None:
+            nonlocal done
+            done += n
+            self.report.work(f"{what}: rollouts", done, p.rollouts)
+
+        rolled(0)
         with self.timed(root, "evaluate"):
-            result = evaluate(checkpoint, task, seeds=(p.seed,), episodes=p.rollouts, max_steps=p.max_steps)
+            result = evaluate(checkpoint, task, seeds=(p.seed,), episodes=p.rollouts, max_steps=p.max_steps,
+                              progress=rolled)  # fmt: skip
         _write_json(saved, {"task": task, "checkpoint": str(checkpoint), "success_rate": result.success_rate,
                             "rollouts": p.rollouts, "seed": p.seed})  # fmt: skip
-        self.progress(f"{what}: {result.success_rate:.0%}")
+        self.report.line(f"{what}: {result.success_rate:.0%}")
         return result.success_rate
 
     @contextlib.contextmanager
