@@ -26,6 +26,7 @@ _PROTOCOL_FLAGS = [
     ("points", int, "checkpoints evaluated a stage, the first before training"),
     ("rollouts", int, "rollouts an evaluation"),
     ("max_steps", int, "control steps before a rollout fails"),
+    ("max_steps_factor", float, "> 0: a task's rollouts fail after this many times its demonstrations' mean length"),
     ("base_steps", int, "training steps of the base stage"),
     ("lifelong_steps", int, "training steps of a lifelong stage"),
     ("buffer_steps", int, "ER's replay buffer: steps of demonstrations kept a task"),

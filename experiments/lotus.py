@@ -41,6 +41,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--base-steps", type=int, default=3000)
     parser.add_argument("--lifelong-steps", type=int, default=1000)
     parser.add_argument("--max-steps", type=int, default=600)
+    parser.add_argument("--max-steps-factor", type=float, default=1.5,
+                        help="a task's rollouts fail after this many times its demonstrations' length")  # fmt: skip
     parser.add_argument("--efficiency", default="15,20,25",
                         help="ER's runs with these demonstrations a lifelong task, beside LOTUS's with "
                         "--lifelong-demos (data efficiency); '' for none")  # fmt: skip
@@ -48,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work" / "lotus")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "lotus.md")
     args = parser.parse_args(argv)
-    budget = {name: getattr(args, name) for name in (*SCALED, "max_steps", "stages")}
+    budget = {name: getattr(args, name) for name in (*SCALED, "max_steps", "max_steps_factor", "stages")}
     flags = [a for name, value in budget.items() for a in (f"--{name.replace('_', '-')}", str(value))]
     sections = []
     for suite in args.suites:
@@ -70,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"`python experiments/lotus.py --suites {' '.join(args.suites)} --seeds {args.seeds}`: `reel lifelong` on "
         f"each suite, every algorithm with the same budget, scaled down from the seed's to fit two CPU cores: "
-        f"{scale}; rollouts fail after {args.max_steps} steps. FWT and AUC: higher is better; NBT (forgetting): "
+        f"{scale}; {_budget(args)}. FWT and AUC: higher is better; NBT (forgetting): "
         "lower is better; mean ± standard error over the seeds measured.",
         "",
         *sections,
@@ -79,6 +81,12 @@ def main(argv: list[str] | None = None) -> int:
     args.out.write_text("\n".join(lines).rstrip() + "\n")
     print(f"wrote {args.out}")
     return 0
+
+
+def _budget(args: argparse.Namespace) -> str:
+    if args.max_steps_factor:
+        return f"a rollout fails after {args.max_steps_factor:g} times the mean length of its task's demonstrations"
+    return f"rollouts fail after {args.max_steps} steps"
 
 
 def section(suite: str, work: Path, algos: list[str]) -> list[str]:

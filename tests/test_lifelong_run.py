@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import shutil
 import signal
@@ -23,9 +24,10 @@ from safetensors.torch import load_file
 
 from roboreel.cli.main import main as reel
 from roboreel.learn.lifelong.library import SkillLibrary
+from roboreel.replay.index import scan
 
 TINY = ["--suite", "suite_goal", "--base-tasks", "2", "--stages", "2", "--base-demos", "2", "--lifelong-demos", "1",
-        "--points", "2", "--rollouts", "1", "--max-steps", "20", "--base-steps", "6", "--lifelong-steps", "4",
+        "--points", "2", "--rollouts", "1", "--max-steps-factor", "0.1", "--base-steps", "6", "--lifelong-steps", "4",
         "--set", "model.rnn_hidden=16", "--set", "model.meta_hidden=[32]", "--set", "model.goal_hidden=[16]",
         "--set", "model.max_skills=12", "--set", "optim.batch_size=16"]  # fmt: skip
 
@@ -61,6 +63,12 @@ def test_a_run_writes_the_success_matrix_the_library_and_the_tables(uninterrupte
     rollouts = list((run / "stage-1" / "run" / "checkpoints" / "step-0" / "eval").rglob("*.mcap"))
     assert len(rollouts) == 2, "every evaluation's rollouts are recorded episodes"
     assert (run / "success.png").stat().st_size > 0
+    for task in first["tasks"]:  # each task's rollouts fail after 0.1 x its demonstrations' mean length
+        folder = uninterrupted / "demos" / task.replace("/", "__")
+        rows = scan(folder).to_dicts()
+        lengths = [sum(t["count"] for t in r["topics"] if t["topic"] == "panda/action") for r in rows]
+        saved = json.loads((run / "stage-1" / "during" / folder.name / "step-0.json").read_text())
+        assert saved["max_steps"] == math.ceil(0.1 * sum(lengths) / len(lengths)) and saved["max_steps"] > 10
     assert "| lotus |" in (uninterrupted / "metrics.md").read_text() and (uninterrupted / "metrics.csv").exists()
     assert reel(["lifelong", "metrics", str(run / "results.json"), "--json"]) == 0
 

@@ -43,6 +43,9 @@ class Protocol:
     points: int = 11  # checkpoints evaluated a stage, the first before training
     rollouts: int = 20  # per evaluation of a task
     max_steps: int = 600  # control steps before a rollout fails (LIBERO's 600)
+    #: > 0: a task's rollouts fail after this many times its demonstrations' mean length instead (the expert takes
+    #: 150 to 850 steps on LIBERO-Goal's tasks: one budget for all is too short for some, most of it waste for others)
+    max_steps_factor: float = 0.0
     base_steps: int = 5000  # training steps of the base stage
     lifelong_steps: int = 2000  # training steps of each later stage
     buffer_steps: int = 1000  # ER's replay buffer: demonstrations of at least this many steps per earlier task

@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import shutil
 import time
@@ -228,13 +229,23 @@ class LifelongRun:
             self.report.work(f"{what}: rollouts", done, p.rollouts)
 
         rolled(0)
+        budget = self.max_steps(task)
         with self.timed(root, "evaluate"):
-            result = evaluate(checkpoint, task, seeds=(p.seed,), episodes=p.rollouts, max_steps=p.max_steps,
+            result = evaluate(checkpoint, task, seeds=(p.seed,), episodes=p.rollouts, max_steps=budget,
                               progress=rolled)  # fmt: skip
         _write_json(saved, {"task": task, "checkpoint": str(checkpoint), "success_rate": result.success_rate,
-                            "rollouts": p.rollouts, "seed": p.seed})  # fmt: skip
+                            "rollouts": p.rollouts, "seed": p.seed, "max_steps": budget})  # fmt: skip
         self.report.line(f"{what}: {result.success_rate:.0%}")
         return result.success_rate
+
+    def max_steps(self, task: str) -> int:
+        """The control steps before a rollout of ``task`` fails."""
+        p = self.protocol
+        if not p.max_steps_factor:
+            return p.max_steps
+        stage = next(s for s, tasks in enumerate(self.stages, start=1) if task in tasks)
+        lengths = [e.steps for e in self.episodes(task, stage)]
+        return math.ceil(p.max_steps_factor * sum(lengths) / len(lengths))
 
     @contextlib.contextmanager
     def timed(self, root: Path, what: str) -> Iterator[None]:
