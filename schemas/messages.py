@@ -23,6 +23,7 @@ from google.protobuf.message import Message
 
 from .proto.roboreel.action_pb2 import Action, PolicyOutput
 from .proto.roboreel.episode_pb2 import EpisodeInfo, EpisodeOutcome
+from .proto.roboreel.plan_pb2 import ObjectGraph
 from .proto.roboreel.sim_pb2 import ObjectState, ObjectStates, SimState
 from .proto.roboreel.task_pb2 import PredicateValue, SkillSegment, TaskStatus
 from .proto.roboreel.teleop_pb2 import TeleopCommand
@@ -53,6 +54,7 @@ MESSAGE_TYPES: dict[str, MessageType] = {
         SimState,
         TaskStatus,
         SkillSegment,
+        ObjectGraph,
         TeleopCommand,
     )
 }
@@ -86,6 +88,7 @@ __all__ = [
     "JointStates",
     "Log",
     "MessageType",
+    "ObjectGraph",
     "ObjectState",
     "ObjectStates",
     "PointCloud",

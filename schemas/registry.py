@@ -60,6 +60,7 @@ DEFAULT_TOPICS: tuple[TopicPattern, ...] = (
     TopicPattern("teleop/command", "roboreel.TeleopCommand", "raw operator device input"),
     TopicPattern("teleop/action", "roboreel.Action", "the operator's own command where the robot's was perturbed"),
     TopicPattern("annotations/skills", "roboreel.SkillSegment", "skill segments"),
+    TopicPattern("annotations/plan", "roboreel.ObjectGraph", "an imitation plan's object graph, one a keyframe"),
     TopicPattern("*/joint_states", "foxglove.JointStates", "arm joint positions/velocities/efforts"),
     TopicPattern("*/gripper", "foxglove.JointStates", "gripper finger state"),
     TopicPattern("*/ee_pose", "foxglove.PoseInFrame", "end-effector (TCP) pose in the base frame"),

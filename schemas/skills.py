@@ -14,28 +14,21 @@ files.
 from __future__ import annotations
 
 import itertools
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from mcap.reader import make_reader
-from mcap.writer import CompressionType
-from mcap.writer import Writer as McapWriter
-
 from . import codec
-from .errors import RoboreelError
-from .mcap_io import LIBRARY, register_protobuf_schema
+from . import sidecar as sidecars
 from .messages import MESSAGE_TYPES
+from .sidecar import SidecarError
+
+__all__ = ["EXPERT", "TOPIC", "Segment", "SidecarError", "read_segments", "sidecar_path", "write_segments"]
 
 TOPIC = "annotations/skills"
 #: The sidecar source of the phases the scripted expert acted in while it recorded the episode.
 EXPERT = "expert"
 _SEGMENT = MESSAGE_TYPES["roboreel.SkillSegment"]
-
-
-class SidecarError(RoboreelError, ValueError):
-    """A skill sidecar that cannot be read as one."""
 
 
 @dataclass(frozen=True)
@@ -51,8 +44,7 @@ class Segment:
 
 def sidecar_path(episode: str | Path, source: str) -> Path:
     """``<dir>/<stem>.skills-<source>.mcap`` for ``<dir>/<stem>.mcap``."""
-    episode = Path(episode)
-    return episode.with_name(f"{episode.name.removesuffix('.mcap')}.skills-{source}.mcap")
+    return sidecars.sidecar_path(episode, f"skills-{source}")
 
 
 def write_segments(path: str | Path, episode_id: str, segments: Sequence[Segment]) -> Path:
@@ -61,40 +53,18 @@ def write_segments(path: str | Path, episode_id: str, segments: Sequence[Segment
     for before, after in itertools.pairwise(segments):
         if after.start_ns < before.start_ns:
             raise SidecarError(f"{path}: segments out of order ({before.start_ns} then {after.start_ns})")
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            writer = McapWriter(f, compression=CompressionType.NONE, enable_data_crcs=True)
-            writer.start(profile="", library=LIBRARY)
-            channel = writer.register_channel(TOPIC, "protobuf", register_protobuf_schema(writer, _SEGMENT))
-            for sequence, segment in enumerate(segments):
-                message = _SEGMENT(episode_id=episode_id, skill_index=segment.skill_index, label=segment.label)
-                codec.set_ns(message.timestamp, segment.start_ns)
-                codec.set_ns(message.start, segment.start_ns)
-                codec.set_ns(message.end, segment.end_ns)
-                stamp = segment.start_ns
-                writer.add_message(channel, stamp, message.SerializeToString(), stamp, sequence)
-            writer.finish()
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
+    messages = []
+    for segment in segments:
+        message = _SEGMENT(episode_id=episode_id, skill_index=segment.skill_index, label=segment.label)
+        codec.set_ns(message.timestamp, segment.start_ns)
+        codec.set_ns(message.start, segment.start_ns)
+        codec.set_ns(message.end, segment.end_ns)
+        messages.append((segment.start_ns, message))
+    return sidecars.write_sidecar(path, TOPIC, messages)
 
 
 def read_segments(path: str | Path) -> list[Segment]:
     """The segments of a skill sidecar, in order of their start."""
-    path = Path(path)
-    try:
-        with open(path, "rb") as f:
-            rows = []
-            for _schema, _channel, record in make_reader(f).iter_messages(topics=[TOPIC]):
-                message = _SEGMENT.FromString(record.data)
-                rows.append(
-                    Segment(codec.to_ns(message.start), codec.to_ns(message.end), message.skill_index, message.label)
-                )
-    except OSError as exc:
-        raise SidecarError(f"{path}: cannot read it ({exc.strerror or exc})") from exc
-    except Exception as exc:  # mcap's and protobuf's own errors: a damaged or foreign file
-        raise SidecarError(f"{path}: not a skill sidecar ({exc}); write it again with `reel discover`") from exc
+    messages = sidecars.read_sidecar(path, TOPIC, _SEGMENT, "write it again with `reel discover`")
+    rows = [Segment(codec.to_ns(m.start), codec.to_ns(m.end), m.skill_index, m.label) for m in messages]
     return sorted(rows, key=lambda s: s.start_ns)
