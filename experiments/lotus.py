@@ -34,12 +34,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--algos", default=",".join(ALGORITHMS))
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--stages", type=int, default=0, help="stages a run (0: every task of the suite)")
-    parser.add_argument("--base-demos", type=int, default=20)
+    parser.add_argument("--base-demos", type=int, default=30)
     parser.add_argument("--lifelong-demos", type=int, default=10)
     parser.add_argument("--points", type=int, default=3)
     parser.add_argument("--rollouts", type=int, default=10)
-    parser.add_argument("--base-steps", type=int, default=3000)
-    parser.add_argument("--lifelong-steps", type=int, default=1000)
+    parser.add_argument("--base-steps", type=int, default=10000)
+    parser.add_argument("--lifelong-steps", type=int, default=3000)
     parser.add_argument("--max-steps", type=int, default=600)
     parser.add_argument("--max-steps-factor", type=float, default=1.5,
                         help="a task's rollouts fail after this many times its demonstrations' length")  # fmt: skip
