@@ -92,3 +92,50 @@ def test_the_table_plane_is_found_and_levelled():
     np.testing.assert_allclose(plane.levelling() @ plane.normal, [0, 0, 1], atol=1e-9)
     assert level[:3000, 2].std() < 0.002, "the table is level"
     assert np.median(level[3000:, 2]) > np.median(level[:3000, 2]), "the objects stand above it"
+
+
+def _textured(rng: np.random.Generator, size: int = 128) -> np.ndarray:
+    import cv2
+
+    noise = rng.integers(0, 255, (size // 4, size // 4), dtype=np.uint8)
+    return cv2.GaussianBlur(cv2.resize(noise, (size, size), interpolation=cv2.INTER_CUBIC), (3, 3), 0)
+
+
+def test_keypoints_are_tracked_through_a_known_motion_and_lost_when_covered():
+    import cv2
+
+    from roboreel.learn.orion.tracking import sample_keypoints, track
+
+    rng = np.random.default_rng(4)
+    scene = _textured(rng, 256)
+    shifts = [(1.5 * t, 0.8 * t) for t in range(12)]  # pixels: the object slides right and down
+    frames = [cv2.warpAffine(scene, np.float32([[1, 0, dx], [0, 1, dy]]), (256, 256)) for dx, dy in shifts]
+    for t in range(8, 12):  # a hand covers the top-left quarter from frame 8 on
+        frames[t][:110, :110] = 40
+    mask = np.zeros((256, 256), dtype=bool)
+    mask[40:200, 40:200] = True
+    points = sample_keypoints(frames[0], mask, 60)
+    assert len(points) == 60 and mask[points[:, 1].astype(int), points[:, 0].astype(int)].all()
+    tracks = track(frames, points)
+    expected = points[None] + np.asarray(shifts, dtype=np.float32)[:, None]
+    seen = tracks.visible
+    assert seen[:8].all(), "nothing lost before the hand comes"
+    assert np.abs(tracks.pixels[seen] - expected[seen]).max() < 0.3, "within a third of a pixel"
+    covered = (expected[8, :, 0] < 105) & (expected[8, :, 1] < 105)
+    assert covered.any() and not seen[8:, covered].any(), "the covered points are lost, not dragged along"
+    far = (expected[11, :, 0] > 140) | (expected[11, :, 1] > 140)  # clear of the hand and its edge
+    assert far.sum() > 10 and seen[11, far].mean() > 0.9, "the others are still tracked"
+
+
+def test_back_projection_lifts_pixels_onto_a_known_plane():
+    from roboreel.learn.orion.tracking import back_project
+
+    k = np.array([[100.0, 0, 64], [0, 100.0, 64], [0, 0, 1]])
+    depth = np.full((128, 128), 800, dtype=np.uint16)  # a wall 0.8 m away
+    depth[:, :10] = 0  # no reading
+    pixels = np.array([[64.0, 64.0], [114.0, 64.0], [64.0, 14.0], [5.0, 64.0]])
+    pose = np.eye(4)
+    pose[:3, 3] = [0.1, 0.0, 1.0]
+    points, ok = back_project(pixels, depth, k, pose)
+    np.testing.assert_allclose(points[:3], [[0.1, 0, 1.8], [0.5, 0, 1.8], [0.1, -0.4, 1.8]], atol=1e-9)
+    assert ok.tolist() == [True, True, True, False]
