@@ -2,8 +2,9 @@
 
 ORION's object graphs are compared across videos and observations filmed from anywhere: with
 each cloud turned so the table's normal is +z, "above", "on" and "lifted" mean the same in
-every one. open3d's RANSAC fits the plane; its normal is flipped, if need be, toward the side
-most off-plane points are on (the objects stand on the table, not under it).
+every one. open3d's RANSAC fits the plane; its normal is flipped, if need be, toward the camera
+that filmed it, or toward the side most off-plane points are on (the objects stand on the table,
+not under it).
 """
 
 from __future__ import annotations
@@ -33,8 +34,10 @@ class Plane:
         return np.eye(3) + sin * skew + (1 - cos) * skew @ skew
 
 
-def table_plane(points: np.ndarray, distance: float = 0.005, seed: int = 0) -> Plane:
-    """The dominant plane of ``points`` (N, 3) metres: points within ``distance`` of it are on it."""
+def table_plane(points: np.ndarray, distance: float = 0.005, seed: int = 0, above: np.ndarray | None = None) -> Plane:
+    """The dominant plane of ``points`` (N, 3) metres: points within ``distance`` of it are on it. Its normal points
+    to ``above`` (a point on the objects' side, such as the camera that filmed the table), else to the side most
+    points off the plane are on."""
     o3d = open3d()
     o3d.utility.random.seed(seed)
     model, inliers = cloud(points).segment_plane(distance, 3, 1000)
@@ -42,6 +45,7 @@ def table_plane(points: np.ndarray, distance: float = 0.005, seed: int = 0) -> P
     scale = np.linalg.norm(normal)
     normal, offset = normal / scale, offset / scale
     others = np.delete(np.asarray(points), inliers, axis=0)
-    if len(others) and np.median(others @ normal + offset) < 0:
+    side = float(np.asarray(above) @ normal + offset) if above is not None else np.median(others @ normal + offset)
+    if (above is not None or len(others)) and side < 0:
         normal, offset = -normal, -offset
     return Plane(normal, offset, np.asarray(inliers, dtype=np.int64))

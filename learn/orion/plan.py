@@ -1,0 +1,126 @@
+"""ORION's plan from one RGB-D video: an Open-world Object Graph at each keyframe, in the table's frame.
+
+The task's objects are localized on the first frame (the simulator's segmentation: the default
+for ``sim:`` videos) and keypoints sampled in each object's mask are tracked through the video
+(``tracking``) and lifted into 3-D with depth. The table's plane, fitted to the first frame's
+table pixels, levels every cloud: in the plan +z is the table's normal and z = 0 its surface,
+whatever the camera's pose. The keyframes are the change points of the keypoints' motion
+(``keyframes``). At each keyframe the graph holds every object's coloured cloud (its mask at that
+frame, back-projected), the keypoints of each object as point nodes with their 3-D trajectory to
+the next keyframe, and a contact edge between two objects whose clouds come within
+``contact`` metres of each other.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from roboreel.control.imitation.plane import table_plane
+from roboreel.control.tasks.registry import get_task
+from roboreel.schemas import codec
+from roboreel.schemas.messages import ObjectGraph
+
+from .keyframes import keyframes
+from .tracking import back_project, sample_keypoints, track
+from .video import Video, VideoError
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    keypoints: int = 40  # sampled in each object's mask on the first frame
+    contact: float = 0.01  # m: two objects' clouds this close touch
+    penalty: float = 2.0  # the keyframes' change-point penalty (higher: fewer keyframes)
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Levelling:
+    """Camera-frame points to the table's frame: rotated so the table's normal is +z, shifted so it is at z = 0."""
+
+    rotation: np.ndarray
+    height: float
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        out = points @ self.rotation.T
+        out[:, 2] += self.height
+        return out
+
+
+def task_objects(video: Video) -> list[str]:
+    """The objects of the video's task that its segmentation names (the fixtures, the table among them, left out)."""
+    objects = [o.name for o in get_task(video.task).objects] if video.task else list(video.ids)
+    named = [name for name in objects if name in video.ids]
+    if not named:
+        raise VideoError(f"{video.path}: none of the task's objects ({', '.join(objects)}) is in its segmentation")
+    return named
+
+
+def _cloud(video: Video, mask: np.ndarray, frame: int) -> tuple[np.ndarray, np.ndarray]:
+    """The pixels of ``mask`` at ``frame`` with a depth reading, back-projected: (N, 3) camera frame, (N, 3) RGB."""
+    ys, xs = np.nonzero(mask)
+    points, ok = back_project(np.stack([xs, ys], axis=1).astype(np.float64), video.depth_mm[frame], video.matrix)
+    return points[ok], video.rgb[frame][ys[ok], xs[ok]]
+
+
+def levelling(video: Video, objects: list[str]) -> Levelling:
+    """The table's frame, from the first frame: its table pixels (or, without one, all but the objects')."""
+    table = [name for name in video.ids if name not in objects and "table" in name]
+    if table:
+        mask = np.isin(video.segmentation[0], [video.ids[name] for name in table])
+    else:
+        mask = ~np.isin(video.segmentation[0], [video.ids[name] for name in objects])
+    points, _ = _cloud(video, mask, 0)
+    plane = table_plane(points, above=np.zeros(3))  # the camera, at the origin of its frame, looks down at it
+    return Levelling(plane.levelling(), plane.offset)
+
+
+def build_plan(video: Video, settings: PlanSettings = PlanSettings()) -> list[ObjectGraph]:
+    objects = task_objects(video)
+    level = levelling(video, objects)
+    gray = video.gray()
+    owners, tracks_3d, seen = [], [], []
+    for name in objects:
+        start = sample_keypoints(gray[0], video.mask(name, 0), settings.keypoints, settings.seed)
+        tracked = track(gray, start)
+        lifted = [back_project(tracked.pixels[t], video.depth_mm[t], video.matrix) for t in range(len(gray))]
+        tracks_3d.append(np.stack([level(points) for points, _ in lifted]))
+        seen.append(tracked.visible & np.stack([ok for _, ok in lifted]))
+        owners += [name] * len(start)
+    tracks, visible = np.concatenate(tracks_3d, axis=1), np.concatenate(seen, axis=1)
+    frames = keyframes(tracks, visible, settings.penalty)
+    graphs = []
+    for k, frame in enumerate(frames):
+        after = frames[k + 1] if k + 1 < len(frames) else frame
+        graph = ObjectGraph(video_id=video.episode_id, keyframe=k, frame=frame)
+        codec.set_ns(graph.timestamp, int(video.stamps[frame]))
+        clouds = {}
+        for name in objects:
+            points, colours = _cloud(video, video.mask(name, frame), frame)
+            clouds[name] = level(points)
+            node = graph.objects.add(name=name)
+            node.points.CopyFrom(codec.tensor(clouds[name].astype(np.float32)))
+            node.colors.CopyFrom(codec.tensor(np.asarray(colours, dtype=np.uint8)))
+        for i, owner in enumerate(owners):
+            if visible[frame, i]:
+                path = tracks[frame : after + 1, i][visible[frame : after + 1, i]]
+                graph.points.add(object=owner).trajectory.CopyFrom(codec.tensor(path.astype(np.float32)))
+        for a, b in contacts(clouds, settings.contact):
+            graph.contacts.add(a=a, b=b)
+        graphs.append(graph)
+    return graphs
+
+
+def contacts(clouds: dict[str, np.ndarray], distance: float) -> list[tuple[str, str]]:
+    """The pairs of objects (names in order) whose clouds come within ``distance`` of each other."""
+    names = [n for n in clouds if len(clouds[n])]
+    trees = {n: cKDTree(clouds[n]) for n in names}
+    pairs = []
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            nearest, _ = trees[b].query(clouds[a], distance_upper_bound=distance)
+            if np.isfinite(nearest).any():
+                pairs.append((a, b))
+    return pairs

@@ -1,0 +1,56 @@
+"""ORION's plan built from a real simulated video: keyframes where the cube is picked and placed, object clouds in
+the table's frame, contacts that change, and the plan through its sidecar."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from roboreel.cli.main import main as reel
+from roboreel.learn.orion.plan import build_plan
+from roboreel.learn.orion.video import VideoError, read_video
+from roboreel.replay.index import episodes_in
+from roboreel.schemas import codec, plan
+
+
+@pytest.fixture(scope="module")
+def video(tmp_path_factory):
+    out = tmp_path_factory.mktemp("video")
+    assert reel(["record-video", "--source", "sim:pick_place_cube", "--out", str(out), "--frames", "40"]) == 0
+    return read_video(episodes_in(out)[0])
+
+
+def _cloud(graph, name: str) -> np.ndarray:
+    return codec.array(next(o for o in graph.objects if o.name == name).points)
+
+
+def test_the_plan_has_a_keyframe_at_the_grasp_and_the_release_and_the_contacts_change(video):
+    graphs = build_plan(video)
+    frames = [g.frame for g in graphs]
+    assert frames[0] == 0 and frames[-1] == len(video.stamps) - 1 and len(graphs) >= 4, frames
+    first, last = graphs[0], graphs[-1]
+    assert [o.name for o in first.objects] == ["cube_1", "plate_1"], "the task's objects, not the table"
+    contacts = [[(c.a, c.b) for c in g.contacts] for g in graphs]
+    assert contacts[0] == [] and contacts[-1] == [("cube_1", "plate_1")], contacts
+    start, end, plate = _cloud(first, "cube_1"), _cloud(last, "cube_1"), _cloud(last, "plate_1")
+    assert np.linalg.norm(start[:, :2].mean(0) - plate[:, :2].mean(0)) > 0.1, "the cube starts away from the plate"
+    assert np.linalg.norm(end[:, :2].mean(0) - plate[:, :2].mean(0)) < 0.03, "and ends on it"
+    assert 0.0 < np.median(plate[:, 2]) < 0.03, "the table's frame: z = 0 on its surface, +z up"
+    assert end[:, 2].mean() > plate[:, 2].mean(), "the cube on top of the plate"
+    moving = [codec.array(p.trajectory) for p in graphs[1].points if p.object == "cube_1"]
+    assert moving and max(np.linalg.norm(t[-1] - t[0]) for t in moving) > 0.1, "keypoints carried with the cube"
+    colours = codec.array(first.objects[0].colors)
+    assert colours.shape == start.shape and colours[:, 0].mean() > colours[:, 2].mean(), "a red cube"
+
+
+def test_the_plan_round_trips_through_its_sidecar(video, tmp_path):
+    graphs = build_plan(video)
+    path = plan.write_plan(plan.plan_path(video.path), graphs)
+    assert path.name == f"{video.path.stem}.plan.mcap" and plan.read_plan(path) == graphs
+
+
+def test_a_video_without_segmentation_names_the_other_backend(video):
+    from dataclasses import replace
+
+    with pytest.raises(VideoError, match="OpenCV backend"):
+        replace(video, segmentation=None).mask("cube_1", 0)
