@@ -54,3 +54,18 @@ def test_a_video_without_segmentation_names_the_other_backend(video):
 
     with pytest.raises(VideoError, match="OpenCV backend"):
         replace(video, segmentation=None).mask("cube_1", 0)
+
+
+def test_reel_view_shows_the_plan_beside_its_video(video, tmp_path, capsys):
+    from tests.test_view import Rrd
+
+    graphs = build_plan(video)
+    plan.write_plan(plan.plan_path(video.path), graphs)
+    out = tmp_path / "video.rrd"
+    assert reel(["view", str(video.path), "-o", str(out)]) == 0
+    assert f"{len(graphs)} keyframes' object graphs" in " ".join(capsys.readouterr().out.split())
+    rrd = Rrd(out)
+    assert rrd.entities("/plan/objects") == {"/plan/objects/cube_1", "/plan/objects/plate_1"}
+    texts = [t[0] if isinstance(t, list) else t for t in rrd.rows("/plan/keyframes", "TextLog:text")]
+    assert len(texts) == len(graphs) and texts[-1].endswith("cube_1 - plate_1") and texts[0].endswith("no contact")
+    assert rrd.rows("/plan/contacts", "LineStrips3D:strips"), "the contact drawn"

@@ -13,7 +13,10 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from .streams import Stream, at, numbers, stamp_ns
+from roboreel.schemas import codec
+from roboreel.schemas.plan import read_plan
+
+from .streams import LOG_TIMELINE, PUBLISH_TIMELINE, STAMP_TIMELINE, Stream, at, numbers, stamp_ns
 
 
 def sidecars(episode: Path) -> list[Path]:
@@ -44,3 +47,29 @@ def skill_segments(rec: rr.RecordingStream, entity: str, stream: Stream) -> str:
     texts = rr.TextLog.columns(text=[labels[i] for i in first])
     rec.send_columns(f"{entity}/labels", indexes=at(starts[first]), columns=texts)
     return f"{len(stream)} skill segments"
+
+
+def plan_graphs(rec: rr.RecordingStream, entity: str, path: Path) -> str:
+    """An imitation plan (``schemas.plan``), each keyframe's object graph at its stamp, in the table's frame: every
+    object's coloured cloud, the keypoints' trajectories to the next keyframe, the contacts as lines between the
+    objects' centres, and a line of text that says the keyframe and its contacts."""
+    graphs = read_plan(path)
+    for graph in graphs:
+        stamp = np.datetime64(codec.to_ns(graph.timestamp), "ns")
+        for timeline in (LOG_TIMELINE, PUBLISH_TIMELINE, STAMP_TIMELINE):
+            rec.set_time(timeline, timestamp=stamp)
+        centres = {}
+        for node in graph.objects:
+            points = codec.array(node.points)
+            rec.log(f"{entity}/objects/{rr.escape_entity_path_part(node.name)}",
+                    rr.Points3D(points, colors=codec.array(node.colors), radii=0.002))  # fmt: skip
+            if len(points):
+                centres[node.name] = points.mean(axis=0)
+        rec.log(f"{entity}/tracks", rr.LineStrips3D([codec.array(p.trajectory) for p in graph.points], radii=0.001))
+        edges = [(c.a, c.b) for c in graph.contacts if c.a in centres and c.b in centres]
+        lines = [[centres[a], centres[b]] for a, b in edges]
+        rec.log(f"{entity}/contacts", rr.LineStrips3D(lines, labels=[f"{a} - {b}" for a, b in edges], radii=0.003))
+        touching = ", ".join(f"{c.a} - {c.b}" for c in graph.contacts) or "no contact"
+        rec.log(f"{entity}/keyframes", rr.TextLog(f"keyframe {graph.keyframe} (frame {graph.frame}): {touching}"))
+    rec.reset_time()
+    return f"{len(graphs)} keyframes' object graphs (clouds, keypoint tracks, contacts)"

@@ -31,7 +31,7 @@ from ..episode_reader import EpisodeReader, EpisodeReadError, cannot_open
 from ..recover import recover
 from ..salvage import DATA_CRC_FAILS, FileDamage, IndexCheck, Segment, check_file
 from . import scene, series
-from .annotations import sidecars, skill_segments
+from .annotations import plan_graphs, sidecars, skill_segments
 from .geometry import WorldModel
 from .importer import Importer, ImportPlan, topic_entity
 from .streams import Stream, groups
@@ -274,6 +274,11 @@ def _fixture_joints(view: EpisodeLogger, stream: Stream) -> str | None:
     return scene.fixture_joints(view.rec, view.entity(stream.topic), stream, view.world, parts) or None
 
 
+def _plan_graphs(view: EpisodeLogger, stream: Stream) -> str:
+    """The plan sidecar's graphs, read from its file (clouds and tracks are arrays the importer's columns bury)."""
+    return plan_graphs(view.rec, view.entity("plan"), view.path.parent / view._wanted[stream.topic].source)
+
+
 def _plot(fn: Callable[[rr.RecordingStream, str, Stream], str]) -> Handler:
     return lambda view, stream: fn(view.rec, view.plots(stream.topic), stream)
 
@@ -291,6 +296,7 @@ HANDLERS: dict[str, Handler] = {
     "roboreel.TeleopCommand": _plot(series.teleop_series),
     "roboreel.EpisodeOutcome": _plot(series.outcome_log),
     "roboreel.SkillSegment": _plot(skill_segments),
+    "roboreel.ObjectGraph": _plan_graphs,
 }
 
 
