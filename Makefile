@@ -57,6 +57,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/record.py
 	$(PY) benchmarks/loop.py
 	$(PY) benchmarks/skills.py
+	$(PY) benchmarks/imitate.py
 
 # ruff, then the import contracts of pyproject.toml (the layering of ARCHITECTURE.md).
 lint: $(STAMP)

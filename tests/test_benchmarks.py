@@ -5,6 +5,7 @@ Speed itself is judged by the benchmarks' printed ratios (`make bench`), not her
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -63,3 +64,13 @@ def test_skills_benchmark_quick_run_builds_scikit_learns_trees_and_reports_its_t
     targets = [line for line in done.stdout.splitlines() if line.endswith(("PASS", "FAIL"))]
     assert any(t.startswith("agglomeration ours/scikit-learn") for t in targets)
     assert "the same trees as scikit-learn's: PASS" in targets
+
+
+def test_imitate_benchmark_quick_run_times_each_stage_and_reports_its_target(tmp_path):
+    command = [sys.executable, str(ROOT / "benchmarks" / "imitate.py"), "--quick", "--dir", str(tmp_path)]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600, env={**os.environ, "MUJOCO_GL": "egl"})
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "track keypoints (Lucas-Kanade)" in done.stdout and "object graphs" in done.stdout
+    targets = [line for line in done.stdout.splitlines() if line.endswith(("PASS", "FAIL"))]
+    assert any(t.startswith("registration ours/open3d") for t in targets)
+    assert "registration within 5 mm / 2 deg: PASS" in targets

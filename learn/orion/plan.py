@@ -24,7 +24,7 @@ from roboreel.schemas import codec
 from roboreel.schemas.messages import ObjectGraph
 
 from .keyframes import keyframes
-from .tracking import back_project, sample_keypoints, track
+from .tracking import Tracks, back_project, sample_keypoints, track
 from .video import Video, VideoError
 
 
@@ -77,40 +77,69 @@ def levelling(video: Video, objects: list[str]) -> Levelling:
     return Levelling(plane.levelling(), plane.offset)
 
 
-def build_plan(video: Video, settings: PlanSettings = PlanSettings()) -> list[ObjectGraph]:
-    objects = task_objects(video)
-    level = levelling(video, objects)
+@dataclass(frozen=True)
+class Keypoints:
+    """The tracked keypoints of every object, in the table's frame."""
+
+    owners: list[str]  # the object of each keypoint
+    tracks: np.ndarray  # (frames, points, 3) metres
+    visible: np.ndarray  # (frames, points): tracked, with a depth reading
+
+
+def localize(video: Video, objects: list[str]) -> dict[str, np.ndarray]:
+    """Each object's mask on the first frame (the simulator's segmentation)."""
+    return {name: video.mask(name, 0) for name in objects}
+
+
+def track_keypoints(video: Video, masks: dict[str, np.ndarray], settings: PlanSettings) -> list[tuple[str, Tracks]]:
     gray = video.gray()
-    owners, tracks_3d, seen = [], [], []
-    for name in objects:
-        start = sample_keypoints(gray[0], video.mask(name, 0), settings.keypoints, settings.seed)
-        tracked = track(gray, start)
-        lifted = [back_project(tracked.pixels[t], video.depth_mm[t], video.matrix) for t in range(len(gray))]
-        tracks_3d.append(np.stack([level(points) for points, _ in lifted]))
-        seen.append(tracked.visible & np.stack([ok for _, ok in lifted]))
-        owners += [name] * len(start)
-    tracks, visible = np.concatenate(tracks_3d, axis=1), np.concatenate(seen, axis=1)
-    frames = keyframes(tracks, visible, settings.penalty)
-    graphs = []
+    return [(name, track(gray, sample_keypoints(gray[0], mask, settings.keypoints, settings.seed)))
+            for name, mask in masks.items()]  # fmt: skip
+
+
+def lift(video: Video, tracked: list[tuple[str, Tracks]], level: Levelling) -> Keypoints:
+    owners, tracks, seen = [], [], []
+    for name, found in tracked:
+        lifted = [back_project(found.pixels[t], video.depth_mm[t], video.matrix) for t in range(len(video.stamps))]
+        tracks.append(np.stack([level(points) for points, _ in lifted]))
+        seen.append(found.visible & np.stack([ok for _, ok in lifted]))
+        owners += [name] * found.pixels.shape[1]
+    return Keypoints(owners, np.concatenate(tracks, axis=1), np.concatenate(seen, axis=1))
+
+
+def graphs(
+    video: Video, objects: list[str], level: Levelling, frames: list[int], points: Keypoints, settings: PlanSettings
+) -> list[ObjectGraph]:
+    """An object graph at each keyframe of ``frames``."""
+    out = []
     for k, frame in enumerate(frames):
         after = frames[k + 1] if k + 1 < len(frames) else frame
         graph = ObjectGraph(video_id=video.episode_id, keyframe=k, frame=frame)
         codec.set_ns(graph.timestamp, int(video.stamps[frame]))
         clouds = {}
         for name in objects:
-            points, colours = _cloud(video, video.mask(name, frame), frame)
-            clouds[name] = level(points)
+            cloud, colours = _cloud(video, video.mask(name, frame), frame)
+            clouds[name] = level(cloud)
             node = graph.objects.add(name=name)
             node.points.CopyFrom(codec.tensor(clouds[name].astype(np.float32)))
             node.colors.CopyFrom(codec.tensor(np.asarray(colours, dtype=np.uint8)))
-        for i, owner in enumerate(owners):
-            if visible[frame, i]:
-                path = tracks[frame : after + 1, i][visible[frame : after + 1, i]]
+        for i, owner in enumerate(points.owners):
+            if points.visible[frame, i]:
+                path = points.tracks[frame : after + 1, i][points.visible[frame : after + 1, i]]
                 graph.points.add(object=owner).trajectory.CopyFrom(codec.tensor(path.astype(np.float32)))
         for a, b in contacts(clouds, settings.contact):
             graph.contacts.add(a=a, b=b)
-        graphs.append(graph)
-    return graphs
+        out.append(graph)
+    return out
+
+
+def build_plan(video: Video, settings: PlanSettings = PlanSettings()) -> list[ObjectGraph]:
+    """The plan of ``video``: its stages one after another (``benchmarks/imitate.py`` times each)."""
+    objects = task_objects(video)
+    level = levelling(video, objects)
+    points = lift(video, track_keypoints(video, localize(video, objects), settings), level)
+    frames = keyframes(points.tracks, points.visible, settings.penalty)
+    return graphs(video, objects, level, frames, points, settings)
 
 
 def contacts(clouds: dict[str, np.ndarray], distance: float) -> list[tuple[str, str]]:
