@@ -81,7 +81,8 @@ class LifelongError(RoboreelError, ValueError):
 
 def run_lifelong(args: argparse.Namespace) -> int:
     from roboreel.control.tasks.registry import suite_members  # the simulator's stack: only when a run starts
-    from roboreel.learn.lifelong.run import LifelongRun
+    from roboreel.learn.config import TrainConfig
+    from roboreel.learn.lifelong.run import LifelongRun, one_scene
 
     if not args.suite or not args.out:
         raise LifelongError("reel lifelong runs the protocol with --suite SUITE and --out DIR (or: reel lifelong "
@@ -94,10 +95,12 @@ def run_lifelong(args: argparse.Namespace) -> int:
     protocols = [Protocol(args.suite, algo, seed, **{name: getattr(args, name) for name, _, _ in _PROTOCOL_FLAGS})
                  for algo in algos for seed in seeds]  # fmt: skip
     plan = protocols[0].plan(tasks)
+    for protocol in protocols:  # what the runs cannot learn from is refused before anything is recorded
+        one_scene(args.suite, plan, TrainConfig.load(_config(protocol), args.overrides).data.obs_keys)
     demos = _demonstrations(args.out / "demos", plan, protocols[0])
     for protocol in protocols:
         out = args.out / protocol.key()
-        config = CONFIGS / ("lifelong_lotus.yaml" if protocol.hierarchical else "lifelong_bc_rnn.yaml")
+        config = _config(protocol)
         console.print(f"[bold]{protocol.algo}, seed {protocol.seed}[/bold]: {len(plan)} stages into {out}")
         with Progress(*_COLUMNS, console=console, transient=True) as progress:
             results = LifelongRun(out, protocol, tasks, demos, config, args.overrides, _report(progress)).run()
@@ -116,6 +119,11 @@ def run_lifelong(args: argparse.Namespace) -> int:
                         "seeds", "skills after each stage"], rows))  # fmt: skip
     console.print(f"tables: {csv}, {md}; heat maps: {args.out}/*/seed-*/success.png")
     return 0
+
+
+def _config(protocol: Protocol) -> Path:
+    """The training config of the protocol's algorithm: LOTUS's skills, or the flat baselines' BC-RNN."""
+    return CONFIGS / ("lifelong_lotus.yaml" if protocol.hierarchical else "lifelong_bc_rnn.yaml")
 
 
 def _report(progress: Progress) -> Report:

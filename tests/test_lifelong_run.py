@@ -123,3 +123,12 @@ def test_the_experiment_writes_its_table_from_the_runs_there(uninterrupted, tmp_
     assert f"| lotus | 0.00 ± 0.00 | 0.00 ± 0.00 | 0.00 ± 0.00 | 1 | {sizes} |" in text
     assert "| er | not measured yet |" in text and "| er | 25 | not measured yet | 0 |" in text
     assert "| lotus | 0 | 1 | 4 (" in text and "| lotus | 0 | 2 | 5 (" in text, "two a base task, one more"
+
+
+def test_a_suite_of_scenes_with_other_objects_is_refused_before_anything_is_recorded(tmp_path, capsys):
+    out = tmp_path / "object"
+    argv = ["lifelong", "--suite", "libero_object", "--algo", "er", "--out", str(out), "--base-demos", "1"]
+    assert reel(argv) == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert "libero_object's tasks are scenes of other objects" in err and "objects" in err
+    assert not list(out.rglob("*.mcap")), "nothing recorded"

@@ -29,11 +29,13 @@ from pathlib import Path
 
 import polars as pl
 
+from roboreel.control.tasks.registry import get_task
 from roboreel.replay.index import scan
 from roboreel.schemas import skills
 
 from ..config import TrainConfig
 from ..data.cache import EpisodeCache
+from ..data.dataset import PER_OBJECT
 from ..errors import ConfigError
 from ..evaluate import evaluate
 from ..skills.config import DiscoverConfig
@@ -70,6 +72,21 @@ def _safe(task: str) -> str:
     return task.replace("/", "__")
 
 
+def one_scene(suite: str, stages: list[list[str]], obs_keys: tuple[str, ...]) -> None:
+    """Refuses a suite whose tasks are scenes of other objects when the observations ``obs_keys`` hold them slot by
+    slot (what a dataset of their episodes would refuse at the first stage), before anything is recorded."""
+    keys = [k for k in obs_keys if k in PER_OBJECT]
+    scenes = {t: sorted(o.name for o in get_task(t).objects) for stage in stages for t in stage}
+    first = next(iter(scenes))
+    other = next((t for t in scenes if scenes[t] != scenes[first]), None)
+    if keys and other is not None:
+        raise ConfigError(
+            f"{suite}'s tasks are scenes of other objects ({first}: {', '.join(scenes[first])}; {other}: "
+            f"{', '.join(scenes[other])}) and the observations {', '.join(keys)} hold them object by object: a "
+            "low-dimensional policy cannot be shared by them; use cameras (--set data.cameras=...) without those keys"
+        )
+
+
 class LifelongRun:
     """``protocol`` run into ``out`` on the demonstrations of ``demos`` (a folder per task), each stage trained with
     the training config ``config`` (``lifelong_bc_rnn.yaml``, ``lifelong_lotus.yaml``) and its ``overrides``."""
@@ -90,6 +107,7 @@ class LifelongRun:
         missing = [t for stage in self.stages for t in stage if t not in demos]
         if missing:
             raise ConfigError(f"no demonstrations of {missing[0]} were given")
+        one_scene(protocol.suite, self.stages, TrainConfig.load(self.config, self.overrides).data.obs_keys)
         saved = self.out / "protocol.json"
         if saved.exists() and json.loads(saved.read_text()) != protocol.to_dict():
             raise ConfigError(f"{self.out} holds a run of another protocol ({saved}); give another --out")
