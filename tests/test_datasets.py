@@ -269,3 +269,21 @@ def test_episodes_of_scenes_with_other_objects_are_refused_where_objects_fill_th
     assert all(folder in str(refused.value) for folder in folders)
     one = DatasetSpec(episodes=tuple(folders), where="", obs_keys=("gripper", "ee_pos"), val_fraction=0.0)
     assert len(build_datasets(one, tmp_path / "cache")[0].episodes) == 2, "without per-object keys they mix"
+
+
+def test_statistics_a_run_starts_from_give_a_value_that_never_moved_the_spread_it_has_now():
+    """A stage of a lifelong run starts from the last stage's model and its statistics. A value that never moved in
+    the earlier data (the stove's knob before a task turns it) has its std at the floor: the new data's spread
+    replaces it, the mean stays (so the old data reads as before), and the other values keep theirs."""
+    from roboreel.learn.data.dataset import STD_FLOOR, KeyStats, Stats
+
+    old = Stats({"obs/knob": KeyStats(np.array([0.0, 2.0]), np.array([STD_FLOOR, 0.5]), np.zeros(2), np.ones(2)),
+                 "action": KeyStats(np.zeros(1), np.array([STD_FLOOR]), -np.ones(1), np.ones(1))})  # fmt: skip
+    new = Stats({"obs/knob": KeyStats(np.array([0.7, 2.5]), np.array([0.3, 0.9]), np.zeros(2), np.ones(2)),
+                 "action": KeyStats(np.zeros(1), np.array([0.2]), -np.ones(1), np.ones(1))})  # fmt: skip
+    widened = old.widened(new)
+    np.testing.assert_array_equal(widened["obs/knob"].std, [0.3, 0.5])
+    np.testing.assert_array_equal(widened["obs/knob"].mean, [0.0, 2.0])
+    assert abs(widened.normalize("obs/knob", np.array([0.75, 2.0]))[0]) < 3, "not blown up by the floor"
+    assert widened.normalize("obs/knob", np.array([0.0, 2.0])).tolist() == [0.0, 0.0], "old inputs read as before"
+    np.testing.assert_array_equal(widened["action"].std, old["action"].std)  # actions scale by their range anyway

@@ -56,6 +56,20 @@ class Stats(dict[str, KeyStats]):
             stats[key] = KeyStats(rows.mean(0), np.maximum(rows.std(0), STD_FLOOR), rows.min(0), rows.max(0))
         return stats
 
+    def widened(self, data: Stats) -> Stats:
+        """These statistics, with each value that never moved in the data they came from (its std at the floor)
+        given the spread it has in ``data``. A model starting from these statistics reads its old inputs exactly as
+        before (such a value is at its mean, 0 normalised, either way), and a value that a new task moves (the
+        stove's knob, which no earlier task turned) is not blown up by the floor into the hundred thousands."""
+        out = Stats()
+        for key, known in self.items():
+            std = known.std.copy()
+            if key != "action" and key in data:
+                still = (std <= STD_FLOOR) & (data[key].std > STD_FLOOR)
+                std[still] = data[key].std[still]
+            out[key] = KeyStats(known.mean, std, known.min, known.max)
+        return out
+
     def to_json(self) -> str:
         return json.dumps(
             {k: {f: getattr(s, f).tolist() for f in ("mean", "std", "min", "max")} for k, s in self.items()}
@@ -291,8 +305,8 @@ def build_datasets(
     spec: DatasetSpec, cache_dir: str | Path, language: TextEncoder | None = None, stats: Stats | None = None
 ) -> tuple[EpisodeDataset, EpisodeDataset, Stats]:
     """Train and validation datasets, and the training statistics (or ``stats``: those of the model a run starts
-    from, whose inputs must mean what they meant), from the cache (decoding what is new); with a text encoder,
-    every sample carries its episode's instruction encoded."""
+    from, whose inputs must mean what they meant, ``Stats.widened`` by these episodes), from the cache (decoding
+    what is new); with a text encoder, every sample carries its episode's instruction encoded."""
     cache = EpisodeCache(cache_dir)
     index = episode_index(spec)
     instructions = dict(zip(index["path"], index["language_instruction"], strict=True))
@@ -301,7 +315,7 @@ def build_datasets(
     train = [cache.load(p, spec) for p in train_paths]
     val = [cache.load(p, spec) for p in val_paths]
     _one_scene([*train_paths, *val_paths], [*train, *val], spec)
-    stats = Stats.of(train) if stats is None else stats
+    stats = Stats.of(train) if stats is None else stats.widened(Stats.of(train))
     skills = 0
     if spec.skills:  # each step's skill and subgoal, from the episodes' skills sidecars
         for path, arrays in zip([*train_paths, *val_paths], [*train, *val], strict=True):
