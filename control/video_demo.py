@@ -54,6 +54,8 @@ CAMERA_EYE = (0.45, -0.62, 1.22)
 CAMERA_TARGET = (-0.04, 0.0, TABLE_TOP)
 CAMERA_FOVY = 45.0
 HAND, FINGERS = "demo_hand", ("demo_finger_left", "demo_finger_right")
+#: The hand's name among the segmentation ids a sim video's metadata lists (``segmentation_ids``).
+HAND_ID = "hand"
 GRASP = "demo_grasp"
 SETTLE_SECONDS = 0.3  # as the robot env: objects drop the 2 mm the sampler leaves under them
 APPROACH = 0.12  # m above a grasp or place point
@@ -130,9 +132,14 @@ class SimDemonstrator:
         self._hand = self.model.body(HAND).mocapid[0]
         self._fingers = [self.model.body(name).mocapid[0] for name in FINGERS]
         self._weld = self.model.equality(GRASP).id
-        # Geoms added here come after the scene's, so the scene's geom -> part table still holds for its geoms.
+        # Geoms added here come after the scene's, so the scene's geom -> part table still holds for its geoms; the
+        # hand's get an id of their own, so a plan built from the video sees where the hand touches.
         part_ids = np.zeros(self.model.ngeom, np.int32)
         part_ids[: len(self._scene.geom_part_ids)] = self._scene.geom_part_ids
+        hand_id = max(self._scene.part_ids.values(), default=0) + 1
+        hand_bodies = {self.model.body(name).id for name in (HAND, *FINGERS)}
+        part_ids[[g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] in hand_bodies]] = hand_id
+        segmented = {**self._scene.part_ids, HAND_ID: hand_id}
         self._rig = CameraRig(self.model, image_size, part_ids)
         k = intrinsics(self.model, CAMERA, image_size, image_size)
         self.info = SourceInfo(
@@ -151,7 +158,7 @@ class SimDemonstrator:
             # Segmentation pixels hold these ids: the episode says which object each one is.
             extra={
                 "demonstrator": "floating_hand",
-                "segmentation_ids": ",".join(f"{name}={i}" for name, i in self._scene.part_ids.items()),
+                "segmentation_ids": ",".join(f"{name}={i}" for name, i in segmented.items()),
             },
         )
 

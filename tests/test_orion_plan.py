@@ -37,7 +37,10 @@ def test_the_plan_has_a_keyframe_at_the_grasp_and_the_release_and_the_contacts_c
     assert np.linalg.norm(end[:, :2].mean(0) - plate[:, :2].mean(0)) < 0.03, "and ends on it"
     assert 0.0 < np.median(plate[:, 2]) < 0.03, "the table's frame: z = 0 on its surface, +z up"
     assert end[:, 2].mean() > plate[:, 2].mean(), "the cube on top of the plate"
-    moving = [codec.array(p.trajectory) for p in graphs[1].points if p.object == "cube_1"]
+    grasp = next(g for g in graphs if ("cube_1", "hand") in contacts[g.keyframe])
+    assert grasp.hand.closed and len(codec.array(grasp.hand.contacts)) > 0, "the hand holds the cube it carries"
+    assert not first.hand.closed and not last.hand.closed and not len(codec.array(last.hand.contacts))
+    moving = [codec.array(p.trajectory) for p in grasp.points if p.object == "cube_1"]
     assert moving and max(np.linalg.norm(t[-1] - t[0]) for t in moving) > 0.1, "keypoints carried with the cube"
     colours = codec.array(first.objects[0].colors)
     assert colours.shape == start.shape and colours[:, 0].mean() > colours[:, 2].mean(), "a red cube"

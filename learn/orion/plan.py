@@ -7,8 +7,10 @@ table pixels, levels every cloud: in the plan +z is the table's normal and z = 0
 whatever the camera's pose. The keyframes are the change points of the keypoints' motion
 (``keyframes``). At each keyframe the graph holds every object's coloured cloud (its mask at that
 frame, back-projected), the keypoints of each object as point nodes with their 3-D trajectory to
-the next keyframe, and a contact edge between two objects whose clouds come within
-``contact`` metres of each other.
+the next keyframe, a contact edge between two objects whose clouds come within ``contact``
+metres of each other, and the hand: its points that touch an object (an object-hand edge each),
+its grip closed when an object it touches moves with it to the next keyframe (the video shows
+no grip, and this is what a grip does).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from roboreel.schemas.messages import ObjectGraph
 
 from .keyframes import keyframes
 from .tracking import Tracks, back_project, sample_keypoints, track
-from .video import Video, VideoError
+from .video import HAND, Video, VideoError
 
 
 @dataclass(frozen=True)
@@ -33,6 +35,7 @@ class PlanSettings:
     keypoints: int = 40  # sampled in each object's mask on the first frame
     contact: float = 0.01  # m: two objects' clouds this close touch
     penalty: float = 2.0  # the keyframes' change-point penalty (higher: fewer keyframes)
+    carried: float = 0.02  # m: the hand's grip is closed at a keyframe when an object it touches moves this far next
     seed: int = 0
 
 
@@ -51,7 +54,7 @@ class Levelling:
 
 def task_objects(video: Video) -> list[str]:
     """The objects of the video's task that its segmentation names (the fixtures, the table among them, left out)."""
-    objects = [o.name for o in get_task(video.task).objects] if video.task else list(video.ids)
+    objects = [o.name for o in get_task(video.task).objects] if video.task else [n for n in video.ids if n != HAND]
     named = [name for name in objects if name in video.ids]
     if not named:
         raise VideoError(f"{video.path}: none of the task's objects ({', '.join(objects)}) is in its segmentation")
@@ -111,26 +114,59 @@ def graphs(
     video: Video, objects: list[str], level: Levelling, frames: list[int], points: Keypoints, settings: PlanSettings
 ) -> list[ObjectGraph]:
     """An object graph at each keyframe of ``frames``."""
+    scenes = [_scene(video, objects, level, frame) for frame in frames]
     out = []
-    for k, frame in enumerate(frames):
+    for k, (frame, (clouds, colours, hand)) in enumerate(zip(frames, scenes, strict=True)):
         after = frames[k + 1] if k + 1 < len(frames) else frame
         graph = ObjectGraph(video_id=video.episode_id, keyframe=k, frame=frame)
         codec.set_ns(graph.timestamp, int(video.stamps[frame]))
-        clouds = {}
         for name in objects:
-            cloud, colours = _cloud(video, video.mask(name, frame), frame)
-            clouds[name] = level(cloud)
             node = graph.objects.add(name=name)
             node.points.CopyFrom(codec.tensor(clouds[name].astype(np.float32)))
-            node.colors.CopyFrom(codec.tensor(np.asarray(colours, dtype=np.uint8)))
+            node.colors.CopyFrom(codec.tensor(colours[name]))
         for i, owner in enumerate(points.owners):
             if points.visible[frame, i]:
                 path = points.tracks[frame : after + 1, i][points.visible[frame : after + 1, i]]
                 graph.points.add(object=owner).trajectory.CopyFrom(codec.tensor(path.astype(np.float32)))
         for a, b in contacts(clouds, settings.contact):
             graph.contacts.add(a=a, b=b)
+        touched = _hand(graph, hand, clouds, settings.contact)
+        moved = _moved(clouds, scenes[k + 1][0]) if k + 1 < len(frames) else {}
+        target = max(moved, key=moved.get) if moved else None
+        graph.hand.closed = target in touched and moved[target] > settings.carried
         out.append(graph)
     return out
+
+
+def _scene(video: Video, objects: list[str], level: Levelling, frame: int):
+    """Each object's cloud (levelled) and colours at ``frame``, and the hand's cloud (empty without one)."""
+    clouds, colours = {}, {}
+    for name in objects:
+        cloud, colour = _cloud(video, video.mask(name, frame), frame)
+        clouds[name], colours[name] = level(cloud), np.asarray(colour, dtype=np.uint8)
+    hand = level(_cloud(video, video.mask(HAND, frame), frame)[0]) if HAND in video.ids else np.zeros((0, 3))
+    return clouds, colours, hand
+
+
+def _hand(graph: ObjectGraph, hand: np.ndarray, clouds: dict[str, np.ndarray], distance: float) -> set[str]:
+    """The hand node's contact points (its points within ``distance`` of an object) and an edge to each object it
+    touches; returns those objects."""
+    touched, near = set(), np.zeros(len(hand), dtype=bool)
+    for name, cloud in clouds.items():
+        if len(cloud) and len(hand):
+            gap, _ = cKDTree(cloud).query(hand, distance_upper_bound=distance)
+            close = np.isfinite(gap)
+            if close.any():
+                touched.add(name)
+                near |= close
+                graph.contacts.add(a=name, b=HAND)
+    graph.hand.contacts.CopyFrom(codec.tensor(hand[near].astype(np.float32).reshape(-1, 3)))
+    return touched
+
+
+def _moved(now: dict[str, np.ndarray], then: dict[str, np.ndarray]) -> dict[str, float]:
+    """How far each object's cloud centre moves to the next keyframe (m)."""
+    return {n: float(np.linalg.norm(then[n].mean(0) - now[n].mean(0))) for n in now if len(now[n]) and len(then[n])}
 
 
 def build_plan(video: Video, settings: PlanSettings = PlanSettings()) -> list[ObjectGraph]:

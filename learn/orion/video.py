@@ -19,6 +19,9 @@ from roboreel.replay.episode_reader import EpisodeReader
 from roboreel.schemas.codec import message_time_ns
 from roboreel.schemas.errors import RoboreelError
 
+#: The demonstrator's hand among the segmentation's names (``control.video_demo.HAND_ID``).
+HAND = "hand"
+
 
 class VideoError(RoboreelError, ValueError):
     """A video episode ORION cannot build a plan from; the message names the file and what it lacks."""
