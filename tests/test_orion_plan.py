@@ -72,3 +72,15 @@ def test_reel_view_shows_the_plan_beside_its_video(video, tmp_path, capsys):
     texts = [t[0] if isinstance(t, list) else t for t in rrd.rows("/plan/keyframes", "TextLog:text")]
     assert len(texts) == len(graphs) and texts[-1].endswith("cube_1 - plate_1") and texts[0].endswith("no contact")
     assert rrd.rows("/plan/contacts", "LineStrips3D:strips"), "the contact drawn"
+
+
+def test_the_plan_reads_as_one_step_carry_the_cube_onto_the_plate_and_a_scene_finds_its_keyframe(video):
+    from roboreel.control.imitation.steps import Step, matching_keyframe, object_contacts, steps
+
+    graphs = build_plan(video)
+    grasp = next(g.keyframe for g in graphs if g.hand.closed)
+    assert steps(graphs) == [Step(grasp, "cube_1", "plate_1", carried=True)], "approaching, retreating: no step"
+    assert matching_keyframe(graphs, frozenset()) == 0, "a scene with nothing touching is where the plan starts"
+    on_plate = frozenset({frozenset({"cube_1", "plate_1"})})
+    assert matching_keyframe(graphs, on_plate) == grasp + 1 and object_contacts(graphs[-1]) == on_plate
+    assert matching_keyframe(graphs, frozenset({frozenset({"plate_1", "bowl_1"})})) is None
