@@ -41,7 +41,10 @@ def test_the_plan_has_a_keyframe_at_the_grasp_and_the_release_and_the_contacts_c
     assert grasp.hand.closed and len(codec.array(grasp.hand.contacts)) > 0, "the hand holds the cube it carries"
     assert not first.hand.closed and not last.hand.closed and not len(codec.array(last.hand.contacts))
     moving = [codec.array(p.trajectory) for p in grasp.points if p.object == "cube_1"]
-    assert moving and max(np.linalg.norm(t[-1] - t[0]) for t in moving) > 0.1, "keypoints carried with the cube"
+    span = graphs[grasp.keyframe + 1].frame - grasp.frame + 1
+    assert moving and all(len(t) == span for t in moving), "every keypoint's path on the frames' timeline"
+    travelled = [np.linalg.norm(t[np.isfinite(t).all(1)][-1] - t[0]) for t in moving]
+    assert max(travelled) > 0.1, "keypoints carried with the cube"
     colours = codec.array(first.objects[0].colors)
     assert colours.shape == start.shape and colours[:, 0].mean() > colours[:, 2].mean(), "a red cube"
 

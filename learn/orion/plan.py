@@ -126,7 +126,7 @@ def graphs(
             node.colors.CopyFrom(codec.tensor(colours[name]))
         for i, owner in enumerate(points.owners):
             if points.visible[frame, i]:
-                path = points.tracks[frame : after + 1, i][points.visible[frame : after + 1, i]]
+                path = np.where(points.visible[frame : after + 1, i, None], points.tracks[frame : after + 1, i], np.nan)
                 graph.points.add(object=owner).trajectory.CopyFrom(codec.tensor(path.astype(np.float32)))
         for a, b in contacts(clouds, settings.contact):
             graph.contacts.add(a=a, b=b)

@@ -65,7 +65,8 @@ def plan_graphs(rec: rr.RecordingStream, entity: str, path: Path) -> str:
                     rr.Points3D(points, colors=codec.array(node.colors), radii=0.002))  # fmt: skip
             if len(points):
                 centres[node.name] = points.mean(axis=0)
-        rec.log(f"{entity}/tracks", rr.LineStrips3D([codec.array(p.trajectory) for p in graph.points], radii=0.001))
+        tracks = [path[np.isfinite(path).all(axis=1)] for path in (codec.array(p.trajectory) for p in graph.points)]
+        rec.log(f"{entity}/tracks", rr.LineStrips3D([t for t in tracks if len(t) > 1], radii=0.001))
         edges = [(c.a, c.b) for c in graph.contacts if c.a in centres and c.b in centres]
         lines = [[centres[a], centres[b]] for a, b in edges]
         rec.log(f"{entity}/contacts", rr.LineStrips3D(lines, labels=[f"{a} - {b}" for a, b in edges], radii=0.003))
