@@ -87,3 +87,31 @@ def test_the_plan_reads_as_one_step_carry_the_cube_onto_the_plate_and_a_scene_fi
     on_plate = frozenset({frozenset({"cube_1", "plate_1"})})
     assert matching_keyframe(graphs, on_plate) == grasp + 1 and object_contacts(graphs[-1]) == on_plate
     assert matching_keyframe(graphs, frozenset({frozenset({"plate_1", "bowl_1"})})) is None
+
+
+def test_a_step_carries_the_target_from_where_it_is_onto_where_the_reference_is_now(video):
+    from scipy.spatial.transform import Rotation
+
+    from roboreel.control.imitation.step_motion import cloud_of, step_motion
+    from roboreel.control.imitation.steps import steps
+
+    graphs = build_plan(video)
+    (step,) = steps(graphs)
+    first, last = cloud_of(graphs[step.keyframe], "cube_1"), cloud_of(graphs[step.keyframe + 1], "cube_1")
+    plate = cloud_of(graphs[step.keyframe + 1], "plate_1")
+
+    def moved(points, degrees, shift):  # a new layout: each object elsewhere on the table, turned about its centre
+        centre = points.mean(axis=0)
+        return Rotation.from_euler("z", degrees, degrees=True).apply(points - centre) + centre + shift
+
+    cube_now = moved(first, 30, [0.10, -0.05, 0.0])
+    plate_now = moved(plate, -20, [-0.08, 0.12, 0.0])
+    motion = step_motion(graphs, step, {"cube_1": cube_now, "plate_1": plate_now})
+    start, end = (motion.poses[i][:3, :3] @ first.mean(0) + motion.poses[i][:3, 3] for i in (0, -1))
+    np.testing.assert_allclose(start, cube_now.mean(0), atol=0.01)
+    offset = last.mean(0) - plate.mean(0)  # where the cube ended on the plate in the video, from its centre
+    goal = plate_now.mean(0) + Rotation.from_euler("z", -20, degrees=True).apply(offset)
+    np.testing.assert_allclose(end, goal, atol=0.015)
+    heights = [pose[:3, :3] @ first.mean(0) + pose[:3, 3] for pose in motion.poses]
+    assert max(h[2] for h in heights) > start[2] + 0.03, "lifted on the way, as the video's hand lifted it"
+    assert motion.start.fitness > 0.5 and motion.reference.fitness > 0.5

@@ -26,6 +26,7 @@ def open3d() -> ModuleType:
 
         ctypes.CDLL(str(libusb_package.get_library_path()), mode=ctypes.RTLD_GLOBAL)
         import open3d as o3d
+    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)  # its warnings are for its own debugging
     return o3d
 
 
