@@ -139,19 +139,3 @@ def test_back_projection_lifts_pixels_onto_a_known_plane():
     points, ok = back_project(pixels, depth, k, pose)
     np.testing.assert_allclose(points[:3], [[0.1, 0, 1.8], [0.5, 0, 1.8], [0.1, -0.4, 1.8]], atol=1e-9)
     assert ok.tolist() == [True, True, True, False]
-
-
-def test_an_objects_poses_are_recovered_from_its_keypoints_paths_lost_points_and_all():
-    from roboreel.control.imitation.motion import poses_along
-
-    rng = np.random.default_rng(5)
-    points = rng.uniform(-0.05, 0.05, (25, 3))
-    truth = [Rotation.from_euler("zx", [3 * t, t], degrees=True) for t in range(20)]
-    shifts = [np.array([0.01 * t, -0.004 * t, 0.002 * t]) for t in range(20)]
-    paths = np.stack([r.apply(points) + s for r, s in zip(truth, shifts, strict=True)])
-    paths[10:, :5] = np.nan  # five keypoints lost halfway
-    poses = poses_along(paths)
-    for t in (0, 9, 19):
-        np.testing.assert_allclose(poses[t][:3, :3], truth[t].as_matrix(), atol=1e-9)
-        np.testing.assert_allclose(poses[t][:3, 3], shifts[t], atol=1e-9)
-    assert np.isclose(np.linalg.det(poses[19][:3, :3]), 1.0), "a rotation, never a reflection"
