@@ -31,6 +31,9 @@ def add_robot_arguments(parser: argparse.ArgumentParser, *, speed: float) -> Non
     )
     parser.add_argument("--image-size", type=int, default=128, help="camera width and height in pixels")
     parser.add_argument("--raw-images", action="store_true", help="publish raw rgb8 frames instead of JPEG")
+    parser.add_argument("--segmentation", action="store_true",
+                        help="publish each camera's per-pixel part ids beside its images (cameras/<camera>/"
+                        "segmentation, 32SC1; the robot's info service names the ids)")  # fmt: skip
     parser.add_argument("--state-hz", type=float, default=100.0, help="joint state rate (default 100)")
     parser.add_argument(
         "--speed",
@@ -62,6 +65,7 @@ def robot_config(args: argparse.Namespace, seed: int = 0) -> RobotNodeConfig:
         speed=args.speed,
         seed=seed,
         command_timeout=args.command_timeout,
+        segmentation=args.segmentation,
     )
 
 

@@ -44,12 +44,14 @@ class RobotLoop:
         jpeg: bool = True,
         state_hz: float = 100.0,
         clock_ns: int | None = None,
+        segmentation: bool = False,
     ) -> None:
         self.env = env
         self.emit = emit
         self.robot = robot
         self.cameras = tuple(cameras)
         self.jpeg = jpeg
+        self.segmentation = segmentation  # each camera's part ids beside its images
         self._per_state = max(1, round(env.config.physics_hz / state_hz))
         if env.substeps % self._per_state:
             raise ValueError(f"state_hz {state_hz} must divide the physics rate into whole control periods")
@@ -113,7 +115,9 @@ class RobotLoop:
         frames = {camera: self.env.render(camera) for camera in self.cameras}
         self._put("tf", msgs.frame_transforms(self.env, frames, stamp))
         for camera, frame in frames.items():
-            for topic, message in msgs.camera_messages(self.robot, camera, frame, stamp, jpeg=self.jpeg).items():
+            messages = msgs.camera_messages(self.robot, camera, frame, stamp, jpeg=self.jpeg,
+                                            segmentation=self.segmentation)  # fmt: skip
+            for topic, message in messages.items():
                 self.emit(topic, message)
         self._put("ee_pose", msgs.ee_pose(self.env, stamp))
         self._put("object_states", msgs.object_states(self.env, stamp))

@@ -104,6 +104,7 @@ class RobotNodeConfig:
     variant: str | None = None  # a generalisation variant (control.tasks.variants), drawn anew at each reset
     clock_ns: int | None = None  # where the simulated clock starts (default: the wall clock at start)
     wait_for_reset: bool = False  # after the first reset, step only once a reset (or restore) asks: rollouts' robot
+    segmentation: bool = False  # publish each camera's per-pixel part ids; ``info`` names them (segmentation_ids)
 
 
 @dataclass
@@ -168,6 +169,7 @@ class RobotNode:
             jpeg=config.jpeg,
             state_hz=config.state_hz,
             clock_ns=config.clock_ns,
+            segmentation=config.segmentation,
         )
         self._bound: tuple[int | None, bool] = (None, False)  # (max_steps, stop_on_success) of this episode
         self.halted = False  # the episode reached its bound: no stepping until the next reset
@@ -304,6 +306,7 @@ class RobotNode:
             "control_hz": self.env.config.control_hz,
             "state_hz": self.config.state_hz,
             "cameras": list(self.config.cameras),
+            "segmentation_ids": dict(self.env.scene.part_ids) if self.config.segmentation else {},
             "model_xml": self.env.scene.xml,
             "task_yaml": dump_yaml(task),
             "stamp_ns": self.loop.obs_stamp,

@@ -102,10 +102,19 @@ def env_state_from(msg: Message) -> EnvState:
 
 
 def camera_messages(
-    prefix: str, camera: str, frame: CameraFrame, stamp: int, *, jpeg: bool = True, quality: int = 90
+    prefix: str,
+    camera: str,
+    frame: CameraFrame,
+    stamp: int,
+    *,
+    jpeg: bool = True,
+    quality: int = 90,
+    segmentation: bool = False,
 ) -> dict[str, Message]:
-    """Topic -> message for one camera frame: RGB (JPEG or raw rgb8), depth (16UC1 mm) and calibration."""
+    """Topic -> message for one camera frame: RGB (JPEG or raw rgb8), depth (16UC1 mm) and calibration, and with
+    ``segmentation`` each pixel's part id (32SC1; the robot's ``info`` names the ids)."""
     depth = build.depth_to_mm(frame.depth)
     return build.camera_frame(
-        prefix, camera, frame.rgb, depth, frame.intrinsics, stamp, jpeg_quality=quality if jpeg else None
-    )
+        prefix, camera, frame.rgb, depth, frame.intrinsics, stamp, jpeg_quality=quality if jpeg else None,
+        segmentation=frame.segmentation if segmentation else None,
+    )  # fmt: skip

@@ -259,6 +259,9 @@ class RecordingSession:
         )
         if self.config.perturbation.active:
             meta = dataclasses.replace(meta, extra={**meta.extra, "perturbation": self.config.perturbation.describe()})
+        if info.get("segmentation_ids"):  # which part each id of the cameras' segmentation is, as a sim video says
+            ids = ",".join(f"{name}={i}" for name, i in info["segmentation_ids"].items())
+            meta = dataclasses.replace(meta, extra={**meta.extra, "segmentation_ids": ids})
         if metadata:
             meta = dataclasses.replace(meta, **metadata)
         # The task rebuilds the exact model (PandaEnv(load_task_file("task.yaml"))); the XML is MuJoCo's own

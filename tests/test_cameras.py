@@ -54,3 +54,50 @@ def test_segmentation_ids_name_parts(env):
     visible = set(np.unique(frame.segmentation)) - {0}
     names = {i: n for n, i in env.scene.part_ids.items()}
     assert {"main_table", "cube_1", "plate_1"} <= {names[i] for i in visible}
+
+
+def test_a_robot_asked_for_segmentation_publishes_each_cameras_part_ids_beside_its_images():
+    from roboreel.control.loop import RobotLoop
+    from roboreel.control.robot_node import RobotNode, RobotNodeConfig
+    from roboreel.schemas.transport import open_session
+
+    config = RobotNodeConfig(task="pick_place_cube", cameras=("agentview",), image_size=SIZE, segmentation=True)
+    session = open_session()
+    try:
+        robot = RobotNode(session, config)
+        ids = robot.describe()["segmentation_ids"]
+        robot.close()
+    finally:
+        session.close()
+    assert set(ids) >= {"cube_1", "plate_1"}
+    sent: dict = {}
+    env = PandaEnv(get_task("pick_place_cube"), EnvConfig(cameras=(), image_size=SIZE))
+    try:
+        for segmentation in (True, False):
+            sent.clear()
+            loop = RobotLoop(env, sent.__setitem__, cameras=("agentview",), segmentation=segmentation)
+            loop.reset(0)
+            topic = "panda/cameras/agentview/segmentation"
+            assert (topic in sent) == segmentation
+        loop = RobotLoop(env, sent.__setitem__, cameras=("agentview",), segmentation=True)
+        loop.reset(0)
+        message = sent["panda/cameras/agentview/segmentation"]
+        pixels = np.frombuffer(message.data, "<i4").reshape(message.height, message.width)
+        np.testing.assert_array_equal(pixels, env.render("agentview").segmentation)
+        assert message.encoding == "32SC1" and (pixels == ids["cube_1"]).any(), "the cube's pixels carry its id"
+    finally:
+        env.close()
+
+
+def test_a_recording_with_segmentation_names_its_ids_in_the_episode(tmp_path):
+    from roboreel.cli.main import main as reel
+    from roboreel.replay.episode_reader import EpisodeReader
+    from roboreel.replay.index import episodes_in
+
+    argv = ["record", "--task", "pick_place_cube", "--device", "scripted", "--episodes", "1", "--max-steps", "3",
+            "--cameras", "agentview", "--image-size", "32", "--segmentation", "--out", str(tmp_path)]  # fmt: skip
+    assert reel(argv) == 0
+    with EpisodeReader(episodes_in(tmp_path)[0]) as reader:
+        ids = dict(pair.split("=") for pair in reader.metadata.extra["segmentation_ids"].split(","))
+        topics = {t.topic: t.count for t in reader.topics()}
+    assert {"cube_1", "plate_1"} <= set(ids) and topics["panda/cameras/agentview/segmentation"] >= 3
