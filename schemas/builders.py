@@ -130,6 +130,19 @@ def quat_to_matrix(wxyz: Sequence[float]) -> np.ndarray:
     return matrix.reshape(3, 3)
 
 
+def frame_pose(transforms: Message, frame: str) -> np.ndarray | None:
+    """The 4x4 pose of ``frame`` in a FrameTransforms message's parent (what ``frame_transforms`` wrote), or None when
+    it holds no transform to that frame."""
+    for t in transforms.transforms:  # type: ignore[attr-defined]
+        if t.child_frame_id == frame:
+            pose = np.eye(4)
+            r = t.rotation
+            pose[:3, :3] = quat_to_matrix([r.w, r.x, r.y, r.z])
+            pose[:3, 3] = [t.translation.x, t.translation.y, t.translation.z]
+            return pose
+    return None
+
+
 def frame_transforms(parent: str, poses: Mapping[str, np.ndarray], stamp: int) -> Message:
     """FrameTransforms with the 4x4 pose in ``parent`` of each child frame in ``poses``."""
     msg = FrameTransforms()

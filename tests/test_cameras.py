@@ -101,3 +101,29 @@ def test_a_recording_with_segmentation_names_its_ids_in_the_episode(tmp_path):
         ids = dict(pair.split("=") for pair in reader.metadata.extra["segmentation_ids"].split(","))
         topics = {t.topic: t.count for t in reader.topics()}
     assert {"cube_1", "plate_1"} <= set(ids) and topics["panda/cameras/agentview/segmentation"] >= 3
+
+
+def test_the_objects_clouds_from_a_robots_segmented_depth_land_where_the_objects_are():
+    from roboreel.control.imitation.observe import ObservationError, object_clouds
+    from roboreel.control.loop import RobotLoop
+
+    env = PandaEnv(get_task("pick_place_cube"), EnvConfig(cameras=(), image_size=128))
+    try:
+        sent: dict = {}
+        loop = RobotLoop(env, lambda topic, m: sent.__setitem__(topic.removeprefix("panda/"), m),
+                         cameras=("agentview",), segmentation=True)  # fmt: skip
+        loop.reset(3)
+        clouds = object_clouds(sent, "agentview", env.scene.part_ids)
+        truth = env.object_poses()
+        for name in ("cube_1", "plate_1"):
+            assert len(clouds[name]) > 20, name
+            gap = np.linalg.norm(clouds[name].mean(axis=0)[:2] - np.asarray(truth[name])[:2])
+            assert gap < 0.02, (name, gap)  # the visible surface's centre, seen from above and aside
+        table = clouds["main_table"]
+        top = np.abs(table[:, 2] - np.median(table[:, 2])) < 0.005
+        assert top.mean() > 0.9, "most of what the camera sees of the table is its flat top (the rest its edge)"
+        del sent["cameras/agentview/segmentation"]
+        with pytest.raises(ObservationError, match="--segmentation"):
+            object_clouds(sent, "agentview", env.scene.part_ids)
+    finally:
+        env.close()

@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 from google.protobuf.message import Message
 
-from roboreel.schemas.builders import quat_to_matrix
+from roboreel.schemas.builders import frame_pose
 from roboreel.schemas.errors import RoboreelError
 
 from .spec import DatasetSpec
@@ -63,13 +63,9 @@ def objects_relative(objects: np.ndarray, tcp_in_base: np.ndarray, base_in_world
 def base_pose(observation: Mapping[str, Message], frame: str) -> np.ndarray:
     """The 4x4 pose in the world of the robot's ``frame`` (the TCP's), from the observation's ``tf``."""
     tf = observation.get("tf")
-    for t in tf.transforms if tf is not None else ():  # type: ignore[attr-defined]
-        if t.child_frame_id == frame:
-            pose = np.eye(4)
-            r = t.rotation
-            pose[:3, :3] = quat_to_matrix([r.w, r.x, r.y, r.z])
-            pose[:3, 3] = [t.translation.x, t.translation.y, t.translation.z]
-            return pose
+    pose = frame_pose(tf, frame) if tf is not None else None
+    if pose is not None:
+        return pose
     raise ObservationError("tf", "objects_rel", missing=frame, fix="record it again with reel record")
 
 
