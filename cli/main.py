@@ -38,6 +38,7 @@ COMMANDS = {
     "train": "train_cmd",
     "eval": "eval_cmd",
     "lifelong": "lifelong_cmd",
+    "imitate": "imitate_cmd",
 }
 
 

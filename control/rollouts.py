@@ -74,6 +74,7 @@ class RobotSetup:
     zenoh_config: str | None = None
     image_size: int = 128
     clock_ns: int | None = None  # in-process: where the robot's clock starts (a branch continues its parent's)
+    segmentation: bool = False  # the cameras' part ids beside their images (what video imitation localizes by)
 
 
 class Rollouts:
@@ -107,7 +108,8 @@ class Rollouts:
     def _start_robot(self, task: TaskSpec | None) -> None:
         s = self.setup
         config = RobotNodeConfig(task=s.task, robot=s.robot, cameras=s.cameras, image_size=s.image_size, speed=0.0,
-                                 variant=s.variant, clock_ns=s.clock_ns, wait_for_reset=True)  # fmt: skip
+                                 variant=s.variant, clock_ns=s.clock_ns, wait_for_reset=True,
+                                 segmentation=s.segmentation)  # fmt: skip
         robot = RobotNode(self._session, config, task)
         stop = threading.Event()
         thread = threading.Thread(target=robot.run, args=(stop,), name="robot", daemon=True)

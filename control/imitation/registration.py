@@ -35,6 +35,34 @@ def _features(points, voxel: float):
     return down, fpfh
 
 
+#: Turns about the vertical tried from the clouds' centres: both clouds are in a table frame (z up), so what is
+#: unknown is mostly where the object stands and how it is turned.
+YAWS = 12
+
+
+def _upright_starts(source: np.ndarray, target: np.ndarray) -> list[np.ndarray]:
+    """Transforms that put the source's centre on the target's, turned by each of ``YAWS`` angles about z."""
+    starts = []
+    for k in range(YAWS):
+        angle = 2 * np.pi * k / YAWS
+        c, s = np.cos(angle), np.sin(angle)
+        pose = np.eye(4)
+        pose[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+        pose[:3, 3] = target.mean(axis=0) - pose[:3, :3] @ source.mean(axis=0)
+        starts.append(pose)
+    return starts
+
+
+def spacing(points: np.ndarray) -> float:
+    """The median distance from a point to its nearest neighbour (m): how densely a camera saw the object."""
+    from scipy.spatial import cKDTree
+
+    if len(points) < 2:
+        return 0.0
+    gaps, _ = cKDTree(points).query(points, k=2)
+    return float(np.median(gaps[:, 1]))
+
+
 def register(
     source: np.ndarray,
     target: np.ndarray,
@@ -48,9 +76,10 @@ def register(
     Objects are nearly symmetric (a mug but for its handle): a RANSAC draw may settle on a turn
     about the axis that fits almost as well, so ``hypotheses`` draws (seeded) are each refined by ICP
     and the one that fits the most points wins; the handle is what tells them apart, hence voxels of
-    a few millimetres."""
+    a few millimetres; coarser where a camera saw the object sparsely (1.5 times its points' spacing)."""
     o3d = open3d()
     reg = o3d.pipelines.registration
+    voxel = max(voxel, 1.5 * max(spacing(source), spacing(target)))  # a sparse cloud's normals need neighbours
     src, tgt = cloud(source), cloud(target)
     src_down, src_fpfh = _features(src, voxel)
     tgt_down, tgt_fpfh = _features(tgt, voxel)
@@ -58,7 +87,11 @@ def register(
         points.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2 * voxel, max_nn=30))
     distance = 1.5 * voxel
     checks = [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9), reg.CorrespondenceCheckerBasedOnDistance(distance)]
-    best = None
+    candidates = []
+    for start in _upright_starts(source, target):  # a small object's few points give FPFH little to match
+        near = reg.registration_icp(src, tgt, 4 * voxel, start, reg.TransformationEstimationPointToPoint())
+        fine = reg.registration_icp(src, tgt, voxel, near.transformation, reg.TransformationEstimationPointToPlane())
+        candidates += [near.transformation, fine.transformation]  # point to plane needs normals a few points lack
     for draw in range(hypotheses):
         o3d.utility.random.seed(seed + draw)  # RANSAC's draws: the same clouds give the same answer
         coarse = reg.registration_ransac_based_on_feature_matching(
@@ -66,6 +99,7 @@ def register(
             3, checks, reg.RANSACConvergenceCriteria(iterations, 0.9999),
         )  # fmt: skip
         fine = reg.registration_icp(src, tgt, voxel, coarse.transformation, reg.TransformationEstimationPointToPlane())
-        if best is None or (fine.fitness, -fine.inlier_rmse) > (best.fitness, -best.inlier_rmse):
-            best = fine
-    return Registration(np.asarray(best.transformation).copy(), float(best.fitness), float(best.inlier_rmse))
+        candidates.append(fine.transformation)
+    scored = [(reg.evaluate_registration(src, tgt, voxel, t), t) for t in candidates]
+    fit, best = max(scored, key=lambda st: (st[0].fitness, -st[0].inlier_rmse))
+    return Registration(np.asarray(best).copy(), float(fit.fitness), float(fit.inlier_rmse))

@@ -38,6 +38,7 @@ class Video:
     matrix: np.ndarray  # (3, 3) intrinsics
     segmentation: np.ndarray | None  # (T, H, W) int32 ids, simulation only
     ids: dict[str, int]  # object name -> its segmentation id
+    seed: int = 0  # of the layout the video was filmed in (new layouts are drawn with others)
 
     def gray(self) -> list[np.ndarray]:
         return [cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY) for frame in self.rgb]
@@ -93,4 +94,5 @@ def read_video(path: str | Path) -> Video:
         matrix=np.asarray(calibration.K, dtype=np.float64).reshape(3, 3),
         segmentation=np.stack([_image(segmentation[s]) for s in stamps]) if segmentation else None,
         ids={name: int(i) for name, i in ids.items()},
+        seed=int(meta.seed or 0) if meta is not None else 0,
     )

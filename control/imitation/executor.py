@@ -1,0 +1,150 @@
+"""ORION's plan executed by the robot, as a policy of the robot loop: it sees what any policy sees, and commands.
+
+At the first observation of a step the policy localizes the plan's objects in the robot camera's
+segmented depth (``observe``), matches the scene to the step's keyframe by its contacts, and
+works out where the target goes (``step_motion``). It then drives the TCP with ``ee_delta``
+commands (at most ``SPEED`` a step): above the grasp point, down to it, closes, carries the
+target along its poses (the TCP turning with it), opens, and rises, then the next step; with
+the grasp from the plan's hand node, the target's centre held where the hand held it. Why a
+rollout went wrong is kept (``failure``): no keyframe matched, a poor registration.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from roboreel.schemas import codec
+from roboreel.schemas.builders import frame_pose
+from roboreel.schemas.command import Command
+from roboreel.schemas.messages import ObjectGraph
+
+from ..experts.motion import rotvec_from_matrix
+from ..policy import Decision, Observation
+from ..state_messages import BASE_FRAME
+from .observe import object_clouds
+from .step_motion import cloud_of, step_motion
+from .steps import Step, matching_keyframe, steps
+
+SPEED = 0.015  # m a control step at the most
+ARRIVED = 0.01  # m: a waypoint this close is reached
+ABOVE = 0.10  # m above the grasp point to come down from, and to rise to after letting go
+GRIP_STEPS = 12  # control steps to close or open the gripper, holding still
+FITNESS = 0.3  # a registration fitting fewer of its points than this is a failure, not a motion
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    tcp: np.ndarray  # (4, 4) in the robot's base frame
+    gripper: float
+    hold: int = 0  # control steps to stay once there (the gripper closing or opening)
+
+
+class PlanPolicy:
+    def __init__(self, graphs: list[ObjectGraph], ids: Mapping[str, int], camera: str, robot: str = "panda") -> None:
+        self.graphs, self.ids, self.camera, self.robot = graphs, dict(ids), camera, robot
+        self.plan_steps = steps(graphs)
+        self.failure = ""
+        self.reset()
+
+    def reset(self, language: str = "") -> None:
+        self._remaining = list(self.plan_steps)
+        self._waypoints: Iterator[Waypoint] | None = None
+        self._current: Waypoint | None = None
+        self._held = 0
+        self.failure = ""
+
+    def act(self, observation: Observation) -> Decision:
+        seen = {k.removeprefix(f"{self.robot}/"): v for k, v in observation.items()}
+        tcp = self._tcp(seen)
+        if self._current is None:
+            self._current = self._next(seen, tcp)
+        if self._current is None:  # done, or failed: stay
+            return Decision(Command("ee_delta", np.zeros(6), -1.0 if not self._remaining else 1.0))
+        target = self._current
+        error = target.tcp[:3, 3] - tcp[:3, 3]
+        turn = rotvec_from_matrix(target.tcp[:3, :3] @ tcp[:3, :3].T)
+        if np.linalg.norm(error) < ARRIVED:
+            self._held += 1
+            if self._held > target.hold:
+                self._current, self._held = None, 0
+        move = error if np.linalg.norm(error) <= SPEED else error * (SPEED / np.linalg.norm(error))
+        return Decision(Command("ee_delta", np.concatenate([move, np.clip(turn, -0.1, 0.1)]), target.gripper))
+
+    def _next(self, seen: Mapping, tcp: np.ndarray) -> Waypoint | None:
+        if self._waypoints is not None:
+            following = next(self._waypoints, None)
+            if following is not None:
+                return following
+        if not self._remaining or self.failure:
+            return None
+        step = self._remaining.pop(0)
+        self._waypoints = self._plan(step, seen, tcp)
+        return next(self._waypoints, None) if self._waypoints is not None else None
+
+    def _plan(self, step: Step, seen: Mapping, tcp: np.ndarray) -> Iterator[Waypoint] | None:
+        clouds = object_clouds(seen, self.camera, self.ids)
+        base = frame_pose(seen["tf"], BASE_FRAME)
+        objects = [o.name for o in self.graphs[0].objects]
+        contacts = frozenset(frozenset((a, b)) for i, a in enumerate(objects) for b in objects[i + 1 :]
+                             if _touching(clouds.get(a), clouds.get(b)))  # fmt: skip
+        if matching_keyframe(self.graphs, contacts) is None:
+            self.failure = "no keyframe matched the scene's contacts"
+            return None
+        motion = step_motion(self.graphs, step, clouds)
+        worst = min([motion.start.fitness] + ([motion.reference.fitness] if motion.reference else []))
+        if worst < FITNESS:
+            self.failure = f"registration fitness {worst:.2f} below {FITNESS}"
+            return None
+        to_base = np.linalg.inv(base)
+        grasp = _grasp_point(self.graphs[step.keyframe], step.target)
+        down = tcp[:3, :3]
+        first = motion.poses[0]
+
+        def tcp_at(pose: np.ndarray, lift: float = 0.0) -> np.ndarray:
+            out = np.eye(4)
+            out[:3, :3] = (to_base[:3, :3] @ pose[:3, :3] @ first[:3, :3].T @ to_base[:3, :3].T) @ down
+            out[:3, 3] = (to_base @ np.append(pose[:3, :3] @ grasp + pose[:3, 3], 1.0))[:3] + np.array([0, 0, lift])
+            return out
+
+        def waypoints() -> Iterator[Waypoint]:
+            yield Waypoint(tcp_at(first, ABOVE), -1.0)
+            yield Waypoint(tcp_at(first), -1.0, GRIP_STEPS)
+            yield Waypoint(tcp_at(first), 1.0, GRIP_STEPS)
+            for pose in motion.poses[1:]:
+                yield Waypoint(tcp_at(pose), 1.0)
+            yield Waypoint(tcp_at(motion.poses[-1]), -1.0, GRIP_STEPS)
+            yield Waypoint(tcp_at(motion.poses[-1], ABOVE), -1.0)
+
+        return waypoints()
+
+    def _tcp(self, seen: Mapping) -> np.ndarray:
+        pose = seen["ee_pose"].pose
+        out = np.eye(4)
+        from roboreel.schemas.builders import quat_to_matrix
+
+        q = pose.orientation
+        out[:3, :3] = quat_to_matrix([q.w, q.x, q.y, q.z])
+        out[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
+        return out
+
+
+def _touching(a: np.ndarray | None, b: np.ndarray | None, distance: float = 0.01) -> bool:
+    from scipy.spatial import cKDTree
+
+    if a is None or b is None or not len(a) or not len(b):
+        return False
+    gap, _ = cKDTree(b).query(a, distance_upper_bound=distance)
+    return bool(np.isfinite(gap).any())
+
+
+def _grasp_point(graph: ObjectGraph, target: str) -> np.ndarray:
+    """Where, in the plan's coordinates, the TCP holds the target: above its centre, at the height of the hand's
+    contact with it (its cloud's top less a finger's depth without one)."""
+    cloud = cloud_of(graph, target)
+    contacts = codec.array(graph.hand.contacts)
+    height = float(np.median(contacts[:, 2])) if len(contacts) else float(cloud[:, 2].max()) - 0.02
+    centre = cloud.mean(axis=0)
+    return np.array([centre[0], centre[1], min(height, float(cloud[:, 2].max()) - 0.01)])

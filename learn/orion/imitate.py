@@ -1,0 +1,93 @@
+"""``reel imitate``: a video's plan built (or read back from its sidecar) and executed by the robot in new layouts.
+
+Each layout is a reset of the task with a seed the video did not use, the robot's camera
+publishing its segmentation (``RobotSetup.segmentation``), the plan's policy
+(``control.imitation.executor.PlanPolicy``) commanding it through the robot loop, and every
+execution recorded as an episode under ``OUT/<task>/``. A failed layout says why: the policy's own
+reason (no keyframe matched, a registration that fit too little) or the rollout's (out of steps
+with the goal's predicates it left unmet).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from roboreel.control.imitation.executor import PlanPolicy
+from roboreel.control.rollouts import RobotSetup, Rollouts
+from roboreel.schemas import plan as plans
+
+from .plan import build_plan
+from .video import read_video
+
+#: The robot camera the plan is executed with: it sees the whole table.
+CAMERA = "agentview"
+
+
+@dataclass(frozen=True)
+class Layout:
+    seed: int
+    success: bool
+    steps: int
+    reason: str  # why it failed ("" when it succeeded)
+    episode: Path
+
+
+@dataclass(frozen=True)
+class Imitation:
+    video: Path
+    plan: Path
+    task: str
+    layouts: tuple[Layout, ...]
+
+    @property
+    def success_rate(self) -> float:
+        return sum(layout.success for layout in self.layouts) / len(self.layouts) if self.layouts else 0.0
+
+    def to_dict(self) -> dict:
+        return {"video": str(self.video), "plan": str(self.plan), "task": self.task, "success_rate": self.success_rate,
+                "layouts": [{"seed": la.seed, "success": la.success, "steps": la.steps, "reason": la.reason,
+                             "episode": str(la.episode)} for la in self.layouts]}  # fmt: skip
+
+
+def plan_of(video: Path) -> tuple[Path, list]:
+    """The video's plan: its sidecar's when there is one, else built now and written there."""
+    path = plans.plan_path(video)
+    if path.exists():
+        return path, plans.read_plan(path)
+    graphs = build_plan(read_video(video))
+    return plans.write_plan(path, graphs), graphs
+
+
+def layout_seeds(first: int, count: int, used: int) -> list[int]:
+    """``count`` seeds from ``first`` on, the video's own (``used``) left out."""
+    seeds, seed = [], first
+    while len(seeds) < count:
+        if seed != used:
+            seeds.append(seed)
+        seed += 1
+    return seeds
+
+
+def imitate(
+    video: Path,
+    task: str,
+    layouts: int,
+    seed: int,
+    out: Path,
+    max_steps: int = 600,
+    progress: Callable[[Layout], None] = lambda layout: None,
+) -> Imitation:
+    path, graphs = plan_of(video)
+    used = read_video(video).seed
+    policy = PlanPolicy(graphs, {}, CAMERA)
+    done = []
+    with Rollouts(RobotSetup(task, (CAMERA,), segmentation=True), policy, name=f"imitate {video.name}") as rollouts:
+        policy.ids = dict(rollouts.robot_info["segmentation_ids"])
+        for layout_seed in layout_seeds(seed, layouts, used):
+            rollout = rollouts.run(out / task.replace("/", "__"), layout_seed, max_steps=max_steps)
+            reason = "" if rollout.success else (policy.failure or rollout.reason)
+            done.append(Layout(layout_seed, rollout.success, rollout.steps, reason, rollout.path))
+            progress(done[-1])
+    return Imitation(video, path, task, tuple(done))
