@@ -15,7 +15,9 @@ What is measured, and why
   resampled and moved by a known rigid motion) against open3d's own pipeline called bare on the
   same clouds with the same settings (voxel downsampling, normals and FPFH features, the same
   seeded RANSAC hypotheses, point-to-plane ICP on each, the best kept), the two alternating, best
-  of ``repeats``. Target: ours / open3d <= 1.2 (what our wrapping costs).
+  of ``repeats``. Ours also starts ICP from the clouds' centres at twelve turns about the table's
+  normal (what finds a small object's pose where FPFH has too few points to match), which the
+  ratio includes. Target: ours / open3d <= 1.2 (what our wrapping and those starts cost).
 
 The exit code is 0 whatever the results (this is a report) unless registration lands more than
 5 mm or 2 degrees from the known motion.
