@@ -25,7 +25,7 @@ from roboreel.learn.lifelong.protocol import ALGORITHMS, Protocol
 
 NOTES = "## Reading"
 SEED = Protocol(suite="", algo="lotus")  # the seed's budget, which the flags scale down
-SCALED = ("base_demos", "lifelong_demos", "points", "rollouts", "base_steps", "lifelong_steps")
+SCALED = ("base_demos", "lifelong_demos", "points", "rollouts")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -72,7 +72,8 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"`python experiments/lotus.py --suites {' '.join(args.suites)} --seeds {args.seeds}`: `reel lifelong` on "
         f"each suite, every algorithm with the same budget, scaled down from the seed's to fit two CPU cores: "
-        f"{scale}; {_budget(args)}. FWT and AUC: higher is better; NBT (forgetting): "
+        f"{scale}; {args.base_steps:,} training steps in the base stage and {args.lifelong_steps:,} in each "
+        f"later one (the seed: 50 epochs a stage); {_budget(args)}. FWT and AUC: higher is better; NBT (forgetting): "
         "lower is better; mean ± standard error over the seeds measured.",
         "",
         *sections,
@@ -96,21 +97,22 @@ def section(suite: str, work: Path, algos: list[str]) -> list[str]:
     for algo in algos:
         files = sorted(work.glob(f"{algo}/seed-*/results.json"))
         done = [f for f in files if _finished(f)]
+        costs += [(algo, f.parent.name, stage) for f in files for stage in sorted(f.parent.glob("stage-*/data.json"))]
         if not done:
-            lines.append(f"| {algo} | not measured yet | | | 0 | |")
+            lines.append(f"| {algo} | not measured yet{_partial(files)} | | | 0 | |")
             continue
         summary = across_seeds([metrics(load_results(f)) for f in done])
         sizes = json.loads(done[0].read_text()).get("skills")
         cells = ["-" if summary[k] is None else str(summary[k]) for k in ("fwt", "nbt", "auc")]
         grown = " / ".join(map(str, sizes)) if sizes else "-"
         lines.append(f"| {algo} | {' | '.join(cells)} | {len(done)} | {grown} |")
-        costs += [(algo, f.parent.name, stage) for f in done for stage in sorted(f.parent.glob("stage-*"))]
     lines += ["", "Each stage's size and CPU time (training, evaluation):", "",
               "| algorithm | seed | stage | demonstrations trained on | train CPU (s) | evaluation CPU (s) |",
               "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
-    for algo, seed, stage in costs:
+    for algo, seed, saved in costs:
+        stage = saved.parent
         spent = json.loads((stage / "time.json").read_text()) if (stage / "time.json").exists() else {}
-        data = json.loads((stage / "data.json").read_text())
+        data = json.loads(saved.read_text())
         number = stage.name.removeprefix("stage-")
         lines.append(f"| {algo} | {seed.removeprefix('seed-')} | {number} | {data['demonstrations']} "
                      f"({data['steps']:,} steps) | "
@@ -129,6 +131,18 @@ def efficiency(suite: str, work: Path, root: Path, lotus_demos: int, demos: list
         auc = str(across_seeds([metrics(load_results(f)) for f in done])["auc"]) if done else "not measured yet"
         lines.append(f"| {algo} | {n} | {auc} | {len(done)} |")
     return [*lines, ""]
+
+
+def _partial(files: list[Path]) -> str:
+    """What the unfinished runs measured so far: their metrics over the stages done (their own S)."""
+    parts = []
+    for f in files:
+        stages = json.loads(f.read_text())["stages"]
+        if stages:
+            m = metrics(load_results(f))
+            nbt = "-" if m.nbt is None else f"{m.nbt:.2f}"
+            parts.append(f"{f.parent.name}, stages done {len(stages)}: FWT {m.fwt:.2f}, NBT {nbt}, AUC {m.auc:.2f}")
+    return f" ({'; '.join(parts)})" if parts else ""
 
 
 def _finished(results: Path) -> bool:
