@@ -12,7 +12,7 @@ The algorithms differ in what a stage trains on and what it trains:
 
 - ``sequential``: the new tasks' demonstrations only, fine-tuning the last stage's policy;
 - ``er``: those and a replay buffer of every earlier task's (``buffer_steps`` steps of
-  demonstrations a task, whole demonstrations: LIBERO's ER keeps 1,000 samples a task);
+  demonstrations a task, whole demonstrations; 1,000 samples a task is LIBERO's ``n_memories`` as we know it);
 - ``lotus``: the same data as ER, the skills from the growing library (``library``), only the
   skills with new segments and the meta-controller trained;
 - ``lotus_frozen``: LOTUS with the library frozen after the base stage (no new skill: every
