@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from roboreel.schemas import codec
-from roboreel.schemas.builders import frame_pose
+from roboreel.schemas.builders import frame_pose, quat_to_matrix
 from roboreel.schemas.command import Command
 from roboreel.schemas.messages import ObjectGraph
 
@@ -26,13 +26,14 @@ from ..policy import Decision, Observation
 from ..state_messages import BASE_FRAME
 from .observe import object_clouds
 from .step_motion import cloud_of, step_motion
-from .steps import Step, matching_keyframe, steps
+from .steps import Step, contacts, matching_keyframe, steps
 
 SPEED = 0.015  # m a control step at the most
 ARRIVED = 0.01  # m: a waypoint this close is reached
 ABOVE = 0.10  # m above the grasp point to come down from, and to rise to after letting go
 GRIP_STEPS = 12  # control steps to close or open the gripper, holding still
 FITNESS = 0.3  # a registration fitting fewer of its points than this is a failure, not a motion
+CONTACT = 0.01  # m: two objects' clouds this close touch (the plan's own default, ``PlanSettings.contact``)
 
 
 @dataclass(frozen=True)
@@ -87,10 +88,9 @@ class PlanPolicy:
     def _plan(self, step: Step, seen: Mapping, tcp: np.ndarray) -> Iterator[Waypoint] | None:
         clouds = object_clouds(seen, self.camera, self.ids)
         base = frame_pose(seen["tf"], BASE_FRAME)
-        objects = [o.name for o in self.graphs[0].objects]
-        contacts = frozenset(frozenset((a, b)) for i, a in enumerate(objects) for b in objects[i + 1 :]
-                             if _touching(clouds.get(a), clouds.get(b)))  # fmt: skip
-        if matching_keyframe(self.graphs, contacts) is None:
+        objects = {o.name for o in self.graphs[0].objects}
+        touching = contacts({n: c for n, c in clouds.items() if n in objects}, CONTACT)
+        if matching_keyframe(self.graphs, frozenset(frozenset(pair) for pair in touching)) is None:
             self.failure = "no keyframe matched the scene's contacts"
             return None
         motion = step_motion(self.graphs, step, clouds)
@@ -123,21 +123,10 @@ class PlanPolicy:
     def _tcp(self, seen: Mapping) -> np.ndarray:
         pose = seen["ee_pose"].pose
         out = np.eye(4)
-        from roboreel.schemas.builders import quat_to_matrix
-
         q = pose.orientation
         out[:3, :3] = quat_to_matrix([q.w, q.x, q.y, q.z])
         out[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
         return out
-
-
-def _touching(a: np.ndarray | None, b: np.ndarray | None, distance: float = 0.01) -> bool:
-    from scipy.spatial import cKDTree
-
-    if a is None or b is None or not len(a) or not len(b):
-        return False
-    gap, _ = cKDTree(b).query(a, distance_upper_bound=distance)
-    return bool(np.isfinite(gap).any())
 
 
 def _grasp_point(graph: ObjectGraph, target: str) -> np.ndarray:

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .pointclouds import cloud, open3d
 
@@ -55,8 +56,6 @@ def _upright_starts(source: np.ndarray, target: np.ndarray) -> list[np.ndarray]:
 
 def spacing(points: np.ndarray) -> float:
     """The median distance from a point to its nearest neighbour (m): how densely a camera saw the object."""
-    from scipy.spatial import cKDTree
-
     if len(points) < 2:
         return 0.0
     gaps, _ = cKDTree(points).query(points, k=2)

@@ -15,6 +15,7 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from roboreel.schemas import codec
 from roboreel.schemas.messages import ObjectGraph
@@ -57,6 +58,20 @@ def steps(graphs: list[ObjectGraph]) -> list[Step]:
         out.append(Step(before.keyframe, target, partners[0] if partners else None,
                         before.hand.closed and target in touched))  # fmt: skip
     return out
+
+
+def contacts(clouds: dict[str, np.ndarray], distance: float) -> list[tuple[str, str]]:
+    """The pairs of objects (names in order) whose clouds come within ``distance`` of each other: a plan's contact
+    edges when it is built, a scene's contacts when it is matched to a keyframe."""
+    names = [n for n in clouds if len(clouds[n])]
+    trees = {n: cKDTree(clouds[n]) for n in names}
+    pairs = []
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            nearest, _ = trees[b].query(clouds[a], distance_upper_bound=distance)
+            if np.isfinite(nearest).any():
+                pairs.append((a, b))
+    return pairs
 
 
 def matching_keyframe(graphs: list[ObjectGraph], observed: frozenset[frozenset[str]]) -> int | None:

@@ -21,6 +21,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from roboreel.control.imitation.plane import table_plane
+from roboreel.control.imitation.steps import contacts
 from roboreel.control.tasks.registry import get_task
 from roboreel.schemas import codec
 from roboreel.schemas.messages import ObjectGraph
@@ -176,16 +177,3 @@ def build_plan(video: Video, settings: PlanSettings = PlanSettings()) -> list[Ob
     points = lift(video, track_keypoints(video, localize(video, objects), settings), level)
     frames = keyframes(points.tracks, points.visible, settings.penalty)
     return graphs(video, objects, level, frames, points, settings)
-
-
-def contacts(clouds: dict[str, np.ndarray], distance: float) -> list[tuple[str, str]]:
-    """The pairs of objects (names in order) whose clouds come within ``distance`` of each other."""
-    names = [n for n in clouds if len(clouds[n])]
-    trees = {n: cKDTree(clouds[n]) for n in names}
-    pairs = []
-    for i, a in enumerate(names):
-        for b in names[i + 1 :]:
-            nearest, _ = trees[b].query(clouds[a], distance_upper_bound=distance)
-            if np.isfinite(nearest).any():
-                pairs.append((a, b))
-    return pairs
