@@ -32,6 +32,18 @@ _PROTOCOL_FLAGS = [
     ("buffer_steps", int, "ER's replay buffer: steps of demonstrations kept a task"),
     ("join_threshold", float, "LOTUS: the silhouette above which a new segment joins its nearest skill"),
 ]
+
+
+def _perturbation(text: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"{text!r}: POS,ROT,CORR, e.g. 0.003,0.01,0.5 (metres, radians, in [0, 1))")
+    return values
+
+
 _COLUMNS = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
 CONFIGS = Path(__file__).resolve().parents[1] / "learn" / "configs"
 
@@ -44,11 +56,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--seeds 0,1,2 --out DIR` runs the protocol: a base stage learns the suite's first tasks together, then "
         "each stage one new task from a few demonstrations; each stage's checkpoints are evaluated on its new "
         "tasks, its best kept and evaluated on every earlier task. The scripted expert records the "
-        "demonstrations (DIR/demos, shared by every run). A run stopped anywhere, even killed, goes on where it "
-        "stopped and gives the same numbers. Writes DIR/ALGO/seed-S/results.json, a heat map of its success "
-        "matrix, and DIR/metrics.csv and .md. `reel lifelong metrics FILE.json` computes forward transfer (FWT), "
-        "negative backward transfer (NBT: forgetting, lower is better) and the area under the success curve (AUC) "
-        "of a results file.",
+        "demonstrations (DIR/demos, shared by every run; with --perturb DIR/demos-perturbed-...). A run stopped "
+        "anywhere, even killed, goes on where it stopped and gives the same numbers. Writes "
+        "DIR/ALGO/seed-S/results.json, a heat map of its success matrix, and DIR/metrics.csv and .md. `reel "
+        "lifelong metrics FILE.json` computes forward transfer (FWT), negative backward transfer (NBT: forgetting, "
+        "lower is better) and the area under the success curve (AUC) of a results file.",
     )
     cmd.add_argument("--suite", help="the task suite (libero_goal, libero_object, suite_goal, ...)")
     cmd.add_argument("--algo", default="lotus", help=f"one or more of {', '.join(ALGORITHMS)}, comma-separated")
@@ -58,6 +70,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     for name, kind, helptext in _PROTOCOL_FLAGS:
         budget.add_argument(f"--{name.replace('_', '-')}", dest=name, type=kind, default=getattr(_DEFAULTS, name),
                             help=f"{helptext} (default %(default)s)")  # fmt: skip
+    budget.add_argument(
+        "--perturb",
+        type=_perturbation,
+        default=_DEFAULTS.perturb,
+        metavar="POS,ROT,CORR",
+        help="DART noise on the scripted demonstrations (reel record --perturb-*), recorded into "
+        "DIR/demos-perturbed-POS-ROT-CORR; the low-dim recipe's is 0.003,0.01,0.5 (default: none)",
+    )
     cmd.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                      help="override a training setting of every stage, e.g. model.rnn_hidden=128")  # fmt: skip
     cmd.set_defaults(run=run_lifelong, graceful=False)
@@ -92,12 +112,12 @@ def run_lifelong(args: argparse.Namespace) -> int:
         raise LifelongError(f"unknown suite {args.suite!r}; see `reel task list`")
     algos = [a.strip() for a in args.algo.split(",") if a.strip()]
     seeds = _seeds(args.seeds)
-    protocols = [Protocol(args.suite, algo, seed, **{name: getattr(args, name) for name, _, _ in _PROTOCOL_FLAGS})
-                 for algo in algos for seed in seeds]  # fmt: skip
+    settings = {name: getattr(args, name) for name, _, _ in _PROTOCOL_FLAGS}
+    protocols = [Protocol(args.suite, algo, seed, perturb=args.perturb, **settings) for algo in algos for seed in seeds]
     plan = protocols[0].plan(tasks)
     for protocol in protocols:  # what the runs cannot learn from is refused before anything is recorded
         one_scene(args.suite, plan, TrainConfig.load(_config(protocol), args.overrides).data.obs_keys)
-    demos = _demonstrations(args.out / "demos", plan, protocols[0])
+    demos = _demonstrations(args.out / protocols[0].demos_folder(), plan, protocols[0])
     for protocol in protocols:
         out = args.out / protocol.key()
         config = _config(protocol)
@@ -166,7 +186,8 @@ def _demonstrations(root: Path, plan: list[list[str]], protocol: Protocol) -> di
                 # a process of its own: a stop asked of this command ends it too (in this process, the recorder's
                 # own graceful stop would take the signal and leave this loop going on)
                 argv = [sys.executable, "-m", "roboreel.cli.main", "record", "--task", task, "--device", "scripted",
-                        "--episodes", str(wanted - have), "--seed", str(first), "--out", str(folder)]  # fmt: skip
+                        "--episodes", str(wanted - have), "--seed", str(first), "--out", str(folder),
+                        *protocol.record_flags()]  # fmt: skip
                 if subprocess.run(argv).returncode != 0:
                     raise LifelongError(f"recording demonstrations of {task} into {folder} failed (above)")
                 tries += 1

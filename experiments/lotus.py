@@ -43,6 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-steps", type=int, default=600)
     parser.add_argument("--max-steps-factor", type=float, default=1.5,
                         help="a task's rollouts fail after this many times its demonstrations' length")  # fmt: skip
+    parser.add_argument("--perturb", default="", metavar="POS,ROT,CORR", help="DART-perturbed demonstrations")
     parser.add_argument("--efficiency", default="15,20,25",
                         help="ER's runs with these demonstrations a lifelong task, beside LOTUS's with "
                         "--lifelong-demos (data efficiency); '' for none")  # fmt: skip
@@ -50,7 +51,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work" / "lotus")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "lotus.md")
     args = parser.parse_args(argv)
-    budget = {name: getattr(args, name) for name in (*SCALED, "max_steps", "max_steps_factor", "stages")}
+    steps = ("base_steps", "lifelong_steps", "max_steps", "max_steps_factor", "stages")
+    budget = {name: getattr(args, name) for name in (*SCALED, *steps)}
+    budget |= {"perturb": args.perturb} if args.perturb else {}
     flags = [a for name, value in budget.items() for a in (f"--{name.replace('_', '-')}", str(value))]
     sections = []
     for suite in args.suites:
@@ -70,11 +73,12 @@ def main(argv: list[str] | None = None) -> int:
     lines = [
         "# LOTUS and its lifelong baselines: LIBERO's FWT, NBT and AUC",
         "",
-        f"`python experiments/lotus.py --suites {' '.join(args.suites)} --seeds {args.seeds}`: `reel lifelong` on "
+        f"`python experiments/lotus.py --suites {' '.join(args.suites)} --seeds {args.seeds}{_flag(args)}`: "
+        "`reel lifelong` on "
         f"each suite, every algorithm with the same budget, scaled down from the seed's to fit two CPU cores: "
         f"{scale}; {args.base_steps:,} training steps in the base stage and {args.lifelong_steps:,} in each "
-        f"later one (the seed: 50 epochs a stage); {_budget(args)}. FWT and AUC: higher is better; NBT (forgetting): "
-        "lower is better; mean ± standard error over the seeds measured.",
+        f"later one (the seed: 50 epochs a stage); {_budget(args)}{_noise(args)}. FWT and AUC: higher is "
+        "better; NBT (forgetting): lower is better; mean ± standard error over the seeds measured.",
         "",
         *sections,
         *kept_notes(args.out, NOTES),
@@ -82,6 +86,16 @@ def main(argv: list[str] | None = None) -> int:
     args.out.write_text("\n".join(lines).rstrip() + "\n")
     print(f"wrote {args.out}")
     return 0
+
+
+def _flag(args: argparse.Namespace) -> str:
+    return f" --perturb {args.perturb}" if args.perturb else ""
+
+
+def _noise(args: argparse.Namespace) -> str:
+    if not args.perturb:
+        return ""
+    return f"; the scripted demonstrations DART-perturbed ({args.perturb}: position m, rotation rad, correlation)"
 
 
 def _budget(args: argparse.Namespace) -> str:

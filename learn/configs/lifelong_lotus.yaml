@@ -27,7 +27,7 @@ language:
   features: 256
 algo: lotus
 model:  # learn/algos/lotus/config.py (BUDS's, with K_max slots)
-  max_skills: 16
+  max_skills: 32  # LIBERO-Goal's library grew to 22 skills over five stages at join_threshold 0.2
   head: gmm
   modes: 5
   rnn_hidden: 256

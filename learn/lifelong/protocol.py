@@ -50,8 +50,14 @@ class Protocol:
     lifelong_steps: int = 2000  # training steps of each later stage
     buffer_steps: int = 1000  # ER's replay buffer: demonstrations of at least this many steps per earlier task
     join_threshold: float = 0.2  # LOTUS: a new segment whose silhouette in its nearest skill is above joins it
+    #: DART noise (position m, rotation rad, correlation) on the scripted expert's demonstrations: without it a
+    #: low-dimensional BC-RNN never sees a recovery (experiments/results/bc_lowdim.md); (0, 0, 0): none
+    perturb: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "perturb", tuple(float(v) for v in self.perturb))  # read back from JSON: a list
+        if len(self.perturb) != 3:
+            raise ConfigError(f"perturb is {self.perturb}: three values, position, rotation and correlation")
         if self.algo not in ALGORITHMS:
             raise ConfigError(f"unknown lifelong algorithm {self.algo!r}; known: {', '.join(ALGORITHMS)}")
         if self.points < 2:
@@ -76,6 +82,17 @@ class Protocol:
     def demos(self, stage: int) -> int:
         """Demonstrations a task of ``stage`` (from 1) learns from."""
         return self.base_demos if stage == 1 else self.lifelong_demos
+
+    def demos_folder(self) -> str:
+        """The name of the folder of the demonstrations (shared by the runs of every algorithm and seed)."""
+        return "demos" + ("-perturbed-" + "-".join(f"{v:g}" for v in self.perturb) if any(self.perturb) else "")
+
+    def record_flags(self) -> list[str]:
+        """``reel record``'s flags for the demonstrations' perturbation."""
+        if not any(self.perturb):
+            return []
+        names = ("--perturb-position", "--perturb-rotation", "--perturb-correlation")
+        return [a for name, value in zip(names, self.perturb, strict=True) for a in (name, f"{value:g}")]
 
     def steps(self, stage: int) -> int:
         return self.base_steps if stage == 1 else self.lifelong_steps

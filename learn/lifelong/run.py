@@ -109,7 +109,8 @@ class LifelongRun:
             raise ConfigError(f"no demonstrations of {missing[0]} were given")
         one_scene(protocol.suite, self.stages, TrainConfig.load(self.config, self.overrides).data.obs_keys)
         saved = self.out / "protocol.json"
-        if saved.exists() and json.loads(saved.read_text()) != protocol.to_dict():
+        # read back through Protocol: a setting added since the run started takes its default, as it had then
+        if saved.exists() and Protocol(**json.loads(saved.read_text())).to_dict() != protocol.to_dict():
             raise ConfigError(f"{self.out} holds a run of another protocol ({saved}); give another --out")
         _write_json(saved, protocol.to_dict())
         #: one decoded-episode cache for every stage's training and discovery: beside the demonstrations
