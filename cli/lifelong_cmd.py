@@ -182,11 +182,12 @@ def _demonstrations(root: Path, plan: list[list[str]], protocol: Protocol) -> di
                     raise LifelongError(f"the scripted expert recorded {have} successes of {task} in {folder} "
                                         f"after three tries; {wanted} are needed")  # fmt: skip
                 first = len(episodes_in(folder))
-                console.print(f"recording {wanted - have} demonstrations of {task} into {folder}")
+                more = (wanted - have) * 2**tries  # a task the (perturbed) expert often fails gets more tries each time
+                console.print(f"recording {more} demonstrations of {task} into {folder}")
                 # a process of its own: a stop asked of this command ends it too (in this process, the recorder's
                 # own graceful stop would take the signal and leave this loop going on)
                 argv = [sys.executable, "-m", "roboreel.cli.main", "record", "--task", task, "--device", "scripted",
-                        "--episodes", str(wanted - have), "--seed", str(first), "--out", str(folder),
+                        "--episodes", str(more), "--seed", str(first), "--out", str(folder),
                         *protocol.record_flags()]  # fmt: skip
                 if subprocess.run(argv).returncode != 0:
                     raise LifelongError(f"recording demonstrations of {task} into {folder} failed (above)")
