@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Callable
 from pathlib import Path
 
@@ -14,16 +15,25 @@ from roboreel.replay.episode_reader import EpisodeReader
 
 from .render import console, errors, human_bytes, table
 
+BACKGROUNDS = ("checker", "dark", "plain", "wood")  # control/video_scenery.py's (not imported: it loads MuJoCo)
+
 SOURCE_FORMS = f"sim:TASK | {recorder_video.SOURCE_FORMS}"
 
 
 def open_video_source(
-    text: str, *, frames: int | None = None, fps: float | None = None, image_size: int = 128, seed: int = 0
+    text: str,
+    *,
+    frames: int | None = None,
+    fps: float | None = None,
+    image_size: int = 128,
+    seed: int = 0,
+    camera: dict | None = None,
 ) -> VideoSource:
     """The source ``text`` names: ``sim:TASK`` is the simulated demonstrator, the rest ``recorder.video``'s sources.
 
     ``frames``: the simulated demonstration is paced to fill that many frames (default 60
-    at 10 fps); a folder gives all of its frames and a camera streams until stopped.
+    at 10 fps); a folder gives all of its frames and a camera streams until stopped. ``camera``: the simulated
+    demonstrator's ``camera_eye``, ``camera_target`` and ``scenery`` (its defaults where not given).
     """
     kind, _, task = text.partition(":")
     if kind == "sim":
@@ -31,7 +41,8 @@ def open_video_source(
             raise VideoSourceError(f"{text!r}: name the task, e.g. sim:pick_place_cube (reel task list lists them)")
         from roboreel.control.video_demo import SimDemonstrator  # imports MuJoCo and the task library: only when asked
 
-        return SimDemonstrator(task, frames=frames or 60, fps=fps or 10.0, image_size=image_size, seed=seed)
+        filmed = {k: v for k, v in (camera or {}).items() if v is not None}
+        return SimDemonstrator(task, frames=frames or 60, fps=fps or 10.0, image_size=image_size, seed=seed, **filmed)
     if kind not in recorder_video.SOURCE_KINDS:
         raise VideoSourceError(f"unknown video source {text!r}; use {SOURCE_FORMS}")
     return recorder_video.open_source(text, fps=fps)
@@ -51,6 +62,17 @@ def _int_in(low: int, high: int | None = None) -> Callable[[str], int]:
         return value
 
     return parse
+
+
+def _point(text: str) -> tuple[float, float, float]:
+    """An argparse type: X,Y,Z in metres."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r}: a point X,Y,Z in metres, e.g. 0.45,0.62,1.22")
+    return values  # type: ignore[return-value]
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -81,6 +103,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     video.add_argument("--image-size", type=int, default=128, metavar="PX", help="sim: square image size (default 128)")
     video.add_argument("--seed", type=int, default=0, help="sim: seed of the initial layout (default 0)")
+    video.add_argument("--camera-eye", type=_point, metavar="X,Y,Z",
+                       help="sim: where the camera stands, world metres (default: front right of the table, or front "
+                       "left where the front right's view of the task's objects is blocked)")  # fmt: skip
+    video.add_argument("--camera-target", type=_point, metavar="X,Y,Z",
+                       help="sim: the point the camera looks at (default: the table's centre)")  # fmt: skip
+    video.add_argument("--background", choices=sorted(BACKGROUNDS), default="plain",
+                       help="sim: the table's texture, the walls and the light the video is filmed against; the "
+                       "robot's scene is not changed (default plain: the robot's own)")  # fmt: skip
     video.add_argument(
         "--jpeg-quality", type=_int_in(1, 100), default=90, metavar="Q", help="JPEG quality 1-100 (default 90)"
     )
@@ -103,8 +133,9 @@ def _summary(path: Path, rgb_topic: str) -> list[tuple[str, object]]:
 
 
 def run_record_video(args: argparse.Namespace) -> int:
+    camera = {"camera_eye": args.camera_eye, "camera_target": args.camera_target, "scenery": args.background}
     source = open_video_source(
-        args.source, frames=args.frames, fps=args.fps, image_size=args.image_size, seed=args.seed
+        args.source, frames=args.frames, fps=args.fps, image_size=args.image_size, seed=args.seed, camera=camera
     )
     info = source.info
     total = args.frames or info.frame_count

@@ -48,10 +48,15 @@ from roboreel.replay.robots import panda as panda_description
 from roboreel.schemas.builders import depth_to_mm
 from roboreel.schemas.video import Attachment, Intrinsics, SourceInfo, VideoFrame, VideoSourceError
 
+from .video_scenery import Background, background, dress
+
 CAMERA = "demo"
-#: The demo camera: front right of the table, lower than the robot's agentview, looking at the table centre.
-CAMERA_EYE = (0.45, -0.62, 1.22)
+#: The demo camera: front right of the table, high enough to see into a basket, looking at the table centre (the
+#: default; ``reel record-video --camera-eye --camera-target`` films from elsewhere).
+CAMERA_EYE = (0.55, -0.35, 1.5)
 CAMERA_TARGET = (-0.04, 0.0, TABLE_TOP)
+#: Without an eye given: the front right's, then its mirror image (the front left), the first that sees the task
+DEFAULT_EYES = [np.array(CAMERA_EYE), np.array(CAMERA_EYE) * [1.0, -1.0, 1.0]]
 CAMERA_FOVY = 45.0
 HAND, FINGERS = "demo_hand", ("demo_finger_left", "demo_finger_right")
 #: The hand's name among the segmentation ids a sim video's metadata lists (``segmentation_ids``).
@@ -59,7 +64,8 @@ HAND_ID = "hand"
 GRASP = "demo_grasp"
 SETTLE_SECONDS = 0.3  # as the robot env: objects drop the 2 mm the sampler leaves under them
 APPROACH = 0.12  # m above a grasp or place point
-CLEARANCE = 0.05  # m between a carried object's bottom and the tops of the other parts
+CLEARANCE = 0.05  # m between a carried object's bottom and the tops of the parts it passes over
+REACH = 0.06  # m: a part whose footprint comes this near the carry's line is passed over
 DROP = 0.012  # m between the object's bottom and its target when it is let go
 FINGER_HALF = (0.010, 0.006, 0.035)  # half extents of a finger box (m)
 FINGER_OPEN = 0.045  # m from the hand's centre to each finger, open
@@ -111,8 +117,17 @@ class SimDemonstrator:
         fps: float = 10.0,
         image_size: int = 128,
         seed: int = 0,
+        camera_eye: tuple[float, float, float] | None = None,
+        camera_target: tuple[float, float, float] = CAMERA_TARGET,
+        scenery: str = "plain",
     ) -> None:
         self.task = get_task(task) if isinstance(task, str) else task
+        # no eye given: the front right's, or its mirror image (front left) where that one's view is blocked
+        eyes = [np.asarray(camera_eye, dtype=np.float64)] if camera_eye is not None else DEFAULT_EYES
+        eye, target = eyes[0], np.asarray(camera_target, dtype=np.float64)
+        if eye.shape != (3,) or target.shape != (3,) or np.linalg.norm(eye - target) < 1e-3:
+            raise VideoSourceError(f"the camera's eye {tuple(eye)} and target {tuple(target)}: two different points "
+                                   "X,Y,Z in the world (m)")  # fmt: skip
         self._placements = self._placement_goals(self.task)
         seconds = (frames - 1) / fps
         needed = len(self._placements) * MIN_SECONDS_PER_PLACEMENT / (1 - HOLD_START - HOLD_END)
@@ -123,7 +138,7 @@ class SimDemonstrator:
             )
         self._frames, self._fps = frames, fps
         self._substeps = max(1, round(1 / (fps * PHYSICS_DT)))
-        self._scene, spec = self._compose(self.task)
+        self._scene, spec = self._compose(self.task, eye, target, background(scenery))
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         self._seed = seed
@@ -159,8 +174,24 @@ class SimDemonstrator:
             extra={
                 "demonstrator": "floating_hand",
                 "segmentation_ids": ",".join(f"{name}={i}" for name, i in segmented.items()),
+                "camera_target": ",".join(f"{v:g}" for v in target),
+                "background": scenery,
             },
         )
+        hidden = []
+        for eye in eyes:
+            camera = self.model.camera(CAMERA).id
+            self.model.cam_pos[camera], self.model.cam_quat[camera] = eye, look_at_quat(eye, target)
+            hidden = self._hidden(segmented)
+            if not hidden:
+                break
+        if hidden:
+            raise VideoSourceError(
+                f"sim:{self.task.name}: the camera at {','.join(f'{v:g}' for v in eye)} looking at "
+                f"{','.join(f'{v:g}' for v in target)} does not see {', '.join(hidden)} in the first frame (hidden "
+                "behind another part or out of view): give --camera-eye X,Y,Z and --camera-target X,Y,Z"
+            )
+        self.info.extra["camera_eye"] = ",".join(f"{v:g}" for v in eye)
 
     # --- building --------------------------------------------------------------------------
     @staticmethod
@@ -173,18 +204,31 @@ class SimDemonstrator:
             )
         return placements
 
+    def _hidden(self, ids: dict[str, int]) -> list[str]:
+        """The parts the hand moves or places on that the camera does not see in the first frame: a plan can be
+        built only from what the video shows."""
+        self._reset()
+        seen = set(np.unique(self._rig.render(self.data, CAMERA).segmentation).tolist())
+        named = {a for goal in self._placements for a in goal.args}
+        wanted = [n for n in self._scene.parts if n in named or any(a.startswith(n + "_") for a in named)]
+        return [n for n in wanted if ids[n] not in seen]
+
     @staticmethod
-    def _compose(task: TaskSpec) -> tuple[Scene, mujoco.MjSpec]:
-        """The task's scene plus the hand, the weld and the demo camera.
+    def _compose(
+        task: TaskSpec, eye: np.ndarray, target: np.ndarray, scenery: Background
+    ) -> tuple[Scene, mujoco.MjSpec]:
+        """The task's scene plus the hand, the weld and the demo camera, dressed in ``scenery``.
 
         ``build_scene`` returns a compiled model and its MJCF, not the spec, so the spec is
         parsed back from the MJCF; MJCF written by ``to_xml`` loses the robot's mesh folder,
         which is set again. Bodies added after the scene's keep the scene's ids in front.
         """
-        scene = build_scene(task)
+        scene = build_scene(task, scenery.look())
         spec = mujoco.MjSpec.from_string(scene.xml)
         spec.meshdir = str(panda_description().collision_meshes)
-        eye, target = np.array(CAMERA_EYE), np.array(CAMERA_TARGET)
+        table = next((p.body for p in scene.parts.values() if "table" in p.category and not p.movable), None)
+        if table is not None:
+            dress(spec, table, scenery)
         quat = look_at_quat(eye, target)
         spec.worldbody.add_camera(name=CAMERA, pos=eye.tolist(), quat=quat.tolist(), fovy=CAMERA_FOVY)
         _add_hand(spec)
@@ -272,21 +316,35 @@ class SimDemonstrator:
         yield from self._move(grasp, yaw, grip, share["close"])
         self._grasp(body)
         hanging = float(grasp[2] - d.xpos[body][2])  # grasp point above the object's bottom
-        others = [d.xpos[m.body(p.body).id][2] + p.height for n, p in parts.items() if n != part.name]
-        carry_z = max(grasp[2] + APPROACH, max(others, default=TABLE_TOP) + CLEARANCE + hanging)
-        yield from self._move(np.array([grasp[0], grasp[1], carry_z]), yaw, grip, share["lift"])
         place = resolve_place(m, self.task, parts, goal.args[1], contain=goal.name == "In")
         xy = (0.0, 0.0)
         if isinstance(place, Area):  # the middle of the area's first box, as the scripted expert aims
             x0, y0, x1, y1 = place.boxes[0]
             xy = ((x0 + x1) / 2, (y0 + y1) / 2)
         target = resting_point(m, d, parts, place, xy)
+        others = self._tops_under(grasp[:2], target[:2], part.name)
+        carry_z = max(grasp[2] + APPROACH, max(others, default=TABLE_TOP) + CLEARANCE + hanging)
+        yield from self._move(np.array([grasp[0], grasp[1], carry_z]), yaw, grip, share["lift"])
         held = d.mocap_pos[self._hand] - d.xpos[body]  # the yaw stays put from here: so does this offset
         yield from self._move(np.array([*(target + held)[:2], carry_z]), yaw, grip, share["carry"])
         yield from self._move(_above(target + held, DROP), yaw, grip, share["lower"])
         d.eq_active[self._weld] = 0
         yield from self._move(_above(target + held, DROP), yaw, opened, share["release"])
         yield from self._move(_above(target + held, DROP + APPROACH), yaw, opened, share["retreat"])
+
+    def _tops_under(self, start: np.ndarray, end: np.ndarray, carried: str) -> list[float]:
+        """The tops of the parts a carry from ``start`` to ``end`` (xy) passes over: those whose footprint comes
+        within ``REACH`` of the straight line (clearing every part, a tall cabinet across the table among them, would
+        lift the object out of the camera's view)."""
+        m, d = self.model, self.data
+        line = end - start
+        tops = []
+        for name, p in self._scene.parts.items():
+            where = d.xpos[m.body(p.body).id]
+            along = float(np.clip(np.dot(where[:2] - start, line) / max(float(np.dot(line, line)), 1e-9), 0.0, 1.0))
+            if name != carried and np.linalg.norm(where[:2] - (start + along * line)) < p.footprint + REACH:
+                tops.append(float(where[2] + p.height))
+        return tops
 
     def _motion(self) -> Iterator[None]:
         """The whole clip, one item per physics step: rest, each pick-and-place, then rest for good."""

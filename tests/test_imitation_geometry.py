@@ -139,3 +139,93 @@ def test_back_projection_lifts_pixels_onto_a_known_plane():
     points, ok = back_project(pixels, depth, k, pose)
     np.testing.assert_allclose(points[:3], [[0.1, 0, 1.8], [0.5, 0, 1.8], [0.1, -0.4, 1.8]], atol=1e-9)
     assert ok.tolist() == [True, True, True, False]
+
+
+def test_keypoints_follow_an_object_too_fast_for_the_tracker_by_sampling_anew_in_its_mask():
+    import cv2
+
+    from roboreel.learn.orion.tracking import track_in_masks
+
+    rng = np.random.default_rng(5)
+    patch = _textured(rng, 24)
+    # a small textured square on a flat background, sliding 1 px a frame, then leaping 40 px (a lift), sliding on
+    corners = [(30 + t, 60) for t in range(6)] + [(75 + t, 40) for t in range(6)]
+    frames, masks = [], []
+    for x, y in corners:
+        frame = np.full((128, 128), 90, dtype=np.uint8)
+        frame[y : y + 24, x : x + 24] = patch
+        mask = np.zeros((128, 128), dtype=bool)
+        mask[y : y + 24, x : x + 24] = True
+        frames.append(cv2.GaussianBlur(frame, (3, 3), 0))
+        masks.append(mask)
+    tracks = track_in_masks(frames, masks.__getitem__, 20)
+    for t, mask in enumerate(masks):
+        seen = tracks.pixels[t][tracks.visible[t]]
+        assert len(seen) >= 5, f"frame {t}: the object is followed"
+        assert mask[np.round(seen[:, 1]).astype(int), np.round(seen[:, 0]).astype(int)].all(), "only on its mask"
+    first = tracks.visible[:, :20]  # the points sampled on the first frame do not survive the leap
+    assert first[:6].all() and not first[6:].any()
+
+
+def _graph(keyframe: int, clouds: dict[str, np.ndarray], contacts=(), closed: bool = False, held: str = ""):
+    from roboreel.schemas import codec
+    from roboreel.schemas.messages import ObjectGraph
+
+    graph = ObjectGraph(keyframe=keyframe, frame=10 * keyframe)
+    for name, cloud in clouds.items():
+        graph.objects.add(name=name).points.CopyFrom(codec.tensor(cloud.astype(np.float32)))
+    for a, b in [*contacts, *([(held, "hand")] if held else [])]:
+        graph.contacts.add(a=a, b=b)
+    graph.hand.closed = closed
+    return graph
+
+
+def _box(centre, size: float = 0.04, n: int = 200, seed: int = 0) -> np.ndarray:
+    return np.asarray(centre) + np.random.default_rng(seed).uniform(-size / 2, size / 2, (n, 3))
+
+
+def test_a_lift_and_a_carry_through_the_air_are_one_step_and_a_put_down_between_two_moves_is_two():
+    from roboreel.control.imitation.steps import Step, steps
+
+    basket = _box((0.4, 0.0, 0.05), 0.2)
+    table, air, inside = _box((0.0, 0.0, 0.02)), _box((0.1, 0.0, 0.25)), _box((0.4, 0.0, 0.04))
+    carried = [_graph(0, {"cube": table, "basket": basket}), _graph(1, {"cube": table, "basket": basket}, closed=True,
+               held="cube"), _graph(2, {"cube": air, "basket": basket}, closed=True, held="cube"),
+               _graph(3, {"cube": inside, "basket": basket}, [("cube", "basket")])]  # fmt: skip
+    assert steps(carried) == [Step(1, "cube", "basket", carried=True, end=3)]
+    assert steps(carried)[0].last == 3
+    down = _box((0.2, 0.0, 0.02))  # set down on the table halfway: let go there, then a second move
+    twice = [*carried[:2], _graph(2, {"cube": down, "basket": basket}), carried[3]]
+    assert [(s.keyframe, s.last, s.reference) for s in steps(twice)] == [(1, 2, None), (2, 3, "basket")]
+
+
+def test_a_carry_too_low_over_a_containers_rim_is_raised_in_transit_only():
+    from roboreel.control.imitation.step_motion import RIM, over_rim
+
+    ring = np.array([(0.5 + 0.1 * np.cos(a), 0.1 * np.sin(a), 0.1) for a in np.linspace(0, 2 * np.pi, 60)])
+    container = np.concatenate([ring, ring * [1, 1, 0]])  # its rim at 10 cm, its base on the table
+    cube = _box((0.0, 0.0, 0.0))
+    poses = np.repeat(np.eye(4)[None], 21, axis=0)
+    poses[:, :3, 3] = np.linspace((0.0, 0.0, 0.03), (0.5, 0.0, 0.03), 21)  # straight across at 3 cm
+    raised = over_rim(poses, cube, container)
+    bottoms = np.array([(cube + p[:3, 3])[:, 2].min() for p in raised])
+    assert np.allclose(raised[0], poses[0]) and np.allclose(raised[-1], poses[-1]), "the start and over the container"
+    transit = (poses[:, 0, 3] > 0.05) & (poses[:, 0, 3] < 0.35)
+    assert transit.any() and (bottoms[transit] >= 0.1 + RIM - 1e-9).all(), "clears the rim by the margin on the way"
+
+
+def test_a_plan_in_which_nothing_moves_says_so():
+    from roboreel.control.imitation.executor import PlanPolicy
+
+    still = [_graph(k, {"cube": _box((0.0, 0.0, 0.02))}) for k in range(3)]
+    assert PlanPolicy(still, {}, "agentview").failure == "the plan has no step: no object moves between its keyframes"
+
+
+def test_a_scene_matches_a_keyframe_by_the_contacts_of_the_objects_the_plan_moves():
+    from roboreel.control.imitation.steps import matching_keyframe
+
+    plan = [_graph(0, {}, []), _graph(1, {}, [("cube", "plate")])]
+    bystanders = frozenset({frozenset({"mug", "bowl"})})  # two objects the plan never moves happen to touch
+    assert matching_keyframe(plan, bystanders) is None
+    assert matching_keyframe(plan, bystanders, frozenset({"cube", "plate"})) == 0
+    assert matching_keyframe(plan, bystanders | {frozenset({"cube", "plate"})}, frozenset({"cube", "plate"})) == 1

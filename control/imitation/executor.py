@@ -33,7 +33,7 @@ ARRIVED = 0.01  # m: a waypoint this close is reached
 ABOVE = 0.10  # m above the grasp point to come down from, and to rise to after letting go
 GRIP_STEPS = 12  # control steps to close or open the gripper, holding still
 FITNESS = 0.3  # a registration fitting fewer of its points than this is a failure, not a motion
-CONTACT = 0.01  # m: two objects' clouds this close touch (the plan's own default, ``PlanSettings.contact``)
+CONTACT = 0.02  # m: two objects' clouds this close touch (the plan's own default, ``PlanSettings.contact``)
 
 
 @dataclass(frozen=True)
@@ -55,7 +55,7 @@ class PlanPolicy:
         self._waypoints: Iterator[Waypoint] | None = None
         self._current: Waypoint | None = None
         self._held = 0
-        self.failure = ""
+        self.failure = "" if self.plan_steps else "the plan has no step: no object moves between its keyframes"
 
     def act(self, observation: Observation) -> Decision:
         seen = {k.removeprefix(f"{self.robot}/"): v for k, v in observation.items()}
@@ -90,7 +90,8 @@ class PlanPolicy:
         base = frame_pose(seen["tf"], BASE_FRAME)
         objects = {o.name for o in self.graphs[0].objects}
         touching = contacts({n: c for n, c in clouds.items() if n in objects}, CONTACT)
-        if matching_keyframe(self.graphs, frozenset(frozenset(pair) for pair in touching)) is None:
+        moved = frozenset(n for s in self.plan_steps for n in (s.target, s.reference) if n is not None)
+        if matching_keyframe(self.graphs, frozenset(frozenset(pair) for pair in touching), moved) is None:
             self.failure = "no keyframe matched the scene's contacts"
             return None
         motion = step_motion(self.graphs, step, clouds)

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import Delaunay
 from scipy.spatial.transform import Rotation, Slerp
 
 from roboreel.schemas import codec
@@ -25,6 +26,9 @@ from roboreel.schemas.messages import ObjectGraph
 from .registration import Registration, register
 from .steps import Step
 from .warp import arc_fraction, warp
+
+RIM = 0.02  # m: the least a carried target clears the reference's top by before it is over the reference
+_AROUND = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
 
 
 @dataclass(frozen=True)
@@ -39,17 +43,40 @@ def cloud_of(graph: ObjectGraph, name: str) -> np.ndarray:
     return np.zeros((0, 3)) if node is None else codec.array(node.points).astype(np.float64)
 
 
-def centre_path(graph: ObjectGraph, target: str) -> np.ndarray:
-    """(T, 3): the centre of the target's tracked keypoints at each frame of the step, NaN gaps bridged straight."""
-    paths = np.stack([codec.array(p.trajectory) for p in graph.points if p.object == target]).astype(np.float64)
+def step_path(graphs: list[ObjectGraph], step: Step) -> np.ndarray:
+    """(T, 3): the target's keypoints' centre over the step's keyframes, each stretch going on from where the one
+    before ended (the keypoints seen at each keyframe are other ones); a stretch in which the target was out of view
+    is left out, bridged straight. Without any: from where it was to where it ended."""
+    path = None
+    for k in range(step.keyframe, step.last):
+        stretch = centre_path(graphs[k], step.target)
+        if stretch is None:
+            continue
+        path = stretch if path is None else np.concatenate([path, stretch[1:] + (path[-1] - stretch[0])])
+    if path is None:
+        return np.stack([cloud_of(graphs[k], step.target).mean(axis=0) for k in (step.keyframe, step.last)])
+    return path
+
+
+def centre_path(graph: ObjectGraph, target: str) -> np.ndarray | None:
+    """(T, 3): the centre of the target's tracked keypoints at each frame to the next keyframe, NaN gaps bridged
+    straight; None where none of its keypoints is seen at this keyframe."""
+    tracked = [codec.array(p.trajectory) for p in graph.points if p.object == target]
+    if not tracked:
+        return None
+    paths = np.stack(tracked).astype(np.float64)
     seen = np.isfinite(paths).all(axis=2)  # (keypoints, frames)
     centre = np.full((paths.shape[1], 3), np.nan)
-    # the centre moves as the keypoints still seen at both frames move, so points lost midway do not drag it
-    centre[0] = np.nanmean(paths[:, 0], axis=0)
+    # the centre moves as the keypoints still seen at both frames move (their median step: a point whose depth jumped
+    # does not throw it), so points lost midway do not drag it; where none is (the object moved too far for the
+    # tracker, new points were sampled) it is the median of those seen
+    centre[0] = np.median(paths[seen[:, 0], 0], axis=0) if seen[:, 0].any() else np.nan
     for t in range(1, paths.shape[1]):
         both = seen[:, t] & seen[:, t - 1]
-        step = (paths[both, t] - paths[both, t - 1]).mean(axis=0) if both.any() else np.full(3, np.nan)
-        centre[t] = centre[t - 1] + step if np.isfinite(step).all() else np.nan
+        if both.any() and np.isfinite(centre[t - 1]).all():
+            centre[t] = centre[t - 1] + np.median(paths[both, t] - paths[both, t - 1], axis=0)
+        elif seen[:, t].any():
+            centre[t] = np.median(paths[seen[:, t], t], axis=0)
     known = np.flatnonzero(np.isfinite(centre).all(axis=1))
     for d in range(3):
         centre[:, d] = np.interp(np.arange(len(centre)), known, centre[known, d])
@@ -61,7 +88,7 @@ def step_motion(
 ) -> StepMotion:
     """The target's poses for ``step`` in the scene whose object clouds (its table frame) are ``observed``;
     ``moved`` is the target's motion between the step's keyframes in the plan (registered when not given)."""
-    before, after = graphs[step.keyframe], graphs[step.keyframe + 1]
+    before, after = graphs[step.keyframe], graphs[step.last]
     first, last = cloud_of(before, step.target), cloud_of(after, step.target)
     moved = register(first, last).transform if moved is None else moved
     start = register(first, observed[step.target])
@@ -75,8 +102,36 @@ def step_motion(
         centre = first.mean(axis=0)
         goal[:3, 3] = start.transform[:3, :3] @ centre + start.transform[:3, 3] + (moved[:3, :3] @ centre
                       + moved[:3, 3] - centre) - goal[:3, :3] @ centre  # fmt: skip
-    return StepMotion(_poses(centre_path(before, step.target), first.mean(axis=0), start.transform, goal), start,
-                      reference)  # fmt: skip
+    poses = _poses(step_path(graphs, step), first.mean(axis=0), start.transform, goal)
+    if step.reference is not None:
+        poses = over_rim(poses, first, observed[step.reference])
+    return StepMotion(poses, start, reference)
+
+
+def over_rim(poses: np.ndarray, target: np.ndarray, reference: np.ndarray, margin: float = RIM) -> np.ndarray:
+    """``poses`` raised where the target (its cloud ``target`` in plan coordinates) would pass lower than
+    ``margin`` over the reference's top in transit: no longer over where it started, not yet over the reference
+    (the observed cloud ``reference``'s footprint). The video's carry cleared the rim by its own margin, which a
+    registration a centimetre off eats up; the lift from the start and the descent over the reference stay the
+    video's."""
+    if len(reference) < 3 or not len(target):
+        return poses
+    footprint = Delaunay(reference[:, :2])
+    top = float(reference[:, 2].max())
+    start = target @ poses[0, :3, :3].T + poses[0, :3, 3]
+    home, radius = start[:, :2].mean(axis=0), float(np.ptp(start[:, :2], axis=0).max()) / 2
+    out = poses.copy()
+    for pose in out:
+        placed = target @ pose[:3, :3].T + pose[:3, 3]
+        centre = placed[:, :2].mean(axis=0)
+        # all of it and a margin round it: the footprint's edge is the rim's outer face
+        around = (placed[:, None, :2] + margin * _AROUND[None]).reshape(-1, 2)
+        over = bool((footprint.find_simplex(around) >= 0).all())
+        transit = np.linalg.norm(centre - home) > radius and not over
+        lowest = float(placed[:, 2].min())
+        if transit and lowest < top + margin:
+            pose[2, 3] += top + margin - lowest
+    return out
 
 
 def _poses(path: np.ndarray, centre: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:

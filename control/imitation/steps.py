@@ -7,6 +7,11 @@ moves the target in the table's frame. A step is done with the grip the hand had
 keyframe (closed: the target is carried). Executing, the robot's current scene is matched to a
 keyframe by its contacts between objects, the hand left out: the first keyframe whose contact set
 is the observed one is where the plan goes on from (a scene matching none says so).
+
+One motion can span several keyframes: the velocity statistics change where the hand lifts an
+object and again where it carries it across. A target that touches nothing at the keyframe
+between two of its moves is in the air, held: the two are one step (letting go there would drop
+it), which runs from the first move's keyframe to the last's end.
 """
 
 from __future__ import annotations
@@ -24,14 +29,21 @@ HAND = "hand"
 #: m: an object whose cloud's centre moves less than this between two keyframes has not moved (tracking noise, the
 #: hand brushing it)
 MOVED = 0.02
+#: m: an object whose lowest point is this near the table (z = 0 in a plan) lies on it
+TABLE = 0.02
 
 
 @dataclass(frozen=True)
 class Step:
-    keyframe: int  # the step runs from this keyframe to the next
+    keyframe: int  # the step runs from this keyframe
     target: str  # the object moved
     reference: str | None  # the object the target's motion is relative to (None: the table)
     carried: bool  # the hand's grip is closed over the target: it is grasped and carried
+    end: int = -1  # to this keyframe (-1: the next one)
+
+    @property
+    def last(self) -> int:
+        return self.keyframe + 1 if self.end < 0 else self.end
 
 
 def object_contacts(graph: ObjectGraph) -> frozenset[frozenset[str]]:
@@ -43,21 +55,42 @@ def centres(graph: ObjectGraph) -> dict[str, np.ndarray]:
     return {o.name: codec.array(o.points).mean(axis=0) for o in graph.objects if len(codec.array(o.points))}
 
 
+def _target(before: ObjectGraph, after: ObjectGraph) -> str | None:
+    """The object that moves the most between two keyframes, when one moves at all."""
+    start, end = centres(before), centres(after)
+    moved = {n: float(np.linalg.norm(end[n] - start[n])) for n in start if n in end}
+    target = max(moved, key=moved.get) if moved else None
+    return target if target is not None and moved[target] >= MOVED else None
+
+
 def steps(graphs: list[ObjectGraph]) -> list[Step]:
-    """A step for each pair of consecutive keyframes in which an object moves."""
-    out = []
-    for before, after in itertools.pairwise(graphs):
-        start, end = centres(before), centres(after)
-        moved = {n: float(np.linalg.norm(end[n] - start[n])) for n in start if n in end}
-        target = max(moved, key=moved.get) if moved else None
-        if target is None or moved[target] < MOVED:
+    """A step for each stretch of keyframes over which one object moves (held in the air between them)."""
+    moves = [(k, _target(before, after)) for k, (before, after) in enumerate(itertools.pairwise(graphs))]
+    spans: list[tuple[int, int, str]] = []  # first keyframe, last keyframe, target
+    for k, target in moves:
+        if target is None:
             continue
+        if spans and spans[-1][1] == k and spans[-1][2] == target and not _rests(graphs[k], target):
+            spans[-1] = (spans[-1][0], k + 1, target)
+        else:
+            spans.append((k, k + 1, target))
+    out = []
+    for first, last, target in spans:
+        before, after = graphs[first], graphs[last]
         changed = object_contacts(before) ^ object_contacts(after)
         partners = sorted(n for pair in changed if target in pair for n in pair if n != target)
         touched = {c.a if c.b == HAND else c.b for c in before.contacts if HAND in (c.a, c.b)}
         out.append(Step(before.keyframe, target, partners[0] if partners else None,
-                        before.hand.closed and target in touched))  # fmt: skip
+                        before.hand.closed and target in touched, -1 if last == first + 1 else last))  # fmt: skip
     return out
+
+
+def _rests(graph: ObjectGraph, target: str) -> bool:
+    """Whether ``target`` touches another object at this keyframe (or lies on the table: its lowest point on it)."""
+    if any(target in pair for pair in object_contacts(graph)):
+        return True
+    cloud = next((codec.array(o.points) for o in graph.objects if o.name == target), np.zeros((0, 3)))
+    return len(cloud) > 0 and float(cloud[:, 2].min()) < TABLE
 
 
 def contacts(clouds: dict[str, np.ndarray], distance: float) -> list[tuple[str, str]]:
@@ -74,6 +107,14 @@ def contacts(clouds: dict[str, np.ndarray], distance: float) -> list[tuple[str, 
     return pairs
 
 
-def matching_keyframe(graphs: list[ObjectGraph], observed: frozenset[frozenset[str]]) -> int | None:
-    """The first keyframe whose contacts between objects are ``observed``; None when none is."""
-    return next((g.keyframe for g in graphs if object_contacts(g) == observed), None)
+def matching_keyframe(
+    graphs: list[ObjectGraph], observed: frozenset[frozenset[str]], among: frozenset[str] | None = None
+) -> int | None:
+    """The first keyframe whose contacts between objects are ``observed``; None when none is. With ``among``
+    (the objects the plan moves or moves onto), only their contacts count: where the other objects of a new layout
+    happen to stand does not stop the plan."""
+
+    def kept(pairs: frozenset[frozenset[str]]) -> frozenset[frozenset[str]]:
+        return pairs if among is None else frozenset(p for p in pairs if p & among)
+
+    return next((g.keyframe for g in graphs if kept(object_contacts(g)) == kept(observed)), None)

@@ -27,14 +27,14 @@ from roboreel.schemas import codec
 from roboreel.schemas.messages import ObjectGraph
 
 from .keyframes import keyframes
-from .tracking import Tracks, back_project, sample_keypoints, track
+from .tracking import Tracks, back_project, track_in_masks
 from .video import HAND, Video, VideoError
 
 
 @dataclass(frozen=True)
 class PlanSettings:
     keypoints: int = 40  # sampled in each object's mask on the first frame
-    contact: float = 0.01  # m: two objects' clouds this close touch
+    contact: float = 0.02  # m: two clouds this close touch (a 128 px camera samples a surface every 4-7 mm)
     penalty: float = 2.0  # the keyframes' change-point penalty (higher: fewer keyframes)
     carried: float = 0.02  # m: the hand's grip is closed at a keyframe when an object it touches moves this far next
     seed: int = 0
@@ -91,17 +91,23 @@ class Keypoints:
 
 
 def localize(video: Video, objects: list[str]) -> dict[str, np.ndarray]:
-    """Each object's mask on the first frame (the simulator's segmentation)."""
-    return {name: video.mask(name, 0) for name in objects}
+    """Each object's mask on the first frame (the simulator's segmentation); a video showing none is refused."""
+    masks = {name: video.mask(name, 0) for name in objects}
+    if not any(mask.any() for mask in masks.values()):
+        raise VideoError(f"{video.path}: its first frame shows none of the task's objects ({', '.join(objects)}): "
+                         "film the task where the camera sees them")  # fmt: skip
+    return masks
 
 
 def track_keypoints(video: Video, masks: dict[str, np.ndarray], settings: PlanSettings) -> list[tuple[str, Tracks]]:
+    """Each object's keypoints, from its mask on the first frame, followed within its mask at every frame."""
     gray = video.gray()
-    return [(name, track(gray, sample_keypoints(gray[0], mask, settings.keypoints, settings.seed)))
-            for name, mask in masks.items()]  # fmt: skip
+    return [(name, track_in_masks(gray, lambda t, name=name: masks[name] if t == 0 else video.mask(name, t),
+                                  settings.keypoints, settings.seed)) for name in masks]  # fmt: skip
 
 
 def lift(video: Video, tracked: list[tuple[str, Tracks]], level: Levelling) -> Keypoints:
+    """The keypoints in 3-D, each seen where it was tracked and has a depth reading."""
     owners, tracks, seen = [], [], []
     for name, found in tracked:
         lifted = [back_project(found.pixels[t], video.depth_mm[t], video.matrix) for t in range(len(video.stamps))]
@@ -126,7 +132,7 @@ def graphs(
             node.points.CopyFrom(codec.tensor(clouds[name].astype(np.float32)))
             node.colors.CopyFrom(codec.tensor(colours[name]))
         for i, owner in enumerate(points.owners):
-            if points.visible[frame, i]:
+            if points.visible[frame : after + 1, i].any():  # seen at the keyframe, or sampled anew before the next
                 path = np.where(points.visible[frame : after + 1, i, None], points.tracks[frame : after + 1, i], np.nan)
                 graph.points.add(object=owner).trajectory.CopyFrom(codec.tensor(path.astype(np.float32)))
         for a, b in contacts(clouds, settings.contact):

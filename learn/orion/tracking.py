@@ -7,10 +7,17 @@ point tracked to the next frame and back again must land within ``fb_error`` pix
 started, else it is lost from then on (an occlusion, a point slipping off the object's edge).
 With depth and the intrinsics each tracked pixel becomes a point in the camera's frame, or in
 the world's with the camera's pose.
+
+Given the object's mask at every frame (the simulator's, or propagated), a point off its mask is
+lost too, and where fewer than half of the points are still on the object new ones are sampled
+in its mask there and followed on: a small object lifted fast leaves the tracker's window (its
+points stay behind on the table) within a few frames, and without new points its carry would be
+a blank in its track.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -61,6 +68,44 @@ def track(frames: list[np.ndarray], points: np.ndarray, fb_error: float = 1.0) -
         pixels[t, index[kept]] = ahead.reshape(-1, 2)[kept]
         visible[t, index[kept]] = True
     return Tracks(pixels, visible)
+
+
+def on_mask(mask: np.ndarray, pixels: np.ndarray) -> np.ndarray:
+    """(N,): which ``pixels`` (N, 2) lie on ``mask`` (H, W): the pixel their depth is read at (a point beside an
+    object's edge would read the depth of what is behind it)."""
+    mask = np.asarray(mask, dtype=bool)
+    cols, rows = np.round(pixels[:, 0]).astype(int), np.round(pixels[:, 1]).astype(int)
+    inside = (cols >= 0) & (cols < mask.shape[1]) & (rows >= 0) & (rows < mask.shape[0])
+    on = np.zeros(len(pixels), dtype=bool)
+    on[inside] = mask[rows[inside], cols[inside]]
+    return on
+
+
+def track_in_masks(
+    frames: list[np.ndarray], mask_at: Callable[[int], np.ndarray], count: int, seed: int = 0, fb_error: float = 1.0
+) -> Tracks:
+    """Keypoints of the object whose mask at frame t is ``mask_at(t)``: ``count`` sampled on the first frame that
+    shows it and followed on its mask, more sampled wherever fewer than half of the last ones are still on it."""
+    blocks, start = [], 0
+    while start < len(frames):
+        points = sample_keypoints(frames[start], mask_at(start), count, seed + start)
+        if not len(points):  # the object is out of view here
+            start += 1
+            continue
+        found = track(frames[start:], points, fb_error)
+        pixels = np.concatenate([np.repeat(found.pixels[:1], start, axis=0), found.pixels])
+        visible = np.zeros((len(frames), len(points)), dtype=bool)
+        for t in range(start, len(frames)):
+            visible[t] = found.visible[t - start] & on_mask(mask_at(t), found.pixels[t - start])
+        blocks.append(Tracks(pixels, visible))
+        below = np.flatnonzero(visible.sum(axis=1)[start + 1 :] < max(1, len(points) // 2))
+        if not len(below):
+            break
+        start += 1 + int(below[0])
+    if not blocks:
+        return Tracks(np.zeros((len(frames), 0, 2), np.float32), np.zeros((len(frames), 0), dtype=bool))
+    pixels = np.concatenate([b.pixels for b in blocks], axis=1)
+    return Tracks(pixels, np.concatenate([b.visible for b in blocks], axis=1))
 
 
 def back_project(
