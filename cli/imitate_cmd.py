@@ -27,12 +27,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     cmd.add_argument("--task", required=True, help="the task to execute it on (a built-in or LIBERO task)")
     cmd.add_argument("--layouts", type=int, default=20, help="new layouts to execute it in (default 20)")
     cmd.add_argument("--seed", type=int, default=100, help="reset seed of the first layout (default 100)")
-    cmd.add_argument("--method", choices=("orion",), default="orion",
-                     help="orion: the objects' motion (the hand-motion and optical-flow baselines are not built "
-                     "yet)")  # fmt: skip
+    cmd.add_argument("--method", choices=("orion", "hand", "flow"), default="orion",
+                     help="orion: the objects' motion (default); hand: the baseline imitating the hand's motion "
+                     "(each step the video's motion from where its target is, wherever the reference is now); flow: "
+                     "ORION with dense optical flow (Farnebäck) carrying the keypoints instead of tracking them "
+                     "(its plan in VIDEO.plan-flow.mcap)")  # fmt: skip
     cmd.add_argument("--max-steps", type=int, default=600, help="control steps before an execution fails")
     cmd.add_argument("--out", type=Path, help="where the executions are recorded (default: beside the video, "
-                     "VIDEO-imitate/)")  # fmt: skip
+                     "VIDEO-imitate/, VIDEO-imitate-METHOD/ for a baseline)")  # fmt: skip
     cmd.add_argument("--json", action="store_true", help='print {"success_rate": ..., "layouts": [...]}')
     cmd.set_defaults(run=run_imitate)
 
@@ -40,17 +42,18 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 def run_imitate(args: argparse.Namespace) -> int:
     from roboreel.learn.orion.imitate import imitate  # the simulator, PLACO and open3d: only when it runs
 
-    out = args.out or args.video.with_name(args.video.name.removesuffix(".mcap") + "-imitate")
+    suffix = "-imitate" if args.method == "orion" else f"-imitate-{args.method}"
+    out = args.out or args.video.with_name(args.video.name.removesuffix(".mcap") + suffix)
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
     with Progress(*columns, console=console, transient=True, disable=args.json) as progress:
         bar = progress.add_task(f"executing in {args.layouts} layouts", total=args.layouts)
         result = imitate(args.video, args.task, args.layouts, args.seed, out, args.max_steps,
-                         lambda layout: progress.advance(bar))  # fmt: skip
+                         lambda layout: progress.advance(bar), args.method)  # fmt: skip
     if args.json:
         print_json(result.to_dict())
         return 0
     rows = [(la.seed, "success" if la.success else "failure", la.steps, la.reason or "-") for la in result.layouts]
-    console.print(table(f"{args.task} from {args.video.name}: plan {result.plan.name}",
+    console.print(table(f"{args.task} from {args.video.name} ({args.method}): plan {result.plan.name}",
                         ["layout seed", "outcome", "steps", "why it failed"], rows))  # fmt: skip
     failed = len(result.layouts) - sum(la.success for la in result.layouts)
     console.print(f"success rate {result.success_rate:.0%} ({len(result.layouts) - failed} of {len(result.layouts)} "

@@ -2,17 +2,21 @@
 
 For each task: ``reel record-video --source sim:TASK`` films the floating hand doing it (seed 0,
 the 'demo' camera, none of the robot's), then ``reel imitate VIDEO --task TASK --layouts N --seed
-100 --json`` builds the plan and executes it; the table says the success rate and why the
-failures failed. Videos and executions are kept under ``experiments/work/orion`` and reused, so a
-stopped run resumes; the notes under "## Reading" are kept.
+100 --method M --json`` builds the plan and executes it, for ORION and its two baselines (the
+hand's motion, dense optical flow) on the same layouts; the table says each success rate and why
+the failures failed. With ``--views``, one task is filmed again from other camera poses against
+other backgrounds (``--camera-eye``, ``--background``) and ORION executes each video's plan: how
+much the video's look moves the result. Videos and executions are kept under
+``experiments/work/orion`` and reused, so a stopped run resumes; the notes under "## Reading" are kept.
 
-    python experiments/orion.py --tasks pick_place_cube suite_goal/put_cube_in_basket --layouts 20
+    python experiments/orion.py --layouts 20 --views suite_goal/put_cube_in_basket
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections import Counter
 from pathlib import Path
@@ -22,53 +26,103 @@ from common import ROOT, kept_notes, reel
 from roboreel.replay.index import episodes_in
 
 NOTES = "## Reading"
-TASKS = ["pick_place_cube", "suite_goal/put_cube_in_basket", "suite_goal/put_bowl_on_plate"]
+TASKS = ["pick_place_cube", "suite_goal/put_cube_in_basket", "suite_goal/put_mug_on_plate",
+         "suite_goal/put_bowl_on_plate"]  # fmt: skip
+METHODS = ["orion", "hand", "flow"]
+#: The robustness check's videos: (camera eye, background); the table's centre is looked at from each.
+VIEWS = [((0.55, -0.35, 1.5), "plain"), ((0.2, 0.65, 1.45), "wood"), ((-0.04, -0.7, 1.5), "checker")]
+TARGET = (-0.04, 0.0, 0.8)
 
 
-def imitated(task: str, work: Path, layouts: int, frames: int) -> dict:
-    folder = work / task.replace("/", "__")
-    videos = folder / "video"
-    if not (videos.is_dir() and episodes_in(videos)):
-        reel("record-video", "--source", f"sim:{task}", "--out", str(videos), "--frames", str(frames))
-    saved = folder / f"imitate-{layouts}.json"
+def video_of(folder: Path, task: str, frames: int, eye: tuple | None = None, background: str = "plain") -> Path:
+    """The video in ``folder`` (recorded when there is none)."""
+    if not (folder.is_dir() and episodes_in(folder)):
+        view = ["--camera-eye", ",".join(map(str, eye)), "--background", background] if eye else []
+        reel("record-video", "--source", f"sim:{task}", "--out", str(folder), "--frames", str(frames), *view)
+    return episodes_in(folder)[0]
+
+
+def imitated(video: Path, task: str, folder: Path, layouts: int, method: str) -> dict:
+    saved = folder / f"imitate-{method}-{layouts}.json"
     if not saved.exists():
-        answer = reel("imitate", str(episodes_in(videos)[0]), "--task", task, "--layouts", str(layouts), "--seed",
-                      "100", "--out", str(folder / "executions"), "--json", capture=True)  # fmt: skip
+        answer = reel("imitate", str(video), "--task", task, "--layouts", str(layouts), "--seed", "100", "--method",
+                      method, "--out", str(folder / f"executions-{method}"), "--json", capture=True)  # fmt: skip
         saved.write_text(answer)
     return json.loads(saved.read_text())
+
+
+def _cell(result: dict) -> str:
+    successes = sum(la["success"] for la in result["layouts"])
+    return f"**{result['success_rate']:.0%}** ({successes}/{len(result['layouts'])})"
+
+
+def _why(result: dict) -> str:
+    why = Counter(la["reason"] for la in result["layouts"] if not la["success"])
+    return "; ".join(f"{n}: {reason}" for reason, n in why.most_common()) or "-"
+
+
+def _angle(a: tuple, b: tuple) -> float:
+    """Degrees between two cameras' lines of sight to the table's centre."""
+    u, v = ([p - t for p, t in zip(e, TARGET, strict=True)] for e in (a, b))
+    cos = sum(x * y for x, y in zip(u, v, strict=True)) / math.dist(a, TARGET) / math.dist(b, TARGET)
+    return math.degrees(math.acos(max(-1.0, min(1.0, cos))))
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n", 1)[0])
     parser.add_argument("--tasks", nargs="+", default=TASKS)
+    parser.add_argument("--methods", nargs="+", default=METHODS, choices=METHODS)
     parser.add_argument("--layouts", type=int, default=20)
     parser.add_argument("--frames", type=int, default=60, help="frames of each video (10 a second)")
+    parser.add_argument("--views", metavar="TASK", help="film TASK from three camera poses and backgrounds too")
     parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work" / "orion")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "orion.md")
     args = parser.parse_args(argv)
     rows = []
     for task in args.tasks:
-        result = imitated(task, args.work, args.layouts, args.frames)
-        why = Counter(la["reason"] for la in result["layouts"] if not la["success"])
-        failures = "; ".join(f"{n}: {reason}" for reason, n in why.most_common()) or "-"
-        successes = sum(la["success"] for la in result["layouts"])
-        rows.append(f"| `{task}` | {successes} of {len(result['layouts'])} | **{result['success_rate']:.0%}** | "
-                    f"{failures} |")  # fmt: skip
+        folder = args.work / task.replace("/", "__")
+        video = video_of(folder / "video", task, args.frames)
+        results = {m: imitated(video, task, folder, args.layouts, m) for m in args.methods}
+        rows.append(f"| `{task}` | {' | '.join(_cell(results[m]) for m in args.methods)} | "
+                    f"{_why(results[args.methods[0]])} |")  # fmt: skip
+    views = []
+    if args.views:
+        folder = args.work / "views" / args.views.replace("/", "__")
+        for i, (eye, background) in enumerate(VIEWS):
+            video = video_of(folder / f"video-{i}", args.views, args.frames, eye, background)
+            result = imitated(video, args.views, folder / f"video-{i}", args.layouts, "orion")
+            apart = ", ".join(f"{_angle(eye, other):.0f}°" for other, _ in VIEWS if other != eye)
+            views.append(f"| {','.join(map(str, eye))} | {background} | {apart} | {_cell(result)} | {_why(result)} |")
+    command = f"python experiments/orion.py --tasks {' '.join(args.tasks)} --layouts {args.layouts}"
     lines = [
         "# ORION in simulation: one video a task, executed in new layouts",
         "",
-        f"`python experiments/orion.py --tasks {' '.join(args.tasks)} --layouts {args.layouts}`: for each task one "
-        f"{args.frames}-frame 128 x 128 video of the floating hand (`reel record-video --source sim:TASK`, seed 0, "
-        "the 'demo' camera), then `reel imitate` in layouts with reset seeds from 100 on (the video's left out): "
-        "the plan's objects localized by the robot's agentview segmentation, registered, and carried along the "
-        "video's warped keypoint paths.",
+        f"`{command}{f' --views {args.views}' if args.views else ''}`: for each task one {args.frames}-frame "
+        "128 x 128 video of the floating hand (`reel record-video --source sim:TASK`, seed 0, the 'demo' camera: "
+        "front right of the table, 0.7 m above it), then `reel imitate --method M` in the same layouts (reset seeds "
+        "from 100 on, the video's left out): the plan's objects localized by the robot's agentview segmentation, "
+        "registered, and carried along the video's warped keypoint paths (orion); each step the video's motion "
+        "from where the target is, wherever its reference is now (hand: imitating the hand's motion); orion with "
+        "the keypoints carried by dense optical flow (flow: Farnebäck).",
         "",
-        "| task | succeeded | success rate | why the others failed |",
-        "| --- | --- | --- | --- |",
+        f"| task | {' | '.join(args.methods)} | why {args.methods[0]}'s failures failed |",
+        f"| --- | {' | '.join('---' for _ in args.methods)} | --- |",
         *rows,
         "",
-        *kept_notes(args.out, NOTES),
     ]
+    if views:
+        lines += [
+            f"### One task filmed three ways: `{args.views}`",
+            "",
+            "Each video from its own camera pose (looking at the table's centre) against its own background; ORION "
+            "on each video's plan, the same layouts.",
+            "",
+            "| camera eye (m) | background | apart from the others | orion | why the failures failed |",
+            "| --- | --- | --- | --- | --- |",
+            *views,
+            "",
+        ]
+    lines += kept_notes(args.out, NOTES)
     args.out.write_text("\n".join(lines).rstrip() + "\n")
     print(args.out.read_text())
     return 0

@@ -21,9 +21,10 @@ WHAT = "plan"
 __all__ = ["TOPIC", "ObjectGraph", "SidecarError", "plan_path", "read_plan", "write_plan"]
 
 
-def plan_path(video: str | Path) -> Path:
-    """``<dir>/<stem>.plan.mcap`` for the video episode ``<dir>/<stem>.mcap``."""
-    return sidecars.sidecar_path(video, WHAT)
+def plan_path(video: str | Path, tracker: str = "lk") -> Path:
+    """``<dir>/<stem>.plan.mcap`` for the video episode ``<dir>/<stem>.mcap`` (``.plan-flow.mcap``: the plan whose
+    keypoints dense optical flow carried, the baseline)."""
+    return sidecars.sidecar_path(video, WHAT if tracker == "lk" else f"{WHAT}-{tracker}")
 
 
 def write_plan(path: str | Path, graphs: Sequence[ObjectGraph]) -> Path:

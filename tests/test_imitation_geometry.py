@@ -229,3 +229,20 @@ def test_a_scene_matches_a_keyframe_by_the_contacts_of_the_objects_the_plan_move
     assert matching_keyframe(plan, bystanders) is None
     assert matching_keyframe(plan, bystanders, frozenset({"cube", "plate"})) == 0
     assert matching_keyframe(plan, bystanders | {frozenset({"cube", "plate"})}, frozenset({"cube", "plate"})) == 1
+
+
+def test_dense_optical_flow_carries_points_along_a_known_motion():
+    import cv2
+
+    from roboreel.learn.orion.tracking import flow, sample_keypoints
+
+    scene = _textured(np.random.default_rng(6), 256)
+    shifts = [(1.5 * t, 0.8 * t) for t in range(8)]
+    frames = [cv2.warpAffine(scene, np.float32([[1, 0, dx], [0, 1, dy]]), (256, 256)) for dx, dy in shifts]
+    mask = np.zeros((256, 256), dtype=bool)
+    mask[60:180, 60:180] = True
+    points = sample_keypoints(frames[0], mask, 40)
+    carried = flow(frames, points)
+    expected = points[None] + np.asarray(shifts, dtype=np.float32)[:, None]
+    assert carried.visible.all()
+    assert np.median(np.abs(carried.pixels - expected)) < 0.5 and np.abs(carried.pixels - expected).max() < 2.0

@@ -31,6 +31,11 @@ def test_the_plan_of_one_video_puts_the_cube_on_the_plate_in_new_layouts(tmp_pat
     assert {"panda/cameras/agentview/segmentation", "panda/action"} <= topics
     assert reel(argv) == 0, "the plan read back from its sidecar"
     assert "success rate" in capsys.readouterr().out
+    flow = ["imitate", str(video), "--task", "pick_place_cube", "--layouts", "1", "--method", "flow", "--json"]
+    assert reel(flow) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["method"] == "flow" and result["plan"] == str(plan.plan_path(video, "flow"))
+    assert episodes_in(video.with_name(video.name.removesuffix(".mcap") + "-imitate-flow") / "pick_place_cube")
 
 
 def test_layouts_leave_out_the_videos_own_seed():

@@ -115,3 +115,30 @@ def test_a_step_carries_the_target_from_where_it_is_onto_where_the_reference_is_
     heights = [pose[:3, :3] @ first.mean(0) + pose[:3, 3] for pose in motion.poses]
     assert max(h[2] for h in heights) > start[2] + 0.03, "lifted on the way, as the video's hand lifted it"
     assert motion.start.fitness > 0.5 and motion.reference.fitness > 0.5
+
+
+def test_imitating_the_hands_motion_repeats_the_videos_displacement_wherever_the_plate_is_now(video):
+    from roboreel.control.imitation.step_motion import cloud_of, step_motion
+    from roboreel.control.imitation.steps import steps
+
+    graphs = build_plan(video)
+    (step,) = steps(graphs)
+    first, last = cloud_of(graphs[step.keyframe], "cube_1"), cloud_of(graphs[step.keyframe + 1], "cube_1")
+    plate = cloud_of(graphs[step.keyframe + 1], "plate_1")
+    cube_now, plate_now = first + np.array([0.10, -0.05, 0.0]), plate + np.array([-0.08, 0.12, 0.0])
+    hand = step_motion(graphs, step, {"cube_1": cube_now, "plate_1": plate_now}, to_reference=False)
+    end = hand.poses[-1][:3, :3] @ first.mean(0) + hand.poses[-1][:3, 3]
+    np.testing.assert_allclose(end, cube_now.mean(0) + last.mean(0) - first.mean(0), atol=0.015)
+    assert np.linalg.norm(end[:2] - plate_now[:, :2].mean(0)) > 0.1, "not onto the plate where it is now"
+    assert hand.reference is None
+
+
+def test_the_optical_flow_baselines_plan_has_a_sidecar_of_its_own_and_the_same_step(video, tmp_path):
+    from roboreel.control.imitation.steps import steps
+    from roboreel.learn.orion.plan import PlanSettings
+
+    flowed = build_plan(video, PlanSettings(tracker="flow"))
+    assert [(s.target, s.reference) for s in steps(flowed)] == [("cube_1", "plate_1")]
+    assert plan.plan_path(video.path, "flow").name.endswith(".plan-flow.mcap")
+    with pytest.raises(VideoError, match="unknown tracker 'sift'"):
+        PlanSettings(tracker="sift")

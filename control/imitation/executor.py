@@ -44,8 +44,19 @@ class Waypoint:
 
 
 class PlanPolicy:
-    def __init__(self, graphs: list[ObjectGraph], ids: Mapping[str, int], camera: str, robot: str = "panda") -> None:
+    """The plan ``graphs`` executed seeing the parts ``ids`` names in ``camera``; ``to_reference`` False: each step
+    makes the video's motion from where its target is, whatever the reference (the hand-motion baseline)."""
+
+    def __init__(
+        self,
+        graphs: list[ObjectGraph],
+        ids: Mapping[str, int],
+        camera: str,
+        robot: str = "panda",
+        to_reference: bool = True,
+    ) -> None:
         self.graphs, self.ids, self.camera, self.robot = graphs, dict(ids), camera, robot
+        self.to_reference = to_reference
         self.plan_steps = steps(graphs)
         self.failure = ""
         self.reset()
@@ -94,7 +105,7 @@ class PlanPolicy:
         if matching_keyframe(self.graphs, frozenset(frozenset(pair) for pair in touching), moved) is None:
             self.failure = "no keyframe matched the scene's contacts"
             return None
-        motion = step_motion(self.graphs, step, clouds)
+        motion = step_motion(self.graphs, step, clouds, to_reference=self.to_reference)
         worst = min([motion.start.fitness] + ([motion.reference.fitness] if motion.reference else []))
         if worst < FITNESS:
             self.failure = f"registration fitness {worst:.2f} below {FITNESS}"

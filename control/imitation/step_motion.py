@@ -84,16 +84,22 @@ def centre_path(graph: ObjectGraph, target: str) -> np.ndarray | None:
 
 
 def step_motion(
-    graphs: list[ObjectGraph], step: Step, observed: dict[str, np.ndarray], moved: np.ndarray | None = None
+    graphs: list[ObjectGraph],
+    step: Step,
+    observed: dict[str, np.ndarray],
+    moved: np.ndarray | None = None,
+    to_reference: bool = True,
 ) -> StepMotion:
     """The target's poses for ``step`` in the scene whose object clouds (its table frame) are ``observed``;
-    ``moved`` is the target's motion between the step's keyframes in the plan (registered when not given)."""
+    ``moved`` is the target's motion between the step's keyframes in the plan (registered when not given). Without
+    ``to_reference`` the target makes the video's motion from where it is, wherever the reference is now: what
+    imitating the hand's motion does (the hand-motion baseline)."""
     before, after = graphs[step.keyframe], graphs[step.last]
     first, last = cloud_of(before, step.target), cloud_of(after, step.target)
     moved = register(first, last).transform if moved is None else moved
     start = register(first, observed[step.target])
     reference = None
-    if step.reference is not None:
+    if step.reference is not None and to_reference:
         reference = register(cloud_of(after, step.reference), observed[step.reference])
         goal = reference.transform @ moved
     else:  # the video's displacement, from where the target is now
@@ -103,7 +109,7 @@ def step_motion(
         goal[:3, 3] = start.transform[:3, :3] @ centre + start.transform[:3, 3] + (moved[:3, :3] @ centre
                       + moved[:3, 3] - centre) - goal[:3, :3] @ centre  # fmt: skip
     poses = _poses(step_path(graphs, step), first.mean(axis=0), start.transform, goal)
-    if step.reference is not None:
+    if reference is not None:
         poses = over_rim(poses, first, observed[step.reference])
     return StepMotion(poses, start, reference)
 

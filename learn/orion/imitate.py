@@ -18,8 +18,8 @@ from roboreel.control.imitation.executor import PlanPolicy
 from roboreel.control.rollouts import RobotSetup, Rollouts
 from roboreel.schemas import plan as plans
 
-from .plan import build_plan
-from .video import read_video
+from .plan import PlanSettings, build_plan
+from .video import VideoError, read_video
 
 #: The robot camera the plan is executed with: it sees the whole table.
 CAMERA = "agentview"
@@ -40,23 +40,34 @@ class Imitation:
     plan: Path
     task: str
     layouts: tuple[Layout, ...]
+    method: str = "orion"
 
     @property
     def success_rate(self) -> float:
         return sum(layout.success for layout in self.layouts) / len(self.layouts) if self.layouts else 0.0
 
     def to_dict(self) -> dict:
-        return {"video": str(self.video), "plan": str(self.plan), "task": self.task, "success_rate": self.success_rate,
+        return {"video": str(self.video), "plan": str(self.plan), "task": self.task, "method": self.method,
+                "success_rate": self.success_rate,
                 "layouts": [{"seed": la.seed, "success": la.success, "steps": la.steps, "reason": la.reason,
                              "episode": str(la.episode)} for la in self.layouts]}  # fmt: skip
 
 
-def plan_of(video: Path) -> tuple[Path, list]:
-    """The video's plan: its sidecar's when there is one, else built now and written there."""
-    path = plans.plan_path(video)
+#: ``reel imitate --method``: ORION, and the seed's two baselines on the same video and layouts
+METHODS = {
+    "orion": ("lk", True),  # keypoints tracked by Lucas-Kanade; the target carried to where its reference says
+    "hand": ("lk", False),  # the same plan; each step the video's motion from where the target is (the hand's)
+    "flow": ("flow", True),  # ORION with the keypoints carried by dense optical flow (Farnebäck) instead
+}
+
+
+def plan_of(video: Path, tracker: str = "lk") -> tuple[Path, list]:
+    """The video's plan (its keypoints followed by ``tracker``): its sidecar's when there is one, else built now
+    and written there."""
+    path = plans.plan_path(video, tracker)
     if path.exists():
         return path, plans.read_plan(path)
-    graphs = build_plan(read_video(video))
+    graphs = build_plan(read_video(video), PlanSettings(tracker=tracker))
     return plans.write_plan(path, graphs), graphs
 
 
@@ -78,10 +89,14 @@ def imitate(
     out: Path,
     max_steps: int = 600,
     progress: Callable[[Layout], None] = lambda layout: None,
+    method: str = "orion",
 ) -> Imitation:
-    path, graphs = plan_of(video)
+    if method not in METHODS:
+        raise VideoError(f"unknown imitation method {method!r}; known: {', '.join(METHODS)}")
+    tracker, to_reference = METHODS[method]
+    path, graphs = plan_of(video, tracker)
     used = read_video(video).seed
-    policy = PlanPolicy(graphs, {}, CAMERA)
+    policy = PlanPolicy(graphs, {}, CAMERA, to_reference=to_reference)
     done = []
     with Rollouts(RobotSetup(task, (CAMERA,), segmentation=True), policy, name=f"imitate {video.name}") as rollouts:
         policy.ids = dict(rollouts.robot_info["segmentation_ids"])
@@ -90,4 +105,4 @@ def imitate(
             reason = "" if rollout.success else (policy.failure or rollout.reason)
             done.append(Layout(layout_seed, rollout.success, rollout.steps, reason, rollout.path))
             progress(done[-1])
-    return Imitation(video, path, task, tuple(done))
+    return Imitation(video, path, task, tuple(done), method)

@@ -27,8 +27,10 @@ from roboreel.schemas import codec
 from roboreel.schemas.messages import ObjectGraph
 
 from .keyframes import keyframes
-from .tracking import Tracks, back_project, track_in_masks
+from .tracking import Tracks, back_project, flow, track, track_in_masks
 from .video import HAND, Video, VideoError
+
+TRACKERS = {"lk": track, "flow": flow}
 
 
 @dataclass(frozen=True)
@@ -38,6 +40,11 @@ class PlanSettings:
     penalty: float = 2.0  # the keyframes' change-point penalty (higher: fewer keyframes)
     carried: float = 0.02  # m: the hand's grip is closed at a keyframe when an object it touches moves this far next
     seed: int = 0
+    tracker: str = "lk"  # lk: keypoints tracked by Lucas-Kanade (ORION's); flow: carried by dense optical flow
+
+    def __post_init__(self) -> None:
+        if self.tracker not in TRACKERS:
+            raise VideoError(f"unknown tracker {self.tracker!r}; known: {', '.join(TRACKERS)}")
 
 
 @dataclass(frozen=True)
@@ -102,8 +109,9 @@ def localize(video: Video, objects: list[str]) -> dict[str, np.ndarray]:
 def track_keypoints(video: Video, masks: dict[str, np.ndarray], settings: PlanSettings) -> list[tuple[str, Tracks]]:
     """Each object's keypoints, from its mask on the first frame, followed within its mask at every frame."""
     gray = video.gray()
+    follow = TRACKERS[settings.tracker]
     return [(name, track_in_masks(gray, lambda t, name=name: masks[name] if t == 0 else video.mask(name, t),
-                                  settings.keypoints, settings.seed)) for name in masks]  # fmt: skip
+                                  settings.keypoints, settings.seed, follow)) for name in masks]  # fmt: skip
 
 
 def lift(video: Video, tracked: list[tuple[str, Tracks]], level: Levelling) -> Keypoints:

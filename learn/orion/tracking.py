@@ -26,6 +26,8 @@ import numpy as np
 #: Lucas-Kanade's window and pyramid: three levels follow a few pixels a frame at 128-480 px, and a fourth would let a
 #: hand entering a quarter of the image drag points far from it (its coarsest window spans most of the frame).
 LK = {"winSize": (15, 15), "maxLevel": 2, "criteria": (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)}
+#: Farnebäck's settings: OpenCV's documented example (three levels, halving, a 15 px window)
+FARNEBACK = {"pyr_scale": 0.5, "levels": 3, "winsize": 15, "iterations": 3, "poly_n": 5, "poly_sigma": 1.2, "flags": 0}
 
 
 @dataclass(frozen=True)
@@ -81,18 +83,44 @@ def on_mask(mask: np.ndarray, pixels: np.ndarray) -> np.ndarray:
     return on
 
 
+def flow(frames: list[np.ndarray], points: np.ndarray) -> Tracks:
+    """``points`` (N, 2) of the first of ``frames`` carried through them by dense optical flow (OpenCV's
+    Farnebäck), the dense-correspondence baseline to tracked keypoints: each point moves by the flow at its pixel,
+    and is never lost by the flow itself (only by leaving the image)."""
+    n = len(points)
+    pixels = np.zeros((len(frames), n, 2), dtype=np.float32)
+    visible = np.zeros((len(frames), n), dtype=bool)
+    pixels[0], visible[0] = points, True
+    height, width = frames[0].shape
+    for t in range(1, len(frames)):
+        field = cv2.calcOpticalFlowFarneback(frames[t - 1], frames[t], None, **FARNEBACK)
+        cols = np.clip(np.round(pixels[t - 1, :, 0]).astype(int), 0, width - 1)
+        rows = np.clip(np.round(pixels[t - 1, :, 1]).astype(int), 0, height - 1)
+        pixels[t] = pixels[t - 1] + field[rows, cols]
+        inside = (
+            (pixels[t, :, 0] >= 0) & (pixels[t, :, 0] < width) & (pixels[t, :, 1] >= 0) & (pixels[t, :, 1] < height)
+        )
+        visible[t] = visible[t - 1] & inside
+    return Tracks(pixels, visible)
+
+
+#: How a tracker follows points through frames (``track``: Lucas-Kanade, ``flow``: Farnebäck).
+Follow = Callable[[list[np.ndarray], np.ndarray], Tracks]
+
+
 def track_in_masks(
-    frames: list[np.ndarray], mask_at: Callable[[int], np.ndarray], count: int, seed: int = 0, fb_error: float = 1.0
+    frames: list[np.ndarray], mask_at: Callable[[int], np.ndarray], count: int, seed: int = 0, follow: Follow = track
 ) -> Tracks:
     """Keypoints of the object whose mask at frame t is ``mask_at(t)``: ``count`` sampled on the first frame that
-    shows it and followed on its mask, more sampled wherever fewer than half of the last ones are still on it."""
+    shows it and followed (by ``follow``) on its mask, more sampled wherever fewer than half of the last ones are
+    still on it."""
     blocks, start = [], 0
     while start < len(frames):
         points = sample_keypoints(frames[start], mask_at(start), count, seed + start)
         if not len(points):  # the object is out of view here
             start += 1
             continue
-        found = track(frames[start:], points, fb_error)
+        found = follow(frames[start:], points)
         pixels = np.concatenate([np.repeat(found.pixels[:1], start, axis=0), found.pixels])
         visible = np.zeros((len(frames), len(points)), dtype=bool)
         for t in range(start, len(frames)):
