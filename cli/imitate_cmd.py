@@ -32,6 +32,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                      "(each step the video's motion from where its target is, wherever the reference is now); flow: "
                      "ORION with dense optical flow (Farnebäck) carrying the keypoints instead of tracking them "
                      "(its plan in VIDEO.plan-flow.mcap)")  # fmt: skip
+    cmd.add_argument("--localize", choices=("segmentation", "colour"), default="segmentation",
+                     help="how the video's objects are found: segmentation (the video's own masks, a sim: video's "
+                     "default) or colour (the OpenCV backend: each object by its colour, --colour or, for a sim: "
+                     "video, its scene's; its plan in VIDEO.plan-colour.mcap)")  # fmt: skip
+    cmd.add_argument("--colour", action="append", default=[], metavar="NAME=#RRGGBB",
+                     help="an object's colour for --localize colour (repeat for each object)")  # fmt: skip
     cmd.add_argument("--max-steps", type=int, default=600, help="control steps before an execution fails")
     cmd.add_argument("--out", type=Path, help="where the executions are recorded (default: beside the video, "
                      "VIDEO-imitate/, VIDEO-imitate-METHOD/ for a baseline)")  # fmt: skip
@@ -40,15 +46,19 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_imitate(args: argparse.Namespace) -> int:
+    from roboreel.learn.orion.colour_masks import parse_colours
     from roboreel.learn.orion.imitate import imitate  # the simulator, PLACO and open3d: only when it runs
 
-    suffix = "-imitate" if args.method == "orion" else f"-imitate-{args.method}"
+    colours = parse_colours(args.colour) if args.localize == "colour" else None
+
+    variant = [v for v in (args.method if args.method != "orion" else "", "colour" if colours is not None else "") if v]
+    suffix = "-imitate" + "".join(f"-{v}" for v in variant)
     out = args.out or args.video.with_name(args.video.name.removesuffix(".mcap") + suffix)
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
     with Progress(*columns, console=console, transient=True, disable=args.json) as progress:
         bar = progress.add_task(f"executing in {args.layouts} layouts", total=args.layouts)
         result = imitate(args.video, args.task, args.layouts, args.seed, out, args.max_steps,
-                         lambda layout: progress.advance(bar), args.method)  # fmt: skip
+                         lambda layout: progress.advance(bar), args.method, colours)  # fmt: skip
     if args.json:
         print_json(result.to_dict())
         return 0

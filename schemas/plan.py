@@ -21,10 +21,11 @@ WHAT = "plan"
 __all__ = ["TOPIC", "ObjectGraph", "SidecarError", "plan_path", "read_plan", "write_plan"]
 
 
-def plan_path(video: str | Path, tracker: str = "lk") -> Path:
-    """``<dir>/<stem>.plan.mcap`` for the video episode ``<dir>/<stem>.mcap`` (``.plan-flow.mcap``: the plan whose
-    keypoints dense optical flow carried, the baseline)."""
-    return sidecars.sidecar_path(video, WHAT if tracker == "lk" else f"{WHAT}-{tracker}")
+def plan_path(video: str | Path, variant: str = "lk") -> Path:
+    """``<dir>/<stem>.plan.mcap`` for the video episode ``<dir>/<stem>.mcap``; another ``variant`` of the plan beside
+    it as ``.plan-<variant>.mcap`` (``flow``: its keypoints carried by dense optical flow, the baseline; ``colour``:
+    its objects localized by colour)."""
+    return sidecars.sidecar_path(video, WHAT if variant == "lk" else f"{WHAT}-{variant}")
 
 
 def write_plan(path: str | Path, graphs: Sequence[ObjectGraph]) -> Path:

@@ -36,6 +36,11 @@ def test_the_plan_of_one_video_puts_the_cube_on_the_plate_in_new_layouts(tmp_pat
     result = json.loads(capsys.readouterr().out)
     assert result["method"] == "flow" and result["plan"] == str(plan.plan_path(video, "flow"))
     assert episodes_in(video.with_name(video.name.removesuffix(".mcap") + "-imitate-flow") / "pick_place_cube")
+    colour = ["imitate", str(video), "--task", "pick_place_cube", "--layouts", "1", "--localize", "colour", "--json"]
+    assert reel(colour) == 0, "the OpenCV backend, the video's masks unused, end to end"
+    result = json.loads(capsys.readouterr().out)
+    assert result["plan"] == str(plan.plan_path(video, "colour")) and len(result["layouts"]) == 1
+    assert [o.name for o in plan.read_plan(result["plan"])[0].objects] == ["cube_1", "plate_1"]
 
 
 def test_layouts_leave_out_the_videos_own_seed():

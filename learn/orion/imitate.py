@@ -18,7 +18,8 @@ from roboreel.control.imitation.executor import PlanPolicy
 from roboreel.control.rollouts import RobotSetup, Rollouts
 from roboreel.schemas import plan as plans
 
-from .plan import PlanSettings, build_plan
+from .colour_masks import colour_masks, sim_colours
+from .plan import PlanSettings, build_plan, task_objects
 from .video import VideoError, read_video
 
 #: The robot camera the plan is executed with: it sees the whole table.
@@ -61,13 +62,16 @@ METHODS = {
 }
 
 
-def plan_of(video: Path, tracker: str = "lk") -> tuple[Path, list]:
-    """The video's plan (its keypoints followed by ``tracker``): its sidecar's when there is one, else built now
-    and written there."""
-    path = plans.plan_path(video, tracker)
+def plan_of(video: Path, tracker: str = "lk", colours: dict | None = None) -> tuple[Path, list]:
+    """The video's plan (its keypoints followed by ``tracker``; with ``colours``, its objects localized by them, the
+    OpenCV backend, instead of by the video's segmentation): its sidecar's when there is one, else built now and
+    written there."""
+    variant = "-".join(v for v in ("colour" if colours is not None else "", "" if tracker == "lk" else tracker) if v)
+    path = plans.plan_path(video, variant or "lk")
     if path.exists():
         return path, plans.read_plan(path)
-    graphs = build_plan(read_video(video), PlanSettings(tracker=tracker))
+    seen = read_video(video)
+    graphs = build_plan(colour_masks(seen, colours) if colours is not None else seen, PlanSettings(tracker=tracker))
     return plans.write_plan(path, graphs), graphs
 
 
@@ -90,11 +94,16 @@ def imitate(
     max_steps: int = 600,
     progress: Callable[[Layout], None] = lambda layout: None,
     method: str = "orion",
+    colours: dict | None = None,
 ) -> Imitation:
+    """``colours`` (object name -> RGB; {} for a ``sim:`` video's own objects' colours): localize the objects by
+    colour (the OpenCV backend) rather than by the video's segmentation."""
     if method not in METHODS:
         raise VideoError(f"unknown imitation method {method!r}; known: {', '.join(METHODS)}")
     tracker, to_reference = METHODS[method]
-    path, graphs = plan_of(video, tracker)
+    if colours is not None and not colours:
+        colours = sim_colours(task, task_objects(read_video(video)))
+    path, graphs = plan_of(video, tracker, colours)
     used = read_video(video).seed
     policy = PlanPolicy(graphs, {}, CAMERA, to_reference=to_reference)
     done = []
