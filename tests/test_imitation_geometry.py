@@ -246,3 +246,12 @@ def test_dense_optical_flow_carries_points_along_a_known_motion():
     expected = points[None] + np.asarray(shifts, dtype=np.float32)[:, None]
     assert carried.visible.all()
     assert np.median(np.abs(carried.pixels - expected)) < 0.5 and np.abs(carried.pixels - expected).max() < 2.0
+
+
+def test_arc_fractions_end_at_one_exactly_whatever_the_rounding():
+    from roboreel.control.imitation.warp import arc_fraction
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        fraction = arc_fraction(np.cumsum(rng.uniform(0, 0.1, (37, 3)), axis=0))
+        assert fraction[0] == 0.0 and fraction[-1] == 1.0 and (np.diff(fraction) >= 0).all()

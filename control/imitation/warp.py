@@ -19,7 +19,9 @@ def arc_fraction(path: np.ndarray) -> np.ndarray:
     total = steps.sum()
     if total <= 1e-12:
         return np.linspace(0.0, 1.0, len(path))
-    return np.concatenate([[0.0], np.cumsum(steps) / total])
+    fraction = np.concatenate([[0.0], np.cumsum(steps) / total])
+    fraction[-1] = 1.0  # exactly: a cumulative sum can end a rounding past it, which an interpolation refuses
+    return np.clip(fraction, 0.0, 1.0)
 
 
 def warp(path: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
