@@ -32,6 +32,7 @@ METHODS = ["orion", "hand", "flow"]
 #: The robustness check's videos: (camera eye, background); the table's centre is looked at from each.
 VIEWS = [((0.55, -0.35, 1.5), "plain"), ((0.2, 0.65, 1.45), "wood"), ((-0.04, -0.7, 1.5), "checker")]
 TARGET = (-0.04, 0.0, 0.8)
+DEFAULT_EYE = (0.55, -0.35, 1.5)  # the demo camera's (control/video_demo.py)
 
 
 def video_of(folder: Path, task: str, frames: int, eye: tuple | None = None, background: str = "plain") -> Path:
@@ -43,6 +44,13 @@ def video_of(folder: Path, task: str, frames: int, eye: tuple | None = None, bac
 
 
 def imitated(video: Path, task: str, folder: Path, layouts: int, method: str) -> dict:
+    """``reel imitate``'s answer for ``layouts`` layouts: saved, or the first of a longer run's, or measured."""
+    longer = sorted(folder.glob(f"imitate-{method}-*.json"), key=lambda p: int(p.stem.rsplit("-", 1)[1]))
+    longer = [p for p in longer if int(p.stem.rsplit("-", 1)[1]) >= layouts]
+    if longer:
+        answer = json.loads(longer[0].read_text())
+        kept = answer["layouts"][:layouts]
+        return answer | {"layouts": kept, "success_rate": sum(la["success"] for la in kept) / len(kept)}
     saved = folder / f"imitate-{method}-{layouts}.json"
     if not saved.exists():
         answer = reel("imitate", str(video), "--task", task, "--layouts", str(layouts), "--seed", "100", "--method",
@@ -73,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tasks", nargs="+", default=TASKS)
     parser.add_argument("--methods", nargs="+", default=METHODS, choices=METHODS)
     parser.add_argument("--layouts", type=int, default=20)
+    parser.add_argument("--baseline-layouts", type=int, default=20,
+                        help="layouts the baselines run in: the first of ORION's")  # fmt: skip
     parser.add_argument("--frames", type=int, default=60, help="frames of each video (10 a second)")
     parser.add_argument("--views", metavar="TASK", help="film TASK from three camera poses and backgrounds too")
     parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work" / "orion")
@@ -82,18 +92,25 @@ def main(argv: list[str] | None = None) -> int:
     for task in args.tasks:
         folder = args.work / task.replace("/", "__")
         video = video_of(folder / "video", task, args.frames)
-        results = {m: imitated(video, task, folder, args.layouts, m) for m in args.methods}
+        results = {m: imitated(video, task, folder, args.layouts if m == "orion" else args.baseline_layouts, m)
+                   for m in args.methods}  # fmt: skip
         rows.append(f"| `{task}` | {' | '.join(_cell(results[m]) for m in args.methods)} | "
                     f"{_why(results[args.methods[0]])} |")  # fmt: skip
     views = []
     if args.views:
         folder = args.work / "views" / args.views.replace("/", "__")
         for i, (eye, background) in enumerate(VIEWS):
-            video = video_of(folder / f"video-{i}", args.views, args.frames, eye, background)
-            result = imitated(video, args.views, folder / f"video-{i}", args.layouts, "orion")
+            # the default camera against the plain background films the task's own video again: that one is used
+            same = eye == DEFAULT_EYE and background == "plain" and args.views in args.tasks
+            where = args.work / args.views.replace("/", "__") if same else folder / f"video-{i}"
+            video = video_of(where / "video", args.views, args.frames, eye, background)
+            result = imitated(video, args.views, where, args.layouts, "orion")
             apart = ", ".join(f"{_angle(eye, other):.0f}°" for other, _ in VIEWS if other != eye)
             views.append(f"| {','.join(map(str, eye))} | {background} | {apart} | {_cell(result)} | {_why(result)} |")
     command = f"python experiments/orion.py --tasks {' '.join(args.tasks)} --layouts {args.layouts}"
+    command += f" --baseline-layouts {args.baseline_layouts}" if args.baseline_layouts != args.layouts else ""
+    fewer = args.baseline_layouts != args.layouts
+    heads = [f"{m} (first {args.baseline_layouts})" if m != "orion" and fewer else m for m in args.methods]
     lines = [
         "# ORION in simulation: one video a task, executed in new layouts",
         "",
@@ -105,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         "from where the target is, wherever its reference is now (hand: imitating the hand's motion); orion with "
         "the keypoints carried by dense optical flow (flow: Farnebäck).",
         "",
-        f"| task | {' | '.join(args.methods)} | why {args.methods[0]}'s failures failed |",
+        f"| task | {' | '.join(heads)} | why {args.methods[0]}'s failures failed |",
         f"| --- | {' | '.join('---' for _ in args.methods)} | --- |",
         *rows,
         "",
