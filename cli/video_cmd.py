@@ -105,7 +105,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     video.add_argument("--seed", type=int, default=0, help="sim: seed of the initial layout (default 0)")
     video.add_argument("--camera-eye", type=_point, metavar="X,Y,Z",
                        help="sim: where the camera stands, world metres (default: front right of the table, or front "
-                       "left where the front right's view of the task's objects is blocked)")  # fmt: skip
+                       "left where the front right's view of the task's objects is blocked); a point starting with a "
+                       "minus goes after an equals sign: --camera-eye=-0.04,-0.7,1.5")  # fmt: skip
     video.add_argument("--camera-target", type=_point, metavar="X,Y,Z",
                        help="sim: the point the camera looks at (default: the table's centre)")  # fmt: skip
     video.add_argument("--background", choices=sorted(BACKGROUNDS), default="plain",

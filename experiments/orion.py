@@ -38,7 +38,7 @@ DEFAULT_EYE = (0.55, -0.35, 1.5)  # the demo camera's (control/video_demo.py)
 def video_of(folder: Path, task: str, frames: int, eye: tuple | None = None, background: str = "plain") -> Path:
     """The video in ``folder`` (recorded when there is none)."""
     if not (folder.is_dir() and episodes_in(folder)):
-        view = ["--camera-eye", ",".join(map(str, eye)), "--background", background] if eye else []
+        view = [f"--camera-eye={','.join(map(str, eye))}", "--background", background] if eye else []  # "=": -0.04,...
         reel("record-video", "--source", f"sim:{task}", "--out", str(folder), "--frames", str(frames), *view)
     return episodes_in(folder)[0]
 
