@@ -18,6 +18,9 @@ from scipy.spatial import cKDTree
 
 from .pointclouds import cloud, open3d
 
+#: points a cloud needs to be registered at all (FPFH needs normals, normals need neighbours)
+FEWEST = 10
+
 
 @dataclass(frozen=True)
 class Registration:
@@ -76,6 +79,8 @@ def register(
     about the axis that fits almost as well, so ``hypotheses`` draws (seeded) are each refined by ICP
     and the one that fits the most points wins; the handle is what tells them apart, hence voxels of
     a few millimetres; coarser where a camera saw the object sparsely (1.5 times its points' spacing)."""
+    if min(len(source), len(target)) < FEWEST:  # an object the camera hardly sees: nothing to fit, a failed fit
+        return Registration(np.eye(4), 0.0, float("inf"))
     o3d = open3d()
     reg = o3d.pipelines.registration
     voxel = max(voxel, 1.5 * max(spacing(source), spacing(target)))  # a sparse cloud's normals need neighbours
