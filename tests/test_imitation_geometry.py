@@ -255,3 +255,9 @@ def test_arc_fractions_end_at_one_exactly_whatever_the_rounding():
     for _ in range(200):
         fraction = arc_fraction(np.cumsum(rng.uniform(0, 0.1, (37, 3)), axis=0))
         assert fraction[0] == 0.0 and fraction[-1] == 1.0 and (np.diff(fraction) >= 0).all()
+
+
+def test_a_cloud_too_small_to_register_is_a_failed_fit_not_an_error():
+    cube = trimesh.creation.box((0.05, 0.05, 0.05)).sample(500, seed=0)
+    result = register(cube[:4], cube)
+    assert result.fitness == 0.0 and np.allclose(result.transform, np.eye(4))
