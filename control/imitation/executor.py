@@ -58,6 +58,8 @@ class PlanPolicy:
         self.graphs, self.ids, self.camera, self.robot = graphs, dict(ids), camera, robot
         self.to_reference = to_reference
         self.plan_steps = steps(graphs)
+        #: the objects the plan moves or moves onto: a scene is matched to a keyframe by their contacts
+        self._moved = frozenset(n for s in self.plan_steps for n in (s.target, s.reference) if n is not None)
         self.failure = ""
         self.reset()
 
@@ -101,8 +103,7 @@ class PlanPolicy:
         base = frame_pose(seen["tf"], BASE_FRAME)
         objects = {o.name for o in self.graphs[0].objects}
         touching = contacts({n: c for n, c in clouds.items() if n in objects}, CONTACT)
-        moved = frozenset(n for s in self.plan_steps for n in (s.target, s.reference) if n is not None)
-        if matching_keyframe(self.graphs, frozenset(frozenset(pair) for pair in touching), moved) is None:
+        if matching_keyframe(self.graphs, frozenset(frozenset(pair) for pair in touching), self._moved) is None:
             self.failure = "no keyframe matched the scene's contacts"
             return None
         motion = step_motion(self.graphs, step, clouds, to_reference=self.to_reference)

@@ -24,7 +24,7 @@ from roboreel.schemas import codec
 from roboreel.schemas.messages import ObjectGraph
 
 from .registration import Registration, register
-from .steps import Step
+from .steps import Step, cloud_of
 from .warp import arc_fraction, warp
 
 RIM = 0.02  # m: the least a carried target clears the reference's top by before it is over the reference
@@ -36,11 +36,6 @@ class StepMotion:
     poses: np.ndarray  # (T, 4, 4): the target's pose along the step, plan coordinates (first keyframe) to the scene's
     start: Registration  # the plan's target against the observed one
     reference: Registration | None  # the plan's reference (next keyframe) against the observed one
-
-
-def cloud_of(graph: ObjectGraph, name: str) -> np.ndarray:
-    node = next((o for o in graph.objects if o.name == name), None)
-    return np.zeros((0, 3)) if node is None else codec.array(node.points).astype(np.float64)
 
 
 def step_path(graphs: list[ObjectGraph], step: Step) -> np.ndarray:

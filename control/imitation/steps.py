@@ -85,11 +85,16 @@ def steps(graphs: list[ObjectGraph]) -> list[Step]:
     return out
 
 
+def cloud_of(graph: ObjectGraph, name: str) -> np.ndarray:
+    node = next((o for o in graph.objects if o.name == name), None)
+    return np.zeros((0, 3)) if node is None else codec.array(node.points).astype(np.float64)
+
+
 def _rests(graph: ObjectGraph, target: str) -> bool:
     """Whether ``target`` touches another object at this keyframe (or lies on the table: its lowest point on it)."""
     if any(target in pair for pair in object_contacts(graph)):
         return True
-    cloud = next((codec.array(o.points) for o in graph.objects if o.name == target), np.zeros((0, 3)))
+    cloud = cloud_of(graph, target)
     return len(cloud) > 0 and float(cloud[:, 2].min()) < TABLE
 
 
