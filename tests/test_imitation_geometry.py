@@ -214,6 +214,19 @@ def test_a_carry_too_low_over_a_containers_rim_is_raised_in_transit_only():
     assert transit.any() and (bottoms[transit] >= 0.1 + RIM - 1e-9).all(), "clears the rim by the margin on the way"
 
 
+def test_a_cube_in_a_basket_touches_it_though_the_wall_hides_its_bottom_and_one_beside_or_above_does_not():
+    from roboreel.control.imitation.steps import contacts
+
+    ring = np.array([(0.1 * np.cos(a), 0.1 * np.sin(a), z) for a in np.linspace(0, 2 * np.pi, 60)
+                     for z in np.linspace(0.0, 0.1, 6)])  # fmt: skip
+    top = np.array([(x, y, 0.05) for x in np.linspace(-0.02, 0.02, 5) for y in np.linspace(-0.02, 0.02, 5)])
+    seen = {"basket": ring, "cube": top}  # only the cube's top shows above its floor: 7 cm from the wall
+    assert contacts(seen, 0.02) == [("basket", "cube")], "in the basket"
+    assert contacts({"basket": ring, "cube": top + np.array([0.2, 0.0, -0.03])}, 0.02) == [], "beside it on the table"
+    assert contacts({"basket": ring, "cube": top + np.array([0.0, 0.0, 0.08])}, 0.02) == [], "held above its rim"
+    assert contacts({"basket": ring[:6] * [1, 0, 1], "cube": top}, 0.02) == [], "a footprint seen edge-on holds none"
+
+
 def test_a_plan_in_which_nothing_moves_says_so():
     from roboreel.control.imitation.executor import PlanPolicy
 

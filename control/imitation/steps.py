@@ -20,7 +20,7 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
+from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 
 from roboreel.schemas import codec
 from roboreel.schemas.messages import ObjectGraph
@@ -98,16 +98,31 @@ def _rests(graph: ObjectGraph, target: str) -> bool:
     return len(cloud) > 0 and float(cloud[:, 2].min()) < TABLE
 
 
+def _inside(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether cloud ``a`` stands in ``b``: its centre over ``b``'s footprint (the convex hull of its points seen
+    from above) and its lowest point between ``b``'s lowest and its top (a basket does not stand in the cube held
+    over it). A container's wall hides what is in it from a camera low beside it, so the two clouds can stay
+    apart by more than a contact's distance."""
+    if len(b) < 3 or not float(b[:, 2].min()) <= float(a[:, 2].min()) < float(b[:, 2].max()):
+        return False
+    try:
+        footprint = Delaunay(b[ConvexHull(b[:, :2]).vertices, :2])
+    except QhullError:  # a footprint seen edge-on: a line, no area to stand in
+        return False
+    return bool(footprint.find_simplex(a[:, :2].mean(axis=0)) >= 0)
+
+
 def contacts(clouds: dict[str, np.ndarray], distance: float) -> list[tuple[str, str]]:
-    """The pairs of objects (names in order) whose clouds come within ``distance`` of each other: a plan's contact
-    edges when it is built, a scene's contacts when it is matched to a keyframe."""
+    """The pairs of objects (names in order) that touch: their clouds come within ``distance`` of each other, or
+    one stands in the other (a cube in a basket whose wall hides the cube's bottom). A plan's contact edges when it
+    is built, a scene's contacts when it is matched to a keyframe; both clouds z-up over the table."""
     names = [n for n in clouds if len(clouds[n])]
     trees = {n: cKDTree(clouds[n]) for n in names}
     pairs = []
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
             nearest, _ = trees[b].query(clouds[a], distance_upper_bound=distance)
-            if np.isfinite(nearest).any():
+            if np.isfinite(nearest).any() or _inside(clouds[a], clouds[b]) or _inside(clouds[b], clouds[a]):
                 pairs.append((a, b))
     return pairs
 
