@@ -38,6 +38,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                      "video, its scene's; its plan in VIDEO.plan-colour.mcap)")  # fmt: skip
     cmd.add_argument("--colour", action="append", default=[], metavar="NAME=#RRGGBB",
                      help="an object's colour for --localize colour (repeat for each object)")  # fmt: skip
+    cmd.add_argument("--camera", action="append", dest="cameras", metavar="NAME",
+                     help="a robot camera whose clouds the objects are seen in (repeat for several, fused; default "
+                     "agentview, side and eye_in_hand: one alone misses an object behind another)")  # fmt: skip
     cmd.add_argument("--max-steps", type=int, default=600, help="control steps before an execution fails")
     cmd.add_argument("--out", type=Path, help="where the executions are recorded (default: beside the video, "
                      "VIDEO-imitate/, VIDEO-imitate-METHOD/ for a baseline)")  # fmt: skip
@@ -47,9 +50,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def run_imitate(args: argparse.Namespace) -> int:
     from roboreel.learn.orion.colour_masks import parse_colours
-    from roboreel.learn.orion.imitate import imitate  # the simulator, PLACO and open3d: only when it runs
+    from roboreel.learn.orion.imitate import CAMERAS, imitate  # the simulator, PLACO and open3d: only when it runs
 
     colours = parse_colours(args.colour) if args.localize == "colour" else None
+    cameras = tuple(args.cameras or CAMERAS)
 
     variant = [v for v in (args.method if args.method != "orion" else "", "colour" if colours is not None else "") if v]
     suffix = "-imitate" + "".join(f"-{v}" for v in variant)
@@ -58,7 +62,7 @@ def run_imitate(args: argparse.Namespace) -> int:
     with Progress(*columns, console=console, transient=True, disable=args.json) as progress:
         bar = progress.add_task(f"executing in {args.layouts} layouts", total=args.layouts)
         result = imitate(args.video, args.task, args.layouts, args.seed, out, args.max_steps,
-                         lambda layout: progress.advance(bar), args.method, colours)  # fmt: skip
+                         lambda layout: progress.advance(bar), args.method, colours, cameras)  # fmt: skip
     if args.json:
         print_json(result.to_dict())
         return 0

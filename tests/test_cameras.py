@@ -113,7 +113,7 @@ def test_the_objects_clouds_from_a_robots_segmented_depth_land_where_the_objects
         loop = RobotLoop(env, lambda topic, m: sent.__setitem__(topic.removeprefix("panda/"), m),
                          cameras=("agentview",), segmentation=True)  # fmt: skip
         loop.reset(3)
-        clouds = object_clouds(sent, "agentview", env.scene.part_ids)
+        clouds = object_clouds(sent, ("agentview",), env.scene.part_ids)
         truth = env.object_poses()
         for name in ("cube_1", "plate_1"):
             assert len(clouds[name]) > 20, name
@@ -124,6 +124,26 @@ def test_the_objects_clouds_from_a_robots_segmented_depth_land_where_the_objects
         assert top.mean() > 0.9, "most of what the camera sees of the table is its flat top (the rest its edge)"
         del sent["cameras/agentview/segmentation"]
         with pytest.raises(ObservationError, match="--segmentation"):
-            object_clouds(sent, "agentview", env.scene.part_ids)
+            object_clouds(sent, ("agentview",), env.scene.part_ids)
+    finally:
+        env.close()
+
+
+def test_the_cameras_clouds_are_fused_where_one_camera_sees_an_object_behind_another_in_a_few_pixels():
+    from roboreel.control.imitation.observe import object_clouds
+    from roboreel.control.loop import RobotLoop
+
+    env = PandaEnv(get_task("suite_goal/put_mug_on_plate"), EnvConfig(cameras=(), image_size=128))
+    try:
+        sent: dict = {}
+        cameras = ("agentview", "side", "eye_in_hand")
+        loop = RobotLoop(env, lambda topic, m: sent.__setitem__(topic.removeprefix("panda/"), m),
+                         cameras=cameras, segmentation=True)  # fmt: skip
+        loop.reset(105)
+        front = object_clouds(sent, ("agentview",), env.scene.part_ids)["porcelain_mug_1"]
+        fused = object_clouds(sent, cameras, env.scene.part_ids)["porcelain_mug_1"]
+        assert len(front) < 10 < 100 < len(fused), "the cabinet hides the mug from the front; the others see it"
+        gap = np.linalg.norm(fused.mean(axis=0)[:2] - np.asarray(env.object_poses()["porcelain_mug_1"])[:2])
+        assert gap < 0.03, gap  # every camera's points where the mug is: the fusion is in one frame
     finally:
         env.close()

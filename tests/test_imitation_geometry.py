@@ -227,11 +227,39 @@ def test_a_cube_in_a_basket_touches_it_though_the_wall_hides_its_bottom_and_one_
     assert contacts({"basket": ring[:6] * [1, 0, 1], "cube": top}, 0.02) == [], "a footprint seen edge-on holds none"
 
 
+def test_the_fingers_close_across_a_mug_not_along_its_handle_and_on_a_cubes_faces_not_its_corners():
+    from roboreel.control.imitation.grasp import centred, finger_turn, narrowest
+
+    turn = np.deg2rad(30.0)
+    handle = np.array([np.cos(turn), np.sin(turn)])
+    body = [(0.032 * np.cos(a), 0.032 * np.sin(a), z) for a in np.linspace(0, 2 * np.pi, 48) for z in (0.02, 0.08)]
+    loop = [(*(r * handle), z) for r in np.linspace(0.032, 0.06, 8) for z in np.linspace(0.02, 0.08, 5)]
+    mug = np.array(body + loop) + np.array([0.4, -0.1, 0.0])
+    across = narrowest(mug)
+    assert abs(across.direction @ handle) < 0.1, "across the body, square to the handle"
+    assert across.width < 0.068, "the body's width: fingers open to 8 cm take it"
+    middle = centred(np.append(mug[:, :2].mean(axis=0), 0.05), across)
+    assert np.linalg.norm(middle[:2] - [0.4, -0.1]) < np.linalg.norm(mug[:, :2].mean(axis=0) - [0.4, -0.1]) + 1e-9
+    assert abs((middle[:2] - [0.4, -0.1]) @ across.direction) < 0.003, "centred on the body across the fingers"
+
+    cube = Rotation.from_euler("z", 20, degrees=True).apply(_box((0.0, 0.0, 0.02), n=400))
+    face = narrowest(cube)
+    angle = np.rad2deg(np.arctan2(face.direction[1], face.direction[0])) % 90
+    assert face.width < 0.042 and abs(angle - 20) < 6, "along a face's normal"
+    assert narrowest(cube[:5]) is None, "too few points to say"
+
+    fingers = np.array([0.0, -1.0, 0.0])  # the home TCP's closing axis
+    assert np.isclose(abs(finger_turn(fingers, np.array([1.0, 0.0]))), np.pi / 2), "a quarter turn"
+    assert np.isclose(finger_turn(fingers, np.array([0.0, 1.0])), 0.0), "the same axis either way: no turn"
+    assert abs(finger_turn(fingers, np.array([np.sin(0.3), -np.cos(0.3)])) - 0.3) < 1e-9
+
+
 def test_a_plan_in_which_nothing_moves_says_so():
     from roboreel.control.imitation.executor import PlanPolicy
 
     still = [_graph(k, {"cube": _box((0.0, 0.0, 0.02))}) for k in range(3)]
-    assert PlanPolicy(still, {}, "agentview").failure == "the plan has no step: no object moves between its keyframes"
+    policy = PlanPolicy(still, {}, ("agentview",))
+    assert policy.failure == "the plan has no step: no object moves between its keyframes"
 
 
 def test_a_scene_matches_a_keyframe_by_the_contacts_of_the_objects_the_plan_moves():

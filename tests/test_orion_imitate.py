@@ -28,19 +28,23 @@ def test_the_plan_of_one_video_puts_the_cube_on_the_plate_in_new_layouts(tmp_pat
     assert len(episodes) == 2, "every execution is recorded"
     with EpisodeReader(episodes[0]) as reader:
         topics = {t.topic for t in reader.topics()}
-    assert {"panda/cameras/agentview/segmentation", "panda/action"} <= topics
+    fused = {f"panda/cameras/{c}/segmentation" for c in ("agentview", "side", "eye_in_hand")}
+    assert fused | {"panda/action"} <= topics, "the objects seen in every camera, by default"
     assert reel(argv) == 0, "the plan read back from its sidecar"
     assert "success rate" in capsys.readouterr().out
-    flow = ["imitate", str(video), "--task", "pick_place_cube", "--layouts", "1", "--method", "flow", "--json"]
+    one = ["--layouts", "1", "--camera", "agentview", "--json"]  # one camera: what the robot publishes then
+    flow = ["imitate", str(video), "--task", "pick_place_cube", *one, "--method", "flow"]
     assert reel(flow) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["method"] == "flow" and result["plan"] == str(plan.plan_path(video, "flow"))
     assert episodes_in(video.with_name(video.name.removesuffix(".mcap") + "-imitate-flow") / "pick_place_cube")
-    colour = ["imitate", str(video), "--task", "pick_place_cube", "--layouts", "1", "--localize", "colour", "--json"]
+    colour = ["imitate", str(video), "--task", "pick_place_cube", *one, "--localize", "colour"]
     assert reel(colour) == 0, "the OpenCV backend, the video's masks unused, end to end"
     result = json.loads(capsys.readouterr().out)
     assert result["plan"] == str(plan.plan_path(video, "colour")) and len(result["layouts"]) == 1
     assert [o.name for o in plan.read_plan(result["plan"])[0].objects] == ["cube_1", "plate_1"]
+    assert reel(["imitate", str(video), "--task", "pick_place_cube", "--camera", "nose"]) == 2
+    assert "'nose': the robot has no such camera; the robot's cameras are agentview" in capsys.readouterr().err
 
 
 def test_layouts_leave_out_the_videos_own_seed():

@@ -1,22 +1,23 @@
 """ORION's plan executed by the robot, as a policy of the robot loop: it sees what any policy sees, and commands.
 
-At the first observation of a step the policy localizes the plan's objects in the robot camera's
+At the first observation of a step the policy localizes the plan's objects in the robot cameras'
 segmented depth (``observe``), matches the scene to the step's keyframe by its contacts, and
 works out where the target goes (``step_motion``). It then drives the TCP with ``ee_delta``
 commands (at most ``SPEED`` a step): above the grasp point, down to it, closes, carries the
 target along its poses (the TCP turning with it), opens, and rises, then the next step; with
-the grasp from the plan's hand node, the target's centre held where the hand held it. Why a
+the grasp from the plan's hand node, the target held at the height the hand held it, its fingers
+turned to close across it where it is narrowest (``grasp``). Why a
 rollout went wrong is kept (``failure``): no keyframe matched, a poor registration.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from roboreel.schemas import codec
 from roboreel.schemas.builders import frame_pose, quat_to_matrix
 from roboreel.schemas.command import Command
 from roboreel.schemas.messages import ObjectGraph
@@ -24,8 +25,9 @@ from roboreel.schemas.messages import ObjectGraph
 from ..experts.motion import rotvec_from_matrix
 from ..policy import Decision, Observation
 from ..state_messages import BASE_FRAME
+from .grasp import centred, finger_turn, grasp_point, narrowest
 from .observe import object_clouds
-from .step_motion import cloud_of, step_motion
+from .step_motion import step_motion
 from .steps import Step, contacts, matching_keyframe, steps
 
 SPEED = 0.015  # m a control step at the most
@@ -44,18 +46,19 @@ class Waypoint:
 
 
 class PlanPolicy:
-    """The plan ``graphs`` executed seeing the parts ``ids`` names in ``camera``; ``to_reference`` False: each step
-    makes the video's motion from where its target is, whatever the reference (the hand-motion baseline)."""
+    """The plan ``graphs`` executed seeing the parts ``ids`` names in ``cameras`` (their clouds fused);
+    ``to_reference`` False: each step makes the video's motion from where its target is, whatever the reference
+    (the hand-motion baseline)."""
 
     def __init__(
         self,
         graphs: list[ObjectGraph],
         ids: Mapping[str, int],
-        camera: str,
+        cameras: Sequence[str],
         robot: str = "panda",
         to_reference: bool = True,
     ) -> None:
-        self.graphs, self.ids, self.camera, self.robot = graphs, dict(ids), camera, robot
+        self.graphs, self.ids, self.cameras, self.robot = graphs, dict(ids), tuple(cameras), robot
         self.to_reference = to_reference
         self.plan_steps = steps(graphs)
         #: the objects the plan moves or moves onto: a scene is matched to a keyframe by their contacts
@@ -99,7 +102,7 @@ class PlanPolicy:
         return next(self._waypoints, None) if self._waypoints is not None else None
 
     def _plan(self, step: Step, seen: Mapping, tcp: np.ndarray) -> Iterator[Waypoint] | None:
-        clouds = object_clouds(seen, self.camera, self.ids)
+        clouds = object_clouds(seen, self.cameras, self.ids)
         base = frame_pose(seen["tf"], BASE_FRAME)
         objects = {o.name for o in self.graphs[0].objects}
         touching = contacts({n: c for n, c in clouds.items() if n in objects}, CONTACT)
@@ -112,9 +115,8 @@ class PlanPolicy:
             self.failure = f"registration fitness {worst:.2f} below {FITNESS}"
             return None
         to_base = np.linalg.inv(base)
-        grasp = _grasp_point(self.graphs[step.keyframe], step.target)
-        down = tcp[:3, :3]
         first = motion.poses[0]
+        grasp, down = self._grasp(step, first, clouds[step.target], to_base, tcp[:3, :3])
 
         def tcp_at(pose: np.ndarray, lift: float = 0.0) -> np.ndarray:
             out = np.eye(4)
@@ -133,6 +135,21 @@ class PlanPolicy:
 
         return waypoints()
 
+    def _grasp(
+        self, step: Step, first: np.ndarray, seen: np.ndarray, to_base: np.ndarray, down: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The grasp point in the plan's coordinates (``first`` carries them into the world) and the TCP's
+        orientation over the grasp (in the base frame): its fingers turned from ``down`` to close across the
+        target's cloud ``seen`` (world) where it is narrowest, centred on it."""
+        grasp = grasp_point(self.graphs[step.keyframe], step.target)
+        across = narrowest(seen)
+        if across is None:
+            return grasp, down
+        world = centred(first[:3, :3] @ grasp + first[:3, 3], across)
+        turn = Rotation.from_rotvec([0.0, 0.0, finger_turn(to_base[:3, :3].T @ down[:, 1], across.direction)])
+        in_base = to_base[:3, :3] @ turn.as_matrix() @ to_base[:3, :3].T
+        return first[:3, :3].T @ (world - first[:3, 3]), in_base @ down
+
     def _tcp(self, seen: Mapping) -> np.ndarray:
         pose = seen["ee_pose"].pose
         out = np.eye(4)
@@ -142,11 +159,3 @@ class PlanPolicy:
         return out
 
 
-def _grasp_point(graph: ObjectGraph, target: str) -> np.ndarray:
-    """Where, in the plan's coordinates, the TCP holds the target: above its centre, at the height of the hand's
-    contact with it (its cloud's top less a finger's depth without one)."""
-    cloud = cloud_of(graph, target)
-    contacts = codec.array(graph.hand.contacts)
-    height = float(np.median(contacts[:, 2])) if len(contacts) else float(cloud[:, 2].max()) - 0.02
-    centre = cloud.mean(axis=0)
-    return np.array([centre[0], centre[1], min(height, float(cloud[:, 2].max()) - 0.01)])

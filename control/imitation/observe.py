@@ -1,14 +1,16 @@
-"""The objects' point clouds in what the robot sees now: one RGB-D camera's observation, in the world's frame.
+"""The objects' point clouds in what the robot sees now: its RGB-D cameras' observations, fused in the world's frame.
 
 A robot asked for segmentation (``reel robot --segmentation``) publishes each camera's part ids
 beside its colour and depth; its ``info`` names the ids. Each object's pixels with a depth reading
 are back-projected with the camera's calibration and carried into the world by the camera's pose
-in ``tf`` (OpenCV axes, camera to world), as the video's were into its camera's frame.
+in ``tf`` (OpenCV axes, camera to world), as the video's were into its camera's frame. Several
+cameras' points are one cloud: what one camera sees of an object from the front (a mug behind a
+basket, a few pixels) the hand's camera sees from above.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from google.protobuf.message import Message
@@ -32,9 +34,7 @@ def _stream(observation: Mapping[str, Message], name: str) -> Message:
     return observation[name]
 
 
-def object_clouds(observation: Mapping[str, Message], camera: str, ids: Mapping[str, int]) -> dict[str, np.ndarray]:
-    """Each named part's points (N, 3) in the world, from ``camera``'s depth and segmentation in ``observation``
-    (stream names without the robot's prefix: ``cameras/agentview/depth``, ``tf``...); ``ids`` names the parts."""
+def _camera_clouds(observation: Mapping[str, Message], camera: str, ids: Mapping[str, int]) -> dict[str, np.ndarray]:
     base = f"cameras/{camera}"
     depth = _raw(_stream(observation, f"{base}/depth"), "<u2").astype(np.float64) / 1000.0
     parts = _raw(_stream(observation, f"{base}/segmentation"), "<i4")
@@ -49,3 +49,13 @@ def object_clouds(observation: Mapping[str, Message], camera: str, ids: Mapping[
         points = np.stack([(cols - k[0, 2]) / k[0, 0] * z, (rows - k[1, 2]) / k[1, 1] * z, z], axis=1)
         clouds[name] = points @ pose[:3, :3].T + pose[:3, 3]
     return clouds
+
+
+def object_clouds(
+    observation: Mapping[str, Message], cameras: Sequence[str], ids: Mapping[str, int]
+) -> dict[str, np.ndarray]:
+    """Each named part's points (N, 3) in the world, from the depth and segmentation of ``cameras`` in
+    ``observation`` (stream names without the robot's prefix: ``cameras/agentview/depth``, ``tf``...), all the
+    cameras' points of a part together; ``ids`` names the parts."""
+    seen = [_camera_clouds(observation, camera, ids) for camera in cameras]
+    return {name: np.concatenate([one[name] for one in seen]) if seen else np.zeros((0, 3)) for name in ids}

@@ -1,7 +1,7 @@
 """``reel imitate``: a video's plan built (or read back from its sidecar) and executed by the robot in new layouts.
 
-Each layout is a reset of the task with a seed the video did not use, the robot's camera
-publishing its segmentation (``RobotSetup.segmentation``), the plan's policy
+Each layout is a reset of the task with a seed the video did not use, the robot's cameras
+publishing their segmentation (``RobotSetup.segmentation``), the plan's policy
 (``control.imitation.executor.PlanPolicy``) commanding it through the robot loop, and every
 execution recorded as an episode under ``OUT/<task>/``. A failed layout says why: the policy's own
 reason (no keyframe matched, a registration that fit too little) or the rollout's (out of steps
@@ -16,14 +16,18 @@ from pathlib import Path
 
 from roboreel.control.imitation.executor import PlanPolicy
 from roboreel.control.rollouts import RobotSetup, Rollouts
+from roboreel.control.world.cameras import CAMERA_NAMES
+from roboreel.learn.errors import ConfigError
 from roboreel.schemas import plan as plans
 
 from .colour_masks import colour_masks, sim_colours
 from .plan import PlanSettings, build_plan, task_objects
 from .video import VideoError, read_video
 
-#: The robot camera the plan is executed with: it sees the whole table.
-CAMERA = "agentview"
+#: The robot cameras the plan is executed with, their clouds fused: agentview sees the whole table from the front,
+#: but an object behind another only in a few pixels (the mug behind the cabinet: 1-23 of them); the side camera and
+#: the hand's, from above, see it whole.
+CAMERAS = ("agentview", "side", "eye_in_hand")
 
 
 @dataclass(frozen=True)
@@ -95,19 +99,25 @@ def imitate(
     progress: Callable[[Layout], None] = lambda layout: None,
     method: str = "orion",
     colours: dict | None = None,
+    cameras: tuple[str, ...] = CAMERAS,
 ) -> Imitation:
     """``colours`` (object name -> RGB; {} for a ``sim:`` video's own objects' colours): localize the objects by
-    colour (the OpenCV backend) rather than by the video's segmentation."""
+    colour (the OpenCV backend) rather than by the video's segmentation. ``cameras``: the robot's cameras whose
+    clouds are fused to see the objects."""
     if method not in METHODS:
         raise VideoError(f"unknown imitation method {method!r}; known: {', '.join(METHODS)}")
     tracker, to_reference = METHODS[method]
+    unknown = sorted(set(cameras) - set(CAMERA_NAMES))
+    if unknown or not cameras:
+        what = f"camera {unknown[0]!r}: the robot has no such camera" if unknown else "no camera given"
+        raise ConfigError(f"{what}; the robot's cameras are {', '.join(CAMERA_NAMES)} (--camera NAME)")
     if colours is not None and not colours:
         colours = sim_colours(task, task_objects(read_video(video)))
     path, graphs = plan_of(video, tracker, colours)
     used = read_video(video).seed
-    policy = PlanPolicy(graphs, {}, CAMERA, to_reference=to_reference)
+    policy = PlanPolicy(graphs, {}, cameras, to_reference=to_reference)
     done = []
-    with Rollouts(RobotSetup(task, (CAMERA,), segmentation=True), policy, name=f"imitate {video.name}") as rollouts:
+    with Rollouts(RobotSetup(task, cameras, segmentation=True), policy, name=f"imitate {video.name}") as rollouts:
         policy.ids = dict(rollouts.robot_info["segmentation_ids"])
         for layout_seed in layout_seeds(seed, layouts, used):
             rollout = rollouts.run(out / task.replace("/", "__"), layout_seed, max_steps=max_steps)

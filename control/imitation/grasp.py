@@ -1,0 +1,70 @@
+"""Where and how the TCP takes a plan's target: at the height the video's hand held it, its fingers closing across
+the target where it is narrowest.
+
+The hand node says where the hand touched the target, not which way its fingers closed (a human
+hand has no such axis), and the target's centre is not where to close on it: a mug's handle pulls
+its cloud's centre off its body, and fingers closing along the handle strike it and flick the mug
+away. So the fingers close along the horizontal direction across which the target's cloud, as the
+robot's cameras see it now, is narrowest (a cube's face, a mug's body across its handle), centred on
+that extent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from roboreel.schemas import codec
+from roboreel.schemas.messages import ObjectGraph
+
+from .steps import cloud_of
+
+#: directions tried across the target (over half a turn: a closing axis has no sign)
+DIRECTIONS = 36
+#: the share of the cloud's points left out at each end of an extent: a few stray points from a mask's edge
+STRAY = 0.02
+#: points fewer than this say too little of a target's shape to turn the fingers by
+FEWEST = 20
+
+
+@dataclass(frozen=True)
+class Across:
+    direction: np.ndarray  # (2,) unit, horizontal: the fingers close along it
+    width: float  # m: the target's extent along it
+    middle: float  # m: the middle of that extent, along ``direction`` from the origin
+
+
+def grasp_point(graph: ObjectGraph, target: str) -> np.ndarray:
+    """Where, in the plan's coordinates, the TCP holds the target: above its centre, at the height of the hand's
+    contact with it (its cloud's top less a finger's depth without one)."""
+    cloud = cloud_of(graph, target)
+    contacts = codec.array(graph.hand.contacts)
+    height = float(np.median(contacts[:, 2])) if len(contacts) else float(cloud[:, 2].max()) - 0.02
+    centre = cloud.mean(axis=0)
+    return np.array([centre[0], centre[1], min(height, float(cloud[:, 2].max()) - 0.01)])
+
+
+def narrowest(cloud: np.ndarray) -> Across | None:
+    """The horizontal direction across which ``cloud`` (N, 3), z up, is narrowest; None for too few points."""
+    if len(cloud) < FEWEST:
+        return None
+    angles = np.linspace(0.0, np.pi, DIRECTIONS, endpoint=False)
+    directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    along = cloud[:, :2] @ directions.T  # (N, DIRECTIONS)
+    low, high = np.quantile(along, [STRAY, 1.0 - STRAY], axis=0)
+    best = int(np.argmin(high - low))
+    return Across(directions[best], float(high[best] - low[best]), float((low[best] + high[best]) / 2))
+
+
+def centred(point: np.ndarray, across: Across) -> np.ndarray:
+    """``point`` (3,) moved along ``across.direction`` onto the middle of the target's extent there."""
+    shift = across.middle - float(point[:2] @ across.direction)
+    return point + np.append(across.direction * shift, 0.0)
+
+
+def finger_turn(closing: np.ndarray, across: np.ndarray) -> float:
+    """The turn (rad, about z, within a quarter turn either way) that brings the fingers' closing axis
+    ``closing`` (its horizontal part) onto the direction ``across``: either way along it closes the same."""
+    turn = float(np.arctan2(closing[0] * across[1] - closing[1] * across[0], closing[:2] @ across))
+    return (turn + np.pi / 2) % np.pi - np.pi / 2
