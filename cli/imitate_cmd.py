@@ -41,7 +41,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     cmd.add_argument("--camera", action="append", dest="cameras", metavar="NAME",
                      help="a robot camera whose clouds the objects are seen in (repeat for several, fused; default "
                      "agentview, side and eye_in_hand: one alone misses an object behind another)")  # fmt: skip
-    cmd.add_argument("--max-steps", type=int, default=600, help="control steps before an execution fails")
+    cmd.add_argument("--max-steps", type=int, help="control steps before an execution fails (default 600 for "
+                     "each step of the plan: a pick and place is one)")  # fmt: skip
     cmd.add_argument("--out", type=Path, help="where the executions are recorded (default: beside the video, "
                      "VIDEO-imitate/, VIDEO-imitate-METHOD/ for a baseline)")  # fmt: skip
     cmd.add_argument("--json", action="store_true", help='print {"success_rate": ..., "layouts": [...]}')

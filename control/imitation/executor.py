@@ -12,6 +12,7 @@ rollout went wrong is kept (``failure``): no keyframe matched, a poor registrati
 
 from __future__ import annotations
 
+import collections
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -32,6 +33,10 @@ from .steps import Step, contacts, matching_keyframe, steps
 
 SPEED = 0.015  # m a control step at the most
 ARRIVED = 0.01  # m: a waypoint this close is reached
+#: A TCP that moved less than ``STALLED`` m over the last ``STALL_STEPS`` control steps within ``NEARLY`` m of its
+#: waypoint has arrived as near as it gets: ``ee_delta`` steps from where the TCP is, and under a held mug's weight
+#: the joint impedance sags by about a centimetre, which steps that small never make up.
+STALL_STEPS, STALLED, NEARLY = 10, 0.001, 0.025
 ABOVE = 0.10  # m above the grasp point to come down from, and to rise to after letting go
 GRIP_STEPS = 12  # control steps to close or open the gripper, holding still
 FITNESS = 0.3  # a registration fitting fewer of its points than this is a failure, not a motion
@@ -71,6 +76,7 @@ class PlanPolicy:
         self._waypoints: Iterator[Waypoint] | None = None
         self._current: Waypoint | None = None
         self._held = 0
+        self._trail: collections.deque[np.ndarray] = collections.deque(maxlen=STALL_STEPS)
         self.failure = "" if self.plan_steps else "the plan has no step: no object moves between its keyframes"
 
     def act(self, observation: Observation) -> Decision:
@@ -78,17 +84,23 @@ class PlanPolicy:
         tcp = self._tcp(seen)
         if self._current is None:
             self._current = self._next(seen, tcp)
+            self._trail.clear()  # stalled on this waypoint, not still on the last
         if self._current is None:  # done, or failed: stay
             return Decision(Command("ee_delta", np.zeros(6), -1.0 if not self._remaining else 1.0))
         target = self._current
         error = target.tcp[:3, 3] - tcp[:3, 3]
         turn = rotvec_from_matrix(target.tcp[:3, :3] @ tcp[:3, :3].T)
-        if np.linalg.norm(error) < ARRIVED:
+        self._trail.append(tcp[:3, 3])
+        if np.linalg.norm(error) < ARRIVED or self._stalled(float(np.linalg.norm(error))):
             self._held += 1
             if self._held > target.hold:
                 self._current, self._held = None, 0
         move = error if np.linalg.norm(error) <= SPEED else error * (SPEED / np.linalg.norm(error))
         return Decision(Command("ee_delta", np.concatenate([move, np.clip(turn, -0.1, 0.1)]), target.gripper))
+
+    def _stalled(self, error: float) -> bool:
+        trail = self._trail
+        return error < NEARLY and len(trail) == STALL_STEPS and float(np.linalg.norm(trail[-1] - trail[0])) < STALLED
 
     def _next(self, seen: Mapping, tcp: np.ndarray) -> Waypoint | None:
         if self._waypoints is not None:

@@ -28,6 +28,8 @@ from .video import VideoError, read_video
 #: but an object behind another only in a few pixels (the mug behind the cabinet: 1-23 of them); the side camera and
 #: the hand's, from above, see it whole.
 CAMERAS = ("agentview", "side", "eye_in_hand")
+#: Control steps an execution is given for each step of its plan: a pick and place takes 350-650 of them.
+STEP_BUDGET = 600
 
 
 @dataclass(frozen=True)
@@ -95,7 +97,7 @@ def imitate(
     layouts: int,
     seed: int,
     out: Path,
-    max_steps: int = 600,
+    max_steps: int | None = None,
     progress: Callable[[Layout], None] = lambda layout: None,
     method: str = "orion",
     colours: dict | None = None,
@@ -103,7 +105,8 @@ def imitate(
 ) -> Imitation:
     """``colours`` (object name -> RGB; {} for a ``sim:`` video's own objects' colours): localize the objects by
     colour (the OpenCV backend) rather than by the video's segmentation. ``cameras``: the robot's cameras whose
-    clouds are fused to see the objects."""
+    clouds are fused to see the objects. ``max_steps``: control steps before an execution fails (None:
+    ``STEP_BUDGET`` for each step of the plan)."""
     if method not in METHODS:
         raise VideoError(f"unknown imitation method {method!r}; known: {', '.join(METHODS)}")
     tracker, to_reference = METHODS[method]
@@ -116,11 +119,12 @@ def imitate(
     path, graphs = plan_of(video, tracker, colours)
     used = read_video(video).seed
     policy = PlanPolicy(graphs, {}, cameras, to_reference=to_reference)
+    budget = max_steps or STEP_BUDGET * max(1, len(policy.plan_steps))
     done = []
     with Rollouts(RobotSetup(task, cameras, segmentation=True), policy, name=f"imitate {video.name}") as rollouts:
         policy.ids = dict(rollouts.robot_info["segmentation_ids"])
         for layout_seed in layout_seeds(seed, layouts, used):
-            rollout = rollouts.run(out / task.replace("/", "__"), layout_seed, max_steps=max_steps)
+            rollout = rollouts.run(out / task.replace("/", "__"), layout_seed, max_steps=budget)
             reason = "" if rollout.success else (policy.failure or rollout.reason)
             done.append(Layout(layout_seed, rollout.success, rollout.steps, reason, rollout.path))
             progress(done[-1])
