@@ -199,6 +199,19 @@ def test_a_lift_and_a_carry_through_the_air_are_one_step_and_a_put_down_between_
     assert [(s.keyframe, s.last, s.reference) for s in steps(twice)] == [(1, 2, None), (2, 3, "basket")]
 
 
+def test_a_basket_that_seems_to_move_as_a_box_drops_in_is_no_step_when_the_hand_touches_only_the_box():
+    from roboreel.control.imitation.steps import Step, steps
+
+    basket, box = _box((0.4, 0.0, 0.05), 0.2), _box((0.4, 0.0, 0.04), seed=1)
+    shifted = basket[basket[:, 1] > -0.02]  # the hand hid part of it: its visible points' centre moves 5 cm
+    plan = [_graph(0, {"box": _box((0.0, 0.0, 0.02), seed=1), "basket": basket}, closed=True, held="box"),
+            _graph(1, {"box": box, "basket": basket}, [("box", "basket")], held="box"),
+            _graph(2, {"box": box + np.array([0.0, 0.0, -0.005]), "basket": shifted}, [("box", "basket")])]  # fmt: skip
+    assert steps(plan) == [Step(0, "box", "basket", carried=True)], "the box into the basket, and no more"
+    untouched = [_graph(0, {"box": box, "basket": basket}), _graph(1, {"box": box, "basket": shifted})]
+    assert [s.target for s in steps(untouched)] == ["basket"], "touching nothing: the object that moves most"
+
+
 def test_a_carry_too_low_over_a_containers_rim_is_raised_in_transit_only():
     from roboreel.control.imitation.step_motion import RIM, over_rim
 

@@ -55,12 +55,21 @@ def centres(graph: ObjectGraph) -> dict[str, np.ndarray]:
     return {o.name: codec.array(o.points).mean(axis=0) for o in graph.objects if len(codec.array(o.points))}
 
 
+def hand_touched(graph: ObjectGraph) -> set[str]:
+    """The objects the hand touches at this keyframe."""
+    return {c.a if c.b == HAND else c.b for c in graph.contacts if HAND in (c.a, c.b)}
+
+
 def _target(before: ObjectGraph, after: ObjectGraph) -> str | None:
-    """The object that moves the most between two keyframes, when one moves at all."""
+    """The object that moves the most between two keyframes, when one moves at all: of those the hand touches at
+    either keyframe, when it touches any. A basket the hand has just dropped a box into seems to move (the hand
+    hid part of it, the box fell in: its visible points' centre shifts) while the box, let go, stays put."""
     start, end = centres(before), centres(after)
     moved = {n: float(np.linalg.norm(end[n] - start[n])) for n in start if n in end}
-    target = max(moved, key=moved.get) if moved else None
-    return target if target is not None and moved[target] >= MOVED else None
+    touched = hand_touched(before) | hand_touched(after)
+    pool = {n: d for n, d in moved.items() if n in touched} or moved
+    target = max(pool, key=pool.get) if pool else None
+    return target if target is not None and pool[target] >= MOVED else None
 
 
 def steps(graphs: list[ObjectGraph]) -> list[Step]:
@@ -79,9 +88,9 @@ def steps(graphs: list[ObjectGraph]) -> list[Step]:
         before, after = graphs[first], graphs[last]
         changed = object_contacts(before) ^ object_contacts(after)
         partners = sorted(n for pair in changed if target in pair for n in pair if n != target)
-        touched = {c.a if c.b == HAND else c.b for c in before.contacts if HAND in (c.a, c.b)}
-        out.append(Step(before.keyframe, target, partners[0] if partners else None,
-                        before.hand.closed and target in touched, -1 if last == first + 1 else last))  # fmt: skip
+        carried = before.hand.closed and target in hand_touched(before)
+        out.append(Step(before.keyframe, target, partners[0] if partners else None, carried,
+                        -1 if last == first + 1 else last))  # fmt: skip
     return out
 
 
