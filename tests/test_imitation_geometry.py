@@ -283,6 +283,9 @@ def test_a_scene_matches_a_keyframe_by_the_contacts_of_the_objects_the_plan_move
     assert matching_keyframe(plan, bystanders) is None
     assert matching_keyframe(plan, bystanders, frozenset({"cube", "plate"})) == 0
     assert matching_keyframe(plan, bystanders | {frozenset({"cube", "plate"})}, frozenset({"cube", "plate"})) == 1
+    beside = [_graph(0, {}, [("cube", "milk")]), _graph(1, {}, [("cube", "milk"), ("cube", "plate")])]
+    moved = frozenset({"cube", "plate"})
+    assert matching_keyframe(beside, frozenset(), moved) == 0, "the cube stood by the milk in the video, not now"
 
 
 def test_dense_optical_flow_carries_points_along_a_known_motion():

@@ -140,10 +140,11 @@ def matching_keyframe(
     graphs: list[ObjectGraph], observed: frozenset[frozenset[str]], among: frozenset[str] | None = None
 ) -> int | None:
     """The first keyframe whose contacts between objects are ``observed``; None when none is. With ``among``
-    (the objects the plan moves or moves onto), only their contacts count: where the other objects of a new layout
-    happen to stand does not stop the plan."""
+    (the objects the plan moves or moves onto), only their contacts with each other count: where the other objects
+    of a new layout happen to stand (a box beside the milk in the video, apart from it now) does not stop the
+    plan."""
 
     def kept(pairs: frozenset[frozenset[str]]) -> frozenset[frozenset[str]]:
-        return pairs if among is None else frozenset(p for p in pairs if p & among)
+        return pairs if among is None else frozenset(p for p in pairs if p <= among)
 
     return next((g.keyframe for g in graphs if kept(object_contacts(g)) == kept(observed)), None)
