@@ -26,8 +26,14 @@ from common import ROOT, kept_notes, reel
 from roboreel.replay.index import episodes_in
 
 NOTES = "## Reading"
-TASKS = ["pick_place_cube", "suite_goal/put_cube_in_basket", "suite_goal/put_mug_on_plate",
-         "suite_goal/put_bowl_on_plate"]  # fmt: skip
+#: Two multi-step rearrangements of LIBERO-10: two mugs onto two plates, two boxes into a basket.
+MUGS = ("libero_10/LIVING_ROOM_SCENE5_put_the_white_mug_on_the_left_plate_and_put_the_yellow_and_white_mug_on_the_"
+        "right_plate")
+BOXES = "libero_10/LIVING_ROOM_SCENE2_put_both_the_cream_cheese_box_and_the_butter_in_the_basket"
+TASKS = ["pick_place_cube", "suite_goal/put_cube_in_basket", "suite_goal/put_mug_on_plate", MUGS, BOXES]
+#: Frames of a video that shows two moves: the demonstration is spread over the frames, and two moves in 60
+#: frames follow so fast that the keyframes of the second fall together with the first's.
+FRAMES = {MUGS: 120, BOXES: 120}
 METHODS = ["orion", "hand", "flow"]
 #: The robustness check's videos: (camera eye, background); the table's centre is looked at from each.
 VIEWS = [((0.55, -0.35, 1.5), "plain"), ((0.2, 0.65, 1.45), "wood"), ((-0.04, -0.7, 1.5), "checker")]
@@ -91,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for task in args.tasks:
         folder = args.work / task.replace("/", "__")
-        video = video_of(folder / "video", task, args.frames)
+        video = video_of(folder / "video", task, FRAMES.get(task, args.frames))
         results = {m: imitated(video, task, folder, args.layouts if m == "orion" else args.baseline_layouts, m)
                    for m in args.methods}  # fmt: skip
         rows.append(f"| `{task}` | {' | '.join(_cell(results[m]) for m in args.methods)} | "
@@ -115,10 +121,12 @@ def main(argv: list[str] | None = None) -> int:
         "# ORION in simulation: one video a task, executed in new layouts",
         "",
         f"`{command}{f' --views {args.views}' if args.views else ''}`: for each task one {args.frames}-frame "
-        "128 x 128 video of the floating hand (`reel record-video --source sim:TASK`, seed 0, the 'demo' camera: "
-        "front right of the table, 0.7 m above it), then `reel imitate --method M` in the same layouts (reset seeds "
-        "from 100 on, the video's left out): the plan's objects localized by the robot's agentview segmentation, "
-        "registered, and carried along the video's warped keypoint paths (orion); each step the video's motion "
+        "128 x 128 video of the floating hand (120 frames for the two-move tasks; `reel record-video --source "
+        "sim:TASK`, seed 0, the 'demo' camera: front right of the table, 0.7 m above it), then `reel imitate "
+        "--method M` in the same layouts (reset seeds from 100 on, the video's left out; 600 control steps for each "
+        "step of the plan): the plan's objects localized by the segmentation of the robot's three cameras "
+        "(agentview, side, eye in hand) fused, registered, and carried along the video's warped keypoint paths "
+        "(orion); each step the video's motion "
         "from where the target is, wherever its reference is now (hand: imitating the hand's motion); orion with "
         "the keypoints carried by dense optical flow (flow: Farnebäck).",
         "",
