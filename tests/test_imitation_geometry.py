@@ -267,6 +267,19 @@ def test_the_fingers_close_across_a_mug_not_along_its_handle_and_on_a_cubes_face
     assert abs(finger_turn(fingers, np.array([np.sin(0.3), -np.cos(0.3)])) - 0.3) < 1e-9
 
 
+def test_the_fingers_turn_off_a_box_s_narrowest_side_where_a_tall_carton_beside_it_leaves_a_finger_no_room():
+    from roboreel.control.imitation.grasp import narrowest
+
+    rng = np.random.default_rng(0)
+    box = rng.uniform([-0.02, -0.03, 0.0], [0.02, 0.03, 0.05], (400, 3))  # narrowest across x: 4 cm
+    assert abs(narrowest(box).direction[0]) > 0.99
+    carton = rng.uniform([0.045, -0.03, 0.0], [0.1, 0.03, 0.2], (400, 3))  # 2.5 cm off its side across x
+    room = narrowest(box, carton, height=0.02)
+    assert abs(room.direction[1]) > 0.95 and room.width < 0.065, "across y (6 cm), both fingers clear"
+    low = carton * np.array([1.0, 1.0, 0.05])  # a flat thing as near, under the fingertips: no obstacle
+    assert abs(narrowest(box, low, height=0.02).direction[0]) > 0.99
+
+
 def test_a_plan_in_which_nothing_moves_says_so():
     from roboreel.control.imitation.executor import PlanPolicy
 

@@ -38,6 +38,8 @@ ARRIVED = 0.01  # m: a waypoint this close is reached
 #: the joint impedance sags by about a centimetre, which steps that small never make up.
 STALL_STEPS, STALLED, NEARLY = 10, 0.001, 0.025
 ABOVE = 0.10  # m above the grasp point to come down from, and to rise to after letting go
+#: m: how far under the grasp point the fingertips reach (what stands lower beside the target is no obstacle)
+FINGERTIP = 0.01
 GRIP_STEPS = 12  # control steps to close or open the gripper, holding still
 FITNESS = 0.3  # a registration fitting fewer of its points than this is a failure, not a motion
 CONTACT = 0.02  # m: two objects' clouds this close touch (the plan's own default, ``PlanSettings.contact``)
@@ -128,7 +130,9 @@ class PlanPolicy:
             return None
         to_base = np.linalg.inv(base)
         first = motion.poses[0]
-        grasp, down = self._grasp(step, first, clouds[step.target], to_base, tcp[:3, :3])
+        others = [c for n, c in clouds.items() if n != step.target]
+        grasp, down = self._grasp(step, first, clouds[step.target], np.concatenate([np.zeros((0, 3)), *others]),
+                                  to_base, tcp[:3, :3])  # fmt: skip
 
         def tcp_at(pose: np.ndarray, lift: float = 0.0) -> np.ndarray:
             out = np.eye(4)
@@ -148,16 +152,19 @@ class PlanPolicy:
         return waypoints()
 
     def _grasp(
-        self, step: Step, first: np.ndarray, seen: np.ndarray, to_base: np.ndarray, down: np.ndarray
+        self, step: Step, first: np.ndarray, seen: np.ndarray, others: np.ndarray, to_base: np.ndarray,
+        down: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The grasp point in the plan's coordinates (``first`` carries them into the world) and the TCP's
         orientation over the grasp (in the base frame): its fingers turned from ``down`` to close across the
-        target's cloud ``seen`` (world) where it is narrowest, centred on it."""
+        target's cloud ``seen`` (world) where it is narrowest and the other objects' points ``others`` leave them
+        room, centred on it."""
         grasp = grasp_point(self.graphs[step.keyframe], step.target)
-        across = narrowest(seen)
+        world = first[:3, :3] @ grasp + first[:3, 3]
+        across = narrowest(seen, others, float(world[2]) - FINGERTIP)
         if across is None:
             return grasp, down
-        world = centred(first[:3, :3] @ grasp + first[:3, 3], across)
+        world = centred(world, across)
         turn = Rotation.from_rotvec([0.0, 0.0, finger_turn(to_base[:3, :3].T @ down[:, 1], across.direction)])
         in_base = to_base[:3, :3] @ turn.as_matrix() @ to_base[:3, :3].T
         return first[:3, :3].T @ (world - first[:3, 3]), in_base @ down

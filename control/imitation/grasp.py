@@ -6,7 +6,7 @@ hand has no such axis), and the target's centre is not where to close on it: a m
 its cloud's centre off its body, and fingers closing along the handle strike it and flick the mug
 away. So the fingers close along the horizontal direction across which the target's cloud, as the
 robot's cameras see it now, is narrowest (a cube's face, a mug's body across its handle), centred on
-that extent.
+that extent, and where both open fingers have room to come down beside it.
 """
 
 from __future__ import annotations
@@ -26,6 +26,10 @@ DIRECTIONS = 36
 STRAY = 0.02
 #: points fewer than this say too little of a target's shape to turn the fingers by
 FEWEST = 20
+#: m: where an open finger comes down, from the grasp's middle (the Panda's fingers open 4 cm each, a pad beyond)
+FINGER_REACH = 0.05
+#: m: the room a finger needs round where it comes down
+FINGER_ROOM = 0.02
 
 
 @dataclass(frozen=True)
@@ -45,16 +49,32 @@ def grasp_point(graph: ObjectGraph, target: str) -> np.ndarray:
     return np.array([centre[0], centre[1], min(height, float(cloud[:, 2].max()) - 0.01)])
 
 
-def narrowest(cloud: np.ndarray) -> Across | None:
-    """The horizontal direction across which ``cloud`` (N, 3), z up, is narrowest; None for too few points."""
+def narrowest(cloud: np.ndarray, obstacles: np.ndarray | None = None, height: float = -np.inf) -> Across | None:
+    """The horizontal direction across which ``cloud`` (N, 3), z up, is narrowest, of those where the open fingers
+    have room: no point of ``obstacles`` (M, 3: the other objects) above ``height`` (the fingertips' at the grasp)
+    where either finger comes down (a box beside a tall carton: one finger landed on the carton). The narrowest of
+    all when none has room; None for too few points."""
     if len(cloud) < FEWEST:
         return None
     angles = np.linspace(0.0, np.pi, DIRECTIONS, endpoint=False)
     directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
     along = cloud[:, :2] @ directions.T  # (N, DIRECTIONS)
     low, high = np.quantile(along, [STRAY, 1.0 - STRAY], axis=0)
-    best = int(np.argmin(high - low))
-    return Across(directions[best], float(high[best] - low[best]), float((low[best] + high[best]) / 2))
+    candidates = [Across(directions[i], float(high[i] - low[i]), float((low[i] + high[i]) / 2))
+                  for i in np.argsort(high - low)]  # fmt: skip
+    above = np.zeros((0, 2)) if obstacles is None else obstacles[obstacles[:, 2] > height, :2]
+    centre = cloud[:, :2].mean(axis=0)
+    return next((c for c in candidates if _room(c, centre, above)), candidates[0])
+
+
+def _room(across: Across, centre: np.ndarray, above: np.ndarray) -> bool:
+    """Whether neither open finger comes down on a point of ``above`` (N, 2), taking the target across ``across``."""
+    middle = centre + (across.middle - float(centre @ across.direction)) * across.direction
+    for side in (1.0, -1.0):
+        finger = middle + side * FINGER_REACH * across.direction
+        if len(above) and float(np.min(np.linalg.norm(above - finger, axis=1))) < FINGER_ROOM:
+            return False
+    return True
 
 
 def centred(point: np.ndarray, across: Across) -> np.ndarray:
