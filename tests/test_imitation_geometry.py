@@ -280,6 +280,15 @@ def test_the_fingers_turn_off_a_box_s_narrowest_side_where_a_tall_carton_beside_
     assert abs(narrowest(box, low, height=0.02).direction[0]) > 0.99
 
 
+def test_the_grasp_height_ignores_a_few_of_the_hands_pixels_on_top_of_a_colour_mask():
+    from roboreel.control.imitation.grasp import grasp_point
+
+    cube = _box((0.0, 0.0, 0.02), n=400)  # its top at 4 cm
+    stray = np.array([[0.0, 0.0, 0.07], [0.01, 0.0, 0.072], [0.0, 0.01, 0.073]])  # the hand, in its mask
+    grasp = grasp_point(_graph(0, {"cube": np.concatenate([cube, stray])}), "cube")
+    assert abs(grasp[2] - 0.02) < 0.004, "a finger's depth under the cube's own top, not under the hand's"
+
+
 def test_a_plan_in_which_nothing_moves_says_so():
     from roboreel.control.imitation.executor import PlanPolicy
 

@@ -26,6 +26,9 @@ DIRECTIONS = 36
 STRAY = 0.02
 #: points fewer than this say too little of a target's shape to turn the fingers by
 FEWEST = 20
+#: the quantile of a cloud's heights taken as its top: a colour mask's edge takes in a few of the hand's pixels,
+#: 3 cm above a cube
+TOP = 0.9
 #: m: where an open finger comes down, from the grasp's middle (the Panda's fingers open 4 cm each, a pad beyond)
 FINGER_REACH = 0.05
 #: m: the room a finger needs round where it comes down
@@ -44,9 +47,10 @@ def grasp_point(graph: ObjectGraph, target: str) -> np.ndarray:
     contact with it (its cloud's top less a finger's depth without one)."""
     cloud = cloud_of(graph, target)
     contacts = codec.array(graph.hand.contacts)
-    height = float(np.median(contacts[:, 2])) if len(contacts) else float(cloud[:, 2].max()) - 0.02
+    top = float(np.quantile(cloud[:, 2], TOP))
+    height = float(np.median(contacts[:, 2])) if len(contacts) else top - 0.02
     centre = cloud.mean(axis=0)
-    return np.array([centre[0], centre[1], min(height, float(cloud[:, 2].max()) - 0.01)])
+    return np.array([centre[0], centre[1], min(height, top - 0.01)])
 
 
 def narrowest(cloud: np.ndarray, obstacles: np.ndarray | None = None, height: float = -np.inf) -> Across | None:
