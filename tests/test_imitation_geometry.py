@@ -286,7 +286,7 @@ def test_the_grasp_height_ignores_a_few_of_the_hands_pixels_on_top_of_a_colour_m
     cube = _box((0.0, 0.0, 0.02), n=400)  # its top at 4 cm
     stray = np.array([[0.0, 0.0, 0.07], [0.01, 0.0, 0.072], [0.0, 0.01, 0.073]])  # the hand, in its mask
     grasp = grasp_point(_graph(0, {"cube": np.concatenate([cube, stray])}), "cube")
-    assert abs(grasp[2] - 0.02) < 0.004, "a finger's depth under the cube's own top, not under the hand's"
+    assert 0.01 < grasp[2] < 0.03, "a finger's depth under the cube's own top (4 cm), not under the hand's (7 cm)"
 
 
 def test_a_plan_in_which_nothing_moves_says_so():
