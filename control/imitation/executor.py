@@ -33,10 +33,13 @@ from .steps import Step, contacts, matching_keyframe, steps
 
 SPEED = 0.015  # m a control step at the most
 ARRIVED = 0.01  # m: a waypoint this close is reached
+#: m: the points a carry passes through between its start and its end are reached this near: each one reached
+#: exactly, a carry of two mugs outlasted 1,200 control steps
+VIA = 0.02
 #: A TCP that moved less than ``STALLED`` m over the last ``STALL_STEPS`` control steps within ``NEARLY`` m of its
 #: waypoint has arrived as near as it gets: ``ee_delta`` steps from where the TCP is, and under a held mug's weight
 #: the joint impedance sags by about a centimetre, which steps that small never make up.
-STALL_STEPS, STALLED, NEARLY = 10, 0.001, 0.025
+STALL_STEPS, STALLED, NEARLY = 5, 0.001, 0.025
 ABOVE = 0.10  # m above the grasp point to come down from, and to rise to after letting go
 #: m: how far under the grasp point the fingertips reach (what stands lower beside the target is no obstacle)
 FINGERTIP = 0.01
@@ -50,6 +53,7 @@ class Waypoint:
     tcp: np.ndarray  # (4, 4) in the robot's base frame
     gripper: float
     hold: int = 0  # control steps to stay once there (the gripper closing or opening)
+    within: float = ARRIVED  # m: this near is there (a point the carry passes through needs no more than VIA)
 
 
 class PlanPolicy:
@@ -93,7 +97,7 @@ class PlanPolicy:
         error = target.tcp[:3, 3] - tcp[:3, 3]
         turn = rotvec_from_matrix(target.tcp[:3, :3] @ tcp[:3, :3].T)
         self._trail.append(tcp[:3, 3])
-        if np.linalg.norm(error) < ARRIVED or self._stalled(float(np.linalg.norm(error))):
+        if np.linalg.norm(error) < target.within or self._stalled(float(np.linalg.norm(error))):
             self._held += 1
             if self._held > target.hold:
                 self._current, self._held = None, 0
@@ -144,8 +148,9 @@ class PlanPolicy:
             yield Waypoint(tcp_at(first, ABOVE), -1.0)
             yield Waypoint(tcp_at(first), -1.0, GRIP_STEPS)
             yield Waypoint(tcp_at(first), 1.0, GRIP_STEPS)
-            for pose in motion.poses[1:]:
-                yield Waypoint(tcp_at(pose), 1.0)
+            for pose in motion.poses[1:-1]:
+                yield Waypoint(tcp_at(pose), 1.0, within=VIA)
+            yield Waypoint(tcp_at(motion.poses[-1]), 1.0)
             yield Waypoint(tcp_at(motion.poses[-1]), -1.0, GRIP_STEPS)
             yield Waypoint(tcp_at(motion.poses[-1], ABOVE), -1.0)
 
