@@ -289,6 +289,17 @@ def test_the_grasp_height_ignores_a_few_of_the_hands_pixels_on_top_of_a_colour_m
     assert 0.01 < grasp[2] < 0.03, "a finger's depth under the cube's own top (4 cm), not under the hand's (7 cm)"
 
 
+def test_a_tcp_that_stops_just_short_of_its_waypoint_has_arrived_and_one_still_moving_or_far_has_not():
+    from roboreel.control.imitation.executor import STALL_STEPS, PlanPolicy
+
+    policy = PlanPolicy([_graph(k, {"cube": _box((0.0, 0.0, 0.02))}) for k in range(2)], {}, ("agentview",))
+    policy._trail.extend(np.array([0.5, 0.0, 0.2 + 0.0001 * k]) for k in range(STALL_STEPS))  # sagging, still
+    assert policy._stalled(0.012), "a centimetre short and still: as near as it gets"
+    assert not policy._stalled(0.05), "5 cm short is not there, still or not"
+    policy._trail.extend(np.array([0.5, 0.0, 0.2 + 0.003 * k]) for k in range(STALL_STEPS))
+    assert not policy._stalled(0.012), "still on its way"
+
+
 def test_a_plan_in_which_nothing_moves_says_so():
     from roboreel.control.imitation.executor import PlanPolicy
 
