@@ -23,7 +23,7 @@ from pathlib import Path
 
 from common import ROOT, kept_notes, reel
 
-from roboreel.replay.index import episodes_in
+from roboreel.replay.index import episodes_in, scan
 
 NOTES = "## Reading"
 #: Two multi-step rearrangements of LIBERO-10: two mugs onto two plates, two boxes into a basket.
@@ -49,8 +49,9 @@ def video_of(folder: Path, task: str, frames: int, eye: tuple | None = None, bac
     return episodes_in(folder)[0]
 
 
-def imitated(video: Path, task: str, folder: Path, layouts: int, method: str) -> dict:
-    """``reel imitate``'s answer for ``layouts`` layouts: saved, or the first of a longer run's, or measured."""
+def imitated(video: Path, task: str, folder: Path, layouts: int, method: str, measure: bool = True) -> dict | None:
+    """``reel imitate``'s answer for ``layouts`` layouts: saved, or the first of a longer run's, or measured (None
+    when it is not there and ``measure`` is off)."""
     longer = sorted(folder.glob(f"imitate-{method}-*.json"), key=lambda p: int(p.stem.rsplit("-", 1)[1]))
     longer = [p for p in longer if int(p.stem.rsplit("-", 1)[1]) >= layouts]
     if longer:
@@ -58,6 +59,8 @@ def imitated(video: Path, task: str, folder: Path, layouts: int, method: str) ->
         kept = answer["layouts"][:layouts]
         return answer | {"layouts": kept, "success_rate": sum(la["success"] for la in kept) / len(kept)}
     saved = folder / f"imitate-{method}-{layouts}.json"
+    if not saved.exists() and not measure:
+        return None
     if not saved.exists():
         answer = reel("imitate", str(video), "--task", task, "--layouts", str(layouts), "--seed", "100", "--method",
                       method, "--out", str(folder / f"executions-{method}"), "--json", capture=True)  # fmt: skip
@@ -65,12 +68,24 @@ def imitated(video: Path, task: str, folder: Path, layouts: int, method: str) ->
     return json.loads(saved.read_text())
 
 
-def _cell(result: dict) -> str:
+def so_far(executions: Path, task: str) -> str:
+    """What a stopped run's executions of ``task`` under ``executions`` say: successes of the layouts finished."""
+    folder = executions / task.replace("/", "__")
+    outcomes = scan(folder, use_cache=False)["outcome"].to_list() if folder.is_dir() and episodes_in(folder) else []
+    done = [o for o in outcomes if o in ("success", "failure")]
+    return f"not measured yet ({done.count('success')}/{len(done)} so far)" if done else "not measured yet"
+
+
+def _cell(result: dict | str) -> str:
+    if isinstance(result, str):
+        return result
     successes = sum(la["success"] for la in result["layouts"])
     return f"**{result['success_rate']:.0%}** ({successes}/{len(result['layouts'])})"
 
 
-def _why(result: dict) -> str:
+def _why(result: dict | str) -> str:
+    if isinstance(result, str):
+        return "-"
     why = Counter(la["reason"] for la in result["layouts"] if not la["success"])
     return "; ".join(f"{n}: {reason}" for reason, n in why.most_common()) or "-"
 
@@ -91,6 +106,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="layouts the baselines run in: the first of ORION's")  # fmt: skip
     parser.add_argument("--frames", type=int, default=60, help="frames of each video (10 a second)")
     parser.add_argument("--views", metavar="TASK", help="film TASK from three camera poses and backgrounds too")
+    parser.add_argument("--measure-only", action="store_true",
+                        help="write the table from what is measured; start nothing (a stopped run: its layouts so far)")
     parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work" / "orion")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "orion.md")
     args = parser.parse_args(argv)
@@ -98,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     for task in args.tasks:
         folder = args.work / task.replace("/", "__")
         video = video_of(folder / "video", task, FRAMES.get(task, args.frames))
-        results = {m: imitated(video, task, folder, args.layouts if m == "orion" else args.baseline_layouts, m)
+        results = {m: imitated(video, task, folder, args.layouts if m == "orion" else args.baseline_layouts, m,
+                               not args.measure_only) or so_far(folder / f"executions-{m}", task)
                    for m in args.methods}  # fmt: skip
         rows.append(f"| `{task}` | {' | '.join(_cell(results[m]) for m in args.methods)} | "
                     f"{_why(results[args.methods[0]])} |")  # fmt: skip
@@ -110,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
             same = eye == DEFAULT_EYE and background == "plain" and args.views in args.tasks
             where = args.work / args.views.replace("/", "__") if same else folder / f"video-{i}"
             video = video_of(where / "video", args.views, args.frames, eye, background)
-            result = imitated(video, args.views, where, args.layouts, "orion")
+            result = imitated(video, args.views, where, args.layouts, "orion", not args.measure_only) or so_far(
+                where / "executions-orion", args.views)
             apart = ", ".join(f"{_angle(eye, other):.0f}°" for other, _ in VIEWS if other != eye)
             views.append(f"| {','.join(map(str, eye))} | {background} | {apart} | {_cell(result)} | {_why(result)} |")
     command = f"python experiments/orion.py --tasks {' '.join(args.tasks)} --layouts {args.layouts}"
