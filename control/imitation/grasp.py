@@ -73,7 +73,7 @@ def narrowest(cloud: np.ndarray, obstacles: np.ndarray | None = None, height: fl
 
 def _room(across: Across, centre: np.ndarray, above: np.ndarray) -> bool:
     """Whether neither open finger comes down on a point of ``above`` (N, 2), taking the target across ``across``."""
-    middle = centre + (across.middle - float(centre @ across.direction)) * across.direction
+    middle = centred(np.append(centre, 0.0), across)[:2]
     for side in (1.0, -1.0):
         finger = middle + side * FINGER_REACH * across.direction
         if len(above) and float(np.min(np.linalg.norm(above - finger, axis=1))) < FINGER_ROOM:

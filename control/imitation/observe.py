@@ -5,7 +5,7 @@ beside its colour and depth; its ``info`` names the ids. Each object's pixels wi
 are back-projected with the camera's calibration and carried into the world by the camera's pose
 in ``tf`` (OpenCV axes, camera to world), as the video's were into its camera's frame. Several
 cameras' points are one cloud: what one camera sees of an object from the front (a mug behind a
-basket, a few pixels) the hand's camera sees from above.
+cabinet, a few pixels) the hand's camera sees from above.
 """
 
 from __future__ import annotations
