@@ -42,6 +42,7 @@ def test_a_new_behaviour_starts_a_skill_and_a_repeated_one_joins_its_old_skill(t
     assert library.size == 4 and library.sizes == [3, 4]
     assert all(library.skills[e] == [by_behaviour[1], 3] for e in bounds), "repeat -> old skill, new -> skill 3"
     assert touched == {by_behaviour[1], 3}, "only the skills that got segments are fine-tuned"
+    assert library.origins[:3] == [0, 1, 2] and library.origins[3] in {0, 1, 2}, "skill 3 starts from an old one"
     assert all(library.skills[e] == [by_behaviour[b] for b in range(3)] for e in base_bounds), "old ones kept"
 
     path = tmp_path / "library.json"

@@ -12,8 +12,8 @@ segments are scored against like any other (so the segments of one new behaviour
 skill, in the order the demonstrations are given). Skills that got no new segment are left
 untouched.
 
-The library is a JSON file (each demonstration's segment bounds and skills, and how many skills
-each stage ended with), written whole after a stage: a resumed run reads it back as it was.
+The library is a JSON file (each demonstration's segment bounds and skills, each skill's origin
+and how many skills each stage ended with), written whole after a stage: a resumed run reads it back as it was.
 The features are computed again at each stage over every demonstration seen so far, so they
 are scaled alike; the segments and their skills, once given, do not change.
 """
@@ -86,6 +86,8 @@ class SkillLibrary:
     segments: dict[str, list[tuple[int, int]]] = field(default_factory=dict)
     skills: dict[str, list[int]] = field(default_factory=dict)
     sizes: list[int] = field(default_factory=list)  # how many skills the library had after each stage
+    #: per skill: the trained skill its policy started from (a base stage's skill: itself)
+    origins: list[int] = field(default_factory=list)
 
     @property
     def size(self) -> int:
@@ -106,6 +108,7 @@ class SkillLibrary:
         if not self.sizes:  # the base stage
             labels = cluster(points, settings.max_new, settings.seed)
             size = int(labels.max()) + 1
+            self.origins = list(range(size))
         else:
             old_ids = list(self.segments)
             members = np.concatenate([pooled(features[e], self.segments[e]) for e in old_ids])
@@ -115,6 +118,8 @@ class SkillLibrary:
                 nearest, score = silhouettes(point[None], members, old_labels)
                 joins = frozen or size - self.size >= settings.max_new or score[0] > settings.threshold
                 labels[i] = nearest[0] if joins else size
+                if not joins:
+                    self.origins.append(self.origins[nearest[0]])
                 size += not joins
                 members, old_labels = np.concatenate([members, point[None]]), np.append(old_labels, labels[i])
         start = 0
@@ -127,7 +132,7 @@ class SkillLibrary:
         return {int(k) for k in labels}
 
     def save(self, path: Path) -> None:
-        data = {"sizes": self.sizes, "segments": self.segments, "skills": self.skills}
+        data = {"sizes": self.sizes, "segments": self.segments, "skills": self.skills, "origins": self.origins}
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.tmp")
         tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
@@ -137,4 +142,5 @@ class SkillLibrary:
     def load(cls, path: Path) -> SkillLibrary:
         data = json.loads(path.read_text())
         segments = {e: [tuple(b) for b in bounds] for e, bounds in data["segments"].items()}
-        return cls(segments, data["skills"], data["sizes"])
+        # a library saved before skills had origins: each started from nothing, its own
+        return cls(segments, data["skills"], data["sizes"], data.get("origins", list(range(data["sizes"][-1]))))

@@ -304,4 +304,5 @@ class LifelongRun:
             segmented = Segmented(by_id[e.episode_id], library.segments[e.episode_id], library.skills[e.episode_id])
             skills.write_segments(skills.sidecar_path(e.path, self.source), e.episode_id, segmented.segments())
         trained = [] if s == 1 else [f"model.train_skills=[{','.join(str(k) for k in sorted(touched))}]"]
-        return [f"data.skills={self.source}", f"model.open_skills={library.size}", *trained]
+        origins = f"model.skill_origins=[{','.join(str(k) for k in library.origins)}]"
+        return [f"data.skills={self.source}", f"model.open_skills={library.size}", origins, *trained]

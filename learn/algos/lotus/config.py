@@ -19,3 +19,7 @@ class LOTUSConfig(BUDSConfig):
     #: the skills whose policies this stage trains (the library's skills that got new segments); (): every one.
     #: The others are left untouched: their rows train only the meta-controller
     train_skills: tuple[int, ...] = ()
+    #: per skill, the skill whose policy it starts from (set by ``reel lifelong`` from the library's origins): a
+    #: skill these weights open that the loaded ones had closed starts as a copy of its origin's policy; ():
+    #: every new skill starts from its own initial weights
+    skill_origins: tuple[int, ...] = ()

@@ -5,7 +5,9 @@ meta-controller logit, so the library grows stage after stage without changing a
 mask ``open`` (a buffer, saved with the weights) opens the first K_l logits, K_l being the
 library's size, and masking is applied to the logits (the closed ones -inf before the softmax
 of the cross-entropy and before the pick), never to probabilities. A model loaded from a
-checkpoint keeps the mask it saved; a new stage widens it (``widen``), never narrows it.
+checkpoint keeps the mask it saved; a new stage widens it (``widen``), never narrows it. A
+skill the stage opens starts as a copy of its origin's policy (``skill_origins``), copied once
+the stage's starting weights are loaded.
 
 The skills' policies see no instruction (a skill is the same in every task); the one
 meta-controller sees it (``language``, the pluggable text encoder). It decides from the current
@@ -20,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 
 import torch
+from torch import nn
 
 from ...errors import ConfigError
 from ...registry import Shapes
@@ -40,6 +43,8 @@ class LOTUSPolicy(BUDSPolicy):
                               "language.encoder (hashing, or a local model)", "language.encoder")  # fmt: skip
         self.register_buffer("open", torch.zeros(config.max_skills, dtype=torch.bool))
         self.widen(config.open_skills or shapes.skills)
+        self._opened_now: list[int] = []  # the skills a load found closed: started from their origins after it
+        self.register_load_state_dict_post_hook(self._start_new_skills)
 
     def slots(self, shapes: Shapes) -> int:
         return self.config.max_skills
@@ -65,7 +70,16 @@ class LOTUSPolicy(BUDSPolicy):
         for acting has its own mask, a stage started from the last stage's weights its wider one."""
         opened = self.open.clone()
         super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+        self._opened_now = torch.nonzero(opened & ~self.open).flatten().tolist()
         self.open |= opened
+
+    def _start_new_skills(self, module: nn.Module, keys: object) -> None:
+        """After weights with fewer skills open are loaded: each skill opened since is its origin's policy."""
+        for skill in self._opened_now:
+            origin = self.config.skill_origins[skill] if skill < len(self.config.skill_origins) else skill
+            if origin != skill:
+                self.skills[skill].load_state_dict(self.skills[origin].state_dict())
+        self._opened_now = []
 
     def trains(self, skill: int) -> bool:
         return not self.config.train_skills or skill in self.config.train_skills
