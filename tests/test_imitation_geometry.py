@@ -68,6 +68,24 @@ def test_registration_recovers_a_known_rigid_motion_within_5_mm_and_2_degrees():
     assert found.fitness > 0.8
 
 
+def test_of_a_symmetric_box_s_equal_fits_the_preferred_turn_wins():
+    from roboreel.control.imitation.registration import tilt, turn_from
+
+    rng = np.random.default_rng(3)
+    box = trimesh.creation.box(extents=[0.10, 0.055, 0.035])  # a cream cheese box: the same turned half round
+    source = np.asarray(trimesh.sample.sample_surface(box, 3000, seed=1)[0])
+    rotation = Rotation.from_euler("z", 25, degrees=True)
+    target = rotation.apply(np.asarray(trimesh.sample.sample_surface(box, 3000, seed=2)[0])) + np.array([0.3, 0.1, 0.0])
+    target += rng.normal(0, 0.0005, target.shape)
+    for expected in (25.0, 205.0):  # the box's turn, and the same box half a turn round
+        want = Rotation.from_euler("z", expected, degrees=True)
+        found = register(source, target, prefer=turn_from(want.as_matrix()))
+        off = np.degrees((Rotation.from_matrix(found.transform[:3, :3]) * want.inv()).magnitude())
+        assert off <= 3.0 and found.fitness > 0.8, (expected, off, found.fitness)
+    upright = register(source, target, prefer=tilt)
+    assert np.degrees(tilt(upright.transform)) <= 3.0, "a box standing on the table is not fitted on its side"
+
+
 def test_warping_maps_the_start_and_the_goal_exactly_and_keeps_a_translated_path():
     t = np.linspace(0, 1, 50)
     path = np.stack([t, np.sin(3 * t) * 0.1, 0.2 * t * (1 - t)], axis=1)
@@ -278,6 +296,16 @@ def test_the_fingers_turn_off_a_box_s_narrowest_side_where_a_tall_carton_beside_
     assert abs(room.direction[1]) > 0.95 and room.width < 0.065, "across y (6 cm), both fingers clear"
     low = carton * np.array([1.0, 1.0, 0.05])  # a flat thing as near, under the fingertips: no obstacle
     assert abs(narrowest(box, low, height=0.02).direction[0]) > 0.99
+
+
+def test_a_box_too_long_for_the_open_fingers_is_taken_across_its_narrow_side_even_beside_a_carton():
+    from roboreel.control.imitation.grasp import WIDEST, narrowest
+
+    rng = np.random.default_rng(1)
+    box = rng.uniform([-0.05, -0.028, 0.0], [0.05, 0.028, 0.04], (400, 3))  # 10 cm x 5.5 cm: a cream cheese box
+    carton = rng.uniform([-0.03, 0.06, 0.0], [0.03, 0.12, 0.2], (400, 3))  # a finger across y comes down near it
+    across = narrowest(box, carton, height=0.02)
+    assert abs(across.direction[1]) > 0.95 and across.width <= WIDEST, "across its 5.5 cm, not along its 10 cm"
 
 
 def test_the_grasp_height_ignores_a_few_of_the_hands_pixels_on_top_of_a_colour_mask():

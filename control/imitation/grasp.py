@@ -33,6 +33,8 @@ TOP = 0.9
 FINGER_REACH = 0.05
 #: m: the room a finger needs round where it comes down
 FINGER_ROOM = 0.02
+#: m: the widest a target can be where the fingers close across it (the Panda's open 8 cm, less the aim's error)
+WIDEST = 0.07
 
 
 @dataclass(frozen=True)
@@ -56,8 +58,9 @@ def grasp_point(graph: ObjectGraph, target: str) -> np.ndarray:
 def narrowest(cloud: np.ndarray, obstacles: np.ndarray | None = None, height: float = -np.inf) -> Across | None:
     """The horizontal direction across which ``cloud`` (N, 3), z up, is narrowest, of those where the open fingers
     have room: no point of ``obstacles`` (M, 3: the other objects) above ``height`` (the fingertips' at the grasp)
-    where either finger comes down (a box beside a tall carton: one finger landed on the carton). The narrowest of
-    all when none has room; None for too few points."""
+    where either finger comes down (a box beside a tall carton: one finger landed on the carton), and the open
+    fingers span it (``WIDEST``: a box's length with room beside it is no grasp, a finger lands on its top). The
+    narrowest of all when none has room; None for too few points."""
     if len(cloud) < FEWEST:
         return None
     angles = np.linspace(0.0, np.pi, DIRECTIONS, endpoint=False)
@@ -68,7 +71,7 @@ def narrowest(cloud: np.ndarray, obstacles: np.ndarray | None = None, height: fl
                   for i in np.argsort(high - low)]  # fmt: skip
     above = np.zeros((0, 2)) if obstacles is None else obstacles[obstacles[:, 2] > height, :2]
     centre = cloud[:, :2].mean(axis=0)
-    return next((c for c in candidates if _room(c, centre, above)), candidates[0])
+    return next((c for c in candidates if c.width <= WIDEST and _room(c, centre, above)), candidates[0])
 
 
 def _room(across: Across, centre: np.ndarray, above: np.ndarray) -> bool:

@@ -7,10 +7,18 @@ radii of a few voxels, and correspondences chosen by RANSAC with edge-length and
 checks. ICP (point to plane) then refines the transform on the full clouds. ``fitness`` (the
 share of source points with a partner within the final distance) and ``rmse`` say how well it
 went; an execution that finds a poor fit says so rather than act on it.
+
+A box, a basket or a plate fits its own cloud turned half a turn (or tipped on a side) as well
+as unturned: which of the equal fits is meant is not in the points. ``prefer`` ranks the
+candidates that fit within ``TIE`` of the best: the execution takes the one that stands the
+object upright and turns it least from what the scene's other registrations say (a basket taken
+half a turn round made its box turn 180 degrees in the hand on the way, which wound the arm into
+itself).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +28,8 @@ from .pointclouds import cloud, open3d
 
 #: points a cloud needs to be registered at all (FPFH needs normals, normals need neighbours)
 FEWEST = 10
+#: fitness: candidates this near the best fit equally well (a symmetric object's turns), and ``prefer`` picks
+TIE = 0.02
 
 
 @dataclass(frozen=True)
@@ -72,13 +82,16 @@ def register(
     hypotheses: int = 3,
     iterations: int = 300_000,
     seed: int = 0,
+    prefer: Callable[[np.ndarray], float] | None = None,
 ) -> Registration:
     """The rigid transform taking the ``source`` cloud (N, 3) onto the ``target`` cloud (M, 3), both metres.
 
     Objects are nearly symmetric (a mug but for its handle): a RANSAC draw may settle on a turn
     about the axis that fits almost as well, so ``hypotheses`` draws (seeded) are each refined by ICP
     and the one that fits the most points wins; the handle is what tells them apart, hence voxels of
-    a few millimetres; coarser where a camera saw the object sparsely (1.5 times its points' spacing)."""
+    a few millimetres; coarser where a camera saw the object sparsely (1.5 times its points' spacing).
+    ``prefer``: of the candidates within ``TIE`` of the best fitness, the one with the least cost (a (4, 4)
+    transform's); None: the best fit."""
     if min(len(source), len(target)) < FEWEST:  # an object the camera hardly sees: nothing to fit, a failed fit
         return Registration(np.eye(4), 0.0, float("inf"))
     o3d = open3d()
@@ -106,4 +119,22 @@ def register(
         candidates.append(fine.transformation)
     scored = [(reg.evaluate_registration(src, tgt, voxel, t), t) for t in candidates]
     fit, best = max(scored, key=lambda st: (st[0].fitness, -st[0].inlier_rmse))
+    if prefer is not None:
+        tied = [st for st in scored if st[0].fitness >= fit.fitness - TIE]
+        fit, best = min(tied, key=lambda st: prefer(np.asarray(st[1])))
     return Registration(np.asarray(best).copy(), float(fit.fitness), float(fit.inlier_rmse))
+
+
+def tilt(transform: np.ndarray) -> float:
+    """Radians the transform tips the vertical: an object standing on the table stands on it after."""
+    return float(np.arccos(np.clip(transform[2, 2], -1.0, 1.0)))
+
+
+def turn_from(rotation: np.ndarray) -> Callable[[np.ndarray], float]:
+    """The cost of a transform: radians its rotation is from ``rotation`` (3, 3)."""
+
+    def cost(transform: np.ndarray) -> float:
+        relative = transform[:3, :3] @ rotation.T
+        return float(np.arccos(np.clip((np.trace(relative) - 1.0) / 2.0, -1.0, 1.0)))
+
+    return cost

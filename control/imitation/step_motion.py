@@ -10,6 +10,12 @@ a reference the target makes the video's displacement from where it is. The path
 video's: the target's keypoints' centre at every frame of the step (gaps where the tracker lost
 them bridged straight), warped onto the new start and goal (``warp``), the rotation turning from
 start to goal along it.
+
+Of registrations that fit equally well (a box turned half round fits as well), the target's
+start is the one that keeps it upright, the video's motion the one that turns it least, and
+the reference's the one turned least from the target's start: the plan's table frame is turned
+from the scene's by the same angle for every object, but for the little a new layout turns
+each.
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from roboreel.schemas import codec
 from roboreel.schemas.messages import ObjectGraph
 
-from .registration import Registration, register
+from .registration import Registration, register, tilt, turn_from
 from .steps import Step, cloud_of
 from .warp import arc_fraction, warp
 
@@ -91,11 +97,12 @@ def step_motion(
     imitating the hand's motion does (the hand-motion baseline)."""
     before, after = graphs[step.keyframe], graphs[step.last]
     first, last = cloud_of(before, step.target), cloud_of(after, step.target)
-    moved = register(first, last).transform if moved is None else moved
-    start = register(first, observed[step.target])
+    moved = register(first, last, prefer=turn_from(np.eye(3))).transform if moved is None else moved
+    start = register(first, observed[step.target], prefer=tilt)
     reference = None
     if step.reference is not None and to_reference:
-        reference = register(cloud_of(after, step.reference), observed[step.reference])
+        reference = register(cloud_of(after, step.reference), observed[step.reference],
+                             prefer=turn_from(start.transform[:3, :3]))  # fmt: skip
         goal = reference.transform @ moved
     else:  # the video's displacement, from where the target is now
         goal = np.eye(4)
