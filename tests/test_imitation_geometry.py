@@ -217,6 +217,37 @@ def test_a_lift_and_a_carry_through_the_air_are_one_step_and_a_put_down_between_
     assert [(s.keyframe, s.last, s.reference) for s in steps(twice)] == [(1, 2, None), (2, 3, "basket")]
 
 
+def _container(centre, size: float = 0.2, height: float = 0.1) -> np.ndarray:
+    """A basket's surface: a floor and four walls."""
+    half, t = size / 2, 0.005
+    at = trimesh.transformations.translation_matrix
+    parts = [trimesh.creation.box([size, size, t], at([0, 0, t / 2]))]
+    for x, y, ex, ey in ((half, 0, t, size), (-half, 0, t, size), (0, half, size, t), (0, -half, size, t)):
+        parts.append(trimesh.creation.box([ex, ey, height], at([x, y, height / 2])))
+    points, _ = trimesh.sample.sample_surface(trimesh.util.concatenate(parts), 3000, seed=4)
+    return np.asarray(points) + np.asarray(centre)
+
+
+def test_a_target_the_video_hardly_saw_at_its_goal_is_carried_by_its_keypoints_into_the_moved_reference():
+    from roboreel.control.imitation.step_motion import step_motion
+    from roboreel.control.imitation.steps import Step
+
+    basket = _container((0.4, 0.0, 0.0))
+    cube, inside = _box((0.0, 0.0, 0.02)), _box((0.4, 0.0, 0.025))
+    hidden = inside[inside[:, 2] > 0.04][:6]  # behind the wall: 6 points of its top face
+    plan = [_graph(0, {"cube": cube, "basket": basket}), _graph(1, {"cube": hidden, "basket": basket},
+            [("cube", "basket")])]  # fmt: skip
+    step = Step(0, "cube", "basket", carried=True)
+    observed = {"cube": _box((0.1, 0.3, 0.02), seed=5), "basket": _container((0.2, -0.3, 0.0))}
+    motion = step_motion(plan, step, observed)
+    goal = motion.poses[-1][:3, :3] @ cube.mean(axis=0) + motion.poses[-1][:3, 3]
+    assert np.abs(goal[:2] - [0.2, -0.3]).max() < 0.06, f"in the moved basket, not where the cube was: {goal}"
+    start = motion.poses[0][:3, :3] @ cube.mean(axis=0) + motion.poses[0][:3, 3]
+    assert np.linalg.norm(start - observed["cube"].mean(axis=0)) < 0.005
+    turn = Rotation.from_matrix(motion.poses[-1][:3, :3] @ motion.poses[0][:3, :3].T).magnitude()
+    assert np.degrees(turn) < 30.0, "the basket fits turned half round as well: the cube is not turned in the hand"
+
+
 def test_a_basket_that_seems_to_move_as_a_box_drops_in_is_no_step_when_the_hand_touches_only_the_box():
     from roboreel.control.imitation.steps import Step, steps
 

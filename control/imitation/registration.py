@@ -10,10 +10,9 @@ went; an execution that finds a poor fit says so rather than act on it.
 
 A box, a basket or a plate fits its own cloud turned half a turn (or tipped on a side) as well
 as unturned: which of the equal fits is meant is not in the points. ``prefer`` ranks the
-candidates that fit within ``TIE`` of the best: the execution takes the one that stands the
-object upright and turns it least from what the scene's other registrations say (a basket taken
-half a turn round made its box turn 180 degrees in the hand on the way, which wound the arm into
-itself).
+candidates that fit within ``TIE`` of the best (``tied``), and an execution tells them apart by
+what its step must do (``step_motion``: a basket taken half a turn round made its box turn 180
+degrees in the hand on the way, which wound the arm into itself).
 """
 
 from __future__ import annotations
@@ -75,25 +74,23 @@ def spacing(points: np.ndarray) -> float:
     return float(np.median(gaps[:, 1]))
 
 
-def register(
+def fits(
     source: np.ndarray,
     target: np.ndarray,
     voxel: float = 0.003,
     hypotheses: int = 3,
     iterations: int = 300_000,
     seed: int = 0,
-    prefer: Callable[[np.ndarray], float] | None = None,
-) -> Registration:
-    """The rigid transform taking the ``source`` cloud (N, 3) onto the ``target`` cloud (M, 3), both metres.
+) -> list[Registration]:
+    """Every candidate transform taking the ``source`` cloud (N, 3) onto the ``target`` cloud (M, 3), both metres,
+    refined and scored, the best fit first (``register`` picks one).
 
     Objects are nearly symmetric (a mug but for its handle): a RANSAC draw may settle on a turn
     about the axis that fits almost as well, so ``hypotheses`` draws (seeded) are each refined by ICP
-    and the one that fits the most points wins; the handle is what tells them apart, hence voxels of
-    a few millimetres; coarser where a camera saw the object sparsely (1.5 times its points' spacing).
-    ``prefer``: of the candidates within ``TIE`` of the best fitness, the one with the least cost (a (4, 4)
-    transform's); None: the best fit."""
+    beside ICP from ``YAWS`` upright starts; the handle is what tells them apart, hence voxels of
+    a few millimetres; coarser where a camera saw the object sparsely (1.5 times its points' spacing)."""
     if min(len(source), len(target)) < FEWEST:  # an object the camera hardly sees: nothing to fit, a failed fit
-        return Registration(np.eye(4), 0.0, float("inf"))
+        return [Registration(np.eye(4), 0.0, float("inf"))]
     o3d = open3d()
     reg = o3d.pipelines.registration
     voxel = max(voxel, 1.5 * max(spacing(source), spacing(target)))  # a sparse cloud's normals need neighbours
@@ -117,12 +114,31 @@ def register(
         )  # fmt: skip
         fine = reg.registration_icp(src, tgt, voxel, coarse.transformation, reg.TransformationEstimationPointToPlane())
         candidates.append(fine.transformation)
-    scored = [(reg.evaluate_registration(src, tgt, voxel, t), t) for t in candidates]
-    fit, best = max(scored, key=lambda st: (st[0].fitness, -st[0].inlier_rmse))
-    if prefer is not None:
-        tied = [st for st in scored if st[0].fitness >= fit.fitness - TIE]
-        fit, best = min(tied, key=lambda st: prefer(np.asarray(st[1])))
-    return Registration(np.asarray(best).copy(), float(fit.fitness), float(fit.inlier_rmse))
+    scored = []
+    for transform in candidates:
+        fit = reg.evaluate_registration(src, tgt, voxel, transform)
+        scored.append(Registration(np.asarray(transform).copy(), float(fit.fitness), float(fit.inlier_rmse)))
+    return sorted(scored, key=lambda r: (-r.fitness, r.rmse))
+
+
+def tied(found: list[Registration]) -> list[Registration]:
+    """Those of ``found`` (best first) that fit within ``TIE`` of the best: equal fits of a symmetric object."""
+    return [r for r in found if r.fitness >= found[0].fitness - TIE]
+
+
+def register(
+    source: np.ndarray,
+    target: np.ndarray,
+    voxel: float = 0.003,
+    hypotheses: int = 3,
+    iterations: int = 300_000,
+    seed: int = 0,
+    prefer: Callable[[np.ndarray], float] | None = None,
+) -> Registration:
+    """The rigid transform taking the ``source`` cloud onto the ``target`` cloud (``fits``): the best fit, or with
+    ``prefer``, of the candidates within ``TIE`` of it, the one with the least cost (a (4, 4) transform's)."""
+    found = fits(source, target, voxel, hypotheses, iterations, seed)
+    return found[0] if prefer is None else min(tied(found), key=lambda r: prefer(r.transform))
 
 
 def tilt(transform: np.ndarray) -> float:

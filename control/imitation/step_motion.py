@@ -11,11 +11,12 @@ video's: the target's keypoints' centre at every frame of the step (gaps where t
 them bridged straight), warped onto the new start and goal (``warp``), the rotation turning from
 start to goal along it.
 
-Of registrations that fit equally well (a box turned half round fits as well), the target's
-start is the one that keeps it upright, the video's motion the one that turns it least, and
-the reference's the one turned least from the target's start: the plan's table frame is turned
-from the scene's by the same angle for every object, but for the little a new layout turns
-each.
+Registrations that fit equally well (a box, a basket or a plate turned half round fits as well)
+are told apart by what the step must do: of the target's upright starts and the reference's
+equal fits, the pair that turns the target least on the way (a box turned half round in the
+hand wound the arm into itself). The video's own motion is the equal fit that turns it least;
+where the video saw too little of the target to register it (a cube behind a basket's wall, 8
+points), it is the displacement of its keypoints' centre along the step, unturned.
 """
 
 from __future__ import annotations
@@ -29,11 +30,14 @@ from scipy.spatial.transform import Rotation, Slerp
 from roboreel.schemas import codec
 from roboreel.schemas.messages import ObjectGraph
 
-from .registration import Registration, register, tilt, turn_from
+from .registration import Registration, fits, register, tied, tilt, turn_from
 from .steps import Step, cloud_of
 from .warp import arc_fraction, warp
 
 RIM = 0.02  # m: the least a carried target clears the reference's top by before it is over the reference
+#: the share of the target's points its motion in the video must fit to be taken (as ``executor.FITNESS``)
+SEEN = 0.3
+UPRIGHT = np.radians(10.0)  # rad: starts tipped this much more than the most upright one are not upright
 _AROUND = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
 
 
@@ -97,12 +101,16 @@ def step_motion(
     imitating the hand's motion does (the hand-motion baseline)."""
     before, after = graphs[step.keyframe], graphs[step.last]
     first, last = cloud_of(before, step.target), cloud_of(after, step.target)
-    moved = register(first, last, prefer=turn_from(np.eye(3))).transform if moved is None else moved
-    start = register(first, observed[step.target], prefer=tilt)
-    reference = None
+    path = step_path(graphs, step)
+    moved = _moved(first, last, path) if moved is None else moved
+    starts = tied(fits(first, observed[step.target]))
+    least = min(tilt(r.transform) for r in starts)
+    starts = [r for r in starts if tilt(r.transform) <= least + UPRIGHT]
+    start, reference = starts[0], None
     if step.reference is not None and to_reference:
-        reference = register(cloud_of(after, step.reference), observed[step.reference],
-                             prefer=turn_from(start.transform[:3, :3]))  # fmt: skip
+        references = tied(fits(cloud_of(after, step.reference), observed[step.reference]))
+        pairs = [(s, r) for s in starts for r in references]  # the one turning the target least, start to goal
+        start, reference = min(pairs, key=lambda pair: turn_from(pair[0].transform[:3, :3])(pair[1].transform @ moved))
         goal = reference.transform @ moved
     else:  # the video's displacement, from where the target is now
         goal = np.eye(4)
@@ -110,10 +118,22 @@ def step_motion(
         centre = first.mean(axis=0)
         goal[:3, 3] = start.transform[:3, :3] @ centre + start.transform[:3, 3] + (moved[:3, :3] @ centre
                       + moved[:3, 3] - centre) - goal[:3, :3] @ centre  # fmt: skip
-    poses = _poses(step_path(graphs, step), first.mean(axis=0), start.transform, goal)
+    poses = _poses(path, first.mean(axis=0), start.transform, goal)
     if reference is not None:
         poses = over_rim(poses, first, observed[step.reference])
     return StepMotion(poses, start, reference)
+
+
+def _moved(first: np.ndarray, last: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """The target's motion over the step in the video: its cloud at the first keyframe registered on its cloud at
+    the last (the equal fit that turns it least), or, fitting fewer than ``SEEN`` of its points, the displacement of
+    its keypoints' ``path``."""
+    found = register(first, last, prefer=turn_from(np.eye(3)))
+    if found.fitness >= SEEN:
+        return found.transform
+    out = np.eye(4)
+    out[:3, 3] = path[-1] - path[0]
+    return out
 
 
 def over_rim(poses: np.ndarray, target: np.ndarray, reference: np.ndarray, margin: float = RIM) -> np.ndarray:
