@@ -69,6 +69,7 @@ def main(argv: list[str] | None = None) -> int:
                      "--lifelong-demos", str(demos))  # fmt: skip
         if more:
             sections += efficiency(suite, work, args.work, args.lifelong_demos, more)
+        sections += variants(suite, args.work)
     scale = ", ".join(f"{n.replace('_', ' ')} {budget[n]} (the seed's {getattr(SEED, n)})" for n in SCALED)
     lines = [
         "# LOTUS and its lifelong baselines: LIBERO's FWT, NBT and AUC",
@@ -110,16 +111,8 @@ def section(suite: str, work: Path, algos: list[str]) -> list[str]:
     costs = []
     for algo in algos:
         files = sorted(work.glob(f"{algo}/seed-*/results.json"))
-        done = [f for f in files if _finished(f)]
         costs += [(algo, f.parent.name, stage) for f in files for stage in sorted(f.parent.glob("stage-*/data.json"))]
-        if not done:
-            lines.append(f"| {algo} | not measured yet{_partial(files)} | | | 0 | |")
-            continue
-        summary = across_seeds([metrics(load_results(f)) for f in done])
-        sizes = json.loads(done[0].read_text()).get("skills")
-        cells = ["-" if summary[k] is None else str(summary[k]) for k in ("fwt", "nbt", "auc")]
-        grown = " / ".join(map(str, sizes)) if sizes else "-"
-        lines.append(f"| {algo} | {' | '.join(cells)} | {len(done)} | {grown} |")
+        lines.append(_row(algo, files))
     lines += ["", "Each stage's size and CPU time (training, evaluation):", "",
               "| algorithm | seed | stage | demonstrations trained on | train CPU (s) | evaluation CPU (s) |",
               "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
@@ -131,6 +124,35 @@ def section(suite: str, work: Path, algos: list[str]) -> list[str]:
         lines.append(f"| {algo} | {seed.removeprefix('seed-')} | {number} | {data['demonstrations']} "
                      f"({data['steps']:,} steps) | "
                      f"{spent.get('train_cpu_s', 0):.0f} | {spent.get('evaluate_cpu_s', 0):.0f} |")  # fmt: skip
+    return [*lines, ""]
+
+
+def _row(label: str, files: list[Path]) -> str:
+    """A table row of the finished runs among ``files``: FWT, NBT and AUC across their seeds, the skills LOTUS had
+    after each stage; what the unfinished ones measured so far when none is finished."""
+    done = [f for f in files if _finished(f)]
+    if not done:
+        return f"| {label} | not measured yet{_partial(files)} | | | 0 | |"
+    summary = across_seeds([metrics(load_results(f)) for f in done])
+    sizes = json.loads(done[0].read_text()).get("skills")
+    cells = ["-" if summary[k] is None else str(summary[k]) for k in ("fwt", "nbt", "auc")]
+    grown = " / ".join(map(str, sizes)) if sizes else "-"
+    return f"| {label} | {' | '.join(cells)} | {len(done)} | {grown} |"
+
+
+def variants(suite: str, root: Path) -> list[str]:
+    """LOTUS's runs in ``root/<suite>-lotus-<variant>`` beside the table's (another join threshold, the library's
+    new skills started from nothing as before 41325b7): each with its protocol's join threshold."""
+    folders = sorted(root.glob(f"{suite}-lotus-*"))
+    if not folders:
+        return []
+    lines = [f"### {suite}: LOTUS's variants", "", "| variant | FWT | NBT | AUC | seeds | skills after each stage |",
+             "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+    for folder in folders:
+        files = sorted(folder.glob("lotus/seed-*/results.json"))
+        threshold = Protocol(**json.loads(files[0].read_text())["protocol"]).join_threshold if files else None
+        name = folder.name.removeprefix(f"{suite}-lotus-")
+        lines.append(_row(f"{name} (join threshold {threshold})", files))
     return [*lines, ""]
 
 
