@@ -48,7 +48,7 @@ from roboreel.learn.orion.video import read_video
 from roboreel.replay.index import episodes_in
 
 TARGET = 1.2
-VOXEL, HYPOTHESES, ITERATIONS = 0.003, 3, 300_000  # register()'s defaults, given to both
+VOXEL, HYPOTHESES, ITERATIONS = 0.003, 3, 300_000  # registration.fits's defaults, given to both
 
 
 @dataclass(frozen=True)
@@ -93,7 +93,7 @@ def mug(seed: int) -> np.ndarray:
 
 
 def bare(source: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """open3d's pipeline as its tutorial calls it, with register()'s settings: the baseline."""
+    """open3d's pipeline as its tutorial calls it, with registration.fits's settings: the baseline."""
     o3d = open3d()
     reg, search = o3d.pipelines.registration, o3d.geometry.KDTreeSearchParamHybrid
     src, tgt = cloud(source), cloud(target)

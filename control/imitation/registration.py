@@ -127,17 +127,12 @@ def tied(found: list[Registration]) -> list[Registration]:
 
 
 def register(
-    source: np.ndarray,
-    target: np.ndarray,
-    voxel: float = 0.003,
-    hypotheses: int = 3,
-    iterations: int = 300_000,
-    seed: int = 0,
-    prefer: Callable[[np.ndarray], float] | None = None,
+    source: np.ndarray, target: np.ndarray, prefer: Callable[[np.ndarray], float] | None = None
 ) -> Registration:
-    """The rigid transform taking the ``source`` cloud onto the ``target`` cloud (``fits``): the best fit, or with
-    ``prefer``, of the candidates within ``TIE`` of it, the one with the least cost (a (4, 4) transform's)."""
-    found = fits(source, target, voxel, hypotheses, iterations, seed)
+    """The rigid transform taking the ``source`` cloud onto the ``target`` cloud (``fits``, its settings): the best
+    fit, or with ``prefer``, of the candidates within ``TIE`` of it, the one with the least cost (a (4, 4)
+    transform's)."""
+    found = fits(source, target)
     return found[0] if prefer is None else min(tied(found), key=lambda r: prefer(r.transform))
 
 
