@@ -248,6 +248,31 @@ def test_a_target_the_video_hardly_saw_at_its_goal_is_carried_by_its_keypoints_i
     assert np.degrees(turn) < 30.0, "the basket fits turned half round as well: the cube is not turned in the hand"
 
 
+def test_a_target_whose_start_fits_tipped_is_carried_turning_only_about_the_vertical():
+    from roboreel.control.imitation import step_motion as motion_of
+    from roboreel.control.imitation.steps import Step
+
+    tipped = np.eye(4)
+    tipped[:3, :3] = Rotation.from_euler("zyx", [30, 0, 20], degrees=True).as_matrix()  # a 20-degree misfit
+    centre = np.array([0.0, 0.0, 0.02])
+    goal = motion_of._about_vertical(np.eye(4), tipped, centre)
+    turn = Rotation.from_matrix(goal[:3, :3] @ tipped[:3, :3].T)
+    assert np.allclose(turn.as_rotvec()[:2], 0.0, atol=1e-9), "the turn on the way is about z alone"
+    assert np.isclose(np.degrees(abs(turn.as_rotvec()[2])), 30.0, atol=3.0)
+    assert np.allclose(goal[:3, :3] @ centre + goal[:3, 3], centre), "the goal's centre stays where it was"
+
+    basket = _container((0.4, 0.0, 0.0))
+    cube, inside = _box((0.0, 0.0, 0.02)), _box((0.4, 0.0, 0.03))
+    plan = [_graph(0, {"cube": cube, "basket": basket}), _graph(1, {"cube": inside, "basket": basket},
+            [("cube", "basket")])]  # fmt: skip
+    tilt = Rotation.from_euler("x", 20, degrees=True)
+    observed = {"cube": tilt.apply(_box((0.0, 0.0, 0.0), seed=5)) + np.array([0.1, 0.3, 0.02]), "basket": basket}
+    poses = motion_of.step_motion(plan, Step(0, "cube", "basket", carried=True), observed).poses
+    for pose in poses:
+        relative = Rotation.from_matrix(pose[:3, :3] @ poses[0][:3, :3].T).as_rotvec()
+        assert np.allclose(relative[:2], 0.0, atol=1e-6), "the hand is not tipped on the way"
+
+
 def test_a_basket_that_seems_to_move_as_a_box_drops_in_is_no_step_when_the_hand_touches_only_the_box():
     from roboreel.control.imitation.steps import Step, steps
 

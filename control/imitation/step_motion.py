@@ -16,7 +16,10 @@ are told apart by what the step must do: of the target's upright starts and the 
 equal fits, the pair that turns the target least on the way (a box turned half round in the
 hand wound the arm into itself). The video's own motion is the equal fit that turns it least;
 where the video saw too little of the target to register it (a cube behind a basket's wall, 8
-points), it is the displacement of its keypoints' centre along the step, unturned.
+points), it is the displacement of its keypoints' centre along the step, unturned. A target
+the video did not tip (moved upright, as everything a hand puts somewhere) turns only about the
+vertical on the way: a box's start registered 20 degrees tipped otherwise tipped the hand by
+as much, and its body struck the basket's rim.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ RIM = 0.02  # m: the least a carried target clears the reference's top by before
 #: the share of the target's points its motion in the video must fit to be taken (as ``executor.FITNESS``)
 SEEN = 0.3
 UPRIGHT = np.radians(10.0)  # rad: starts tipped this much more than the most upright one are not upright
+TIPPED = np.radians(15.0)  # rad: a target the video turns less than this off the vertical is carried upright
 _AROUND = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
 
 
@@ -118,10 +122,23 @@ def step_motion(
         centre = first.mean(axis=0)
         goal[:3, 3] = start.transform[:3, :3] @ centre + start.transform[:3, 3] + (moved[:3, :3] @ centre
                       + moved[:3, 3] - centre) - goal[:3, :3] @ centre  # fmt: skip
+    if tilt(moved) < TIPPED:
+        goal = _about_vertical(goal, start.transform, first.mean(axis=0))
     poses = _poses(path, first.mean(axis=0), start.transform, goal)
     if reference is not None:
         poses = over_rim(poses, first, observed[step.reference])
     return StepMotion(poses, start, reference)
+
+
+def _about_vertical(goal: np.ndarray, start: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """``goal`` with the turn from ``start`` left only about the vertical, ``centre``'s place (plan coordinates)
+    unchanged."""
+    turn = goal[:3, :3] @ start[:3, :3].T
+    yaw = float(np.arctan2(turn[1, 0], turn[0, 0]))
+    out = goal.copy()
+    out[:3, :3] = Rotation.from_euler("z", yaw).as_matrix() @ start[:3, :3]
+    out[:3, 3] = goal[:3, :3] @ centre + goal[:3, 3] - out[:3, :3] @ centre
+    return out
 
 
 def _moved(first: np.ndarray, last: np.ndarray, path: np.ndarray) -> np.ndarray:
