@@ -6,8 +6,8 @@ mask ``open`` (a buffer, saved with the weights) opens the first K_l logits, K_l
 library's size, and masking is applied to the logits (the closed ones -inf before the softmax
 of the cross-entropy and before the pick), never to probabilities. A model loaded from a
 checkpoint keeps the mask it saved; a new stage widens it (``widen``), never narrows it. A
-skill the stage opens starts as a copy of its origin's policy (``skill_origins``), copied once
-the stage's starting weights are loaded.
+skill the stage opens starts as a copy of its origin's policy (``skill_origins``), taken from
+the stage's starting weights as they are loaded.
 
 The skills' policies see no instruction (a skill is the same in every task); the one
 meta-controller sees it (``language``, the pluggable text encoder). It decides from the current
@@ -22,7 +22,6 @@ from __future__ import annotations
 import dataclasses
 
 import torch
-from torch import nn
 
 from ...errors import ConfigError
 from ...registry import Shapes
@@ -43,8 +42,6 @@ class LOTUSPolicy(BUDSPolicy):
                               "language.encoder (hashing, or a local model)", "language.encoder")  # fmt: skip
         self.register_buffer("open", torch.zeros(config.max_skills, dtype=torch.bool))
         self.widen(config.open_skills or shapes.skills)
-        self._opened_now: list[int] = []  # the skills a load found closed: started from their origins after it
-        self.register_load_state_dict_post_hook(self._start_new_skills)
 
     def slots(self, shapes: Shapes) -> int:
         return self.config.max_skills
@@ -69,17 +66,24 @@ class LOTUSPolicy(BUDSPolicy):
         """Weights loaded keep the skills this model opened as well as those they had open: a checkpoint loaded
         for acting has its own mask, a stage started from the last stage's weights its wider one."""
         opened = self.open.clone()
+        saved = state_dict.get(f"{prefix}open")
+        if saved is not None:
+            self._start_new_skills(state_dict, prefix, opened & ~saved.bool())
         super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
-        self._opened_now = torch.nonzero(opened & ~self.open).flatten().tolist()
         self.open |= opened
 
-    def _start_new_skills(self, module: nn.Module, keys: object) -> None:
-        """After weights with fewer skills open are loaded: each skill opened since is its origin's policy."""
-        for skill in self._opened_now:
-            origin = self.config.skill_origins[skill] if skill < len(self.config.skill_origins) else skill
-            if origin != skill:
-                self.skills[skill].load_state_dict(self.skills[origin].state_dict())
-        self._opened_now = []
+    def _start_new_skills(self, state_dict: dict, prefix: str, new: torch.Tensor) -> None:
+        """Each skill these weights open that the loaded ones had closed (``new``, a mask) takes its origin's policy
+        from ``state_dict``: torch loads a module's own tensors before its children's, so the skills then load
+        their origins' weights."""
+        origins = self.config.skill_origins
+        for skill in torch.nonzero(new).flatten().tolist():
+            origin = origins[skill] if skill < len(origins) else skill
+            if origin == skill:
+                continue
+            source = f"{prefix}skills.{origin}."
+            for key in [k for k in state_dict if k.startswith(source)]:
+                state_dict[f"{prefix}skills.{skill}.{key.removeprefix(source)}"] = state_dict[key]
 
     def trains(self, skill: int) -> bool:
         return not self.config.train_skills or skill in self.config.train_skills
