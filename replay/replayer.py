@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,6 +29,9 @@ from .episode_reader import EpisodeReader
 
 #: Topics that describe the recording rather than what was recorded.
 BOOKKEEPING = ("episode/**", "recorder/**")
+#: How long a replay waits for a first subscriber before it plays to no one, and how much longer it waits once one
+#: matched for the other topics' subscribers (a router sends a joining session its subscriptions together).
+FIRST_LISTENER_S, OTHER_LISTENERS_S = 1.0, 0.05
 
 
 class ReplayError(RoboreelError, ValueError):
@@ -112,14 +115,30 @@ class Replayer:
                              block=self.options.as_fast_as_possible)
             for topic in self._topics
         }  # fmt: skip
-        began = time.monotonic()
+        stop = stop or threading.Event()
         try:
-            self._play(publishers, on_message, stop or threading.Event())
+            self._await_listeners(publishers.values(), stop)
+            began = time.monotonic()
+            self._play(publishers, on_message, stop)
         finally:
             for publisher in publishers.values():
                 publisher.close()
-        self.stats.seconds = time.monotonic() - began
+        self.stats.seconds = time.monotonic() - began  # playing, not waiting for subscribers
         return self.stats
+
+    @staticmethod
+    def _await_listeners(publishers: Iterable[Publisher], stop: threading.Event) -> None:
+        """Waits until the session knows each topic's subscribers: a session that has just joined learns them a
+        millisecond or two later, and a put before then is dropped on this side (a recorder lost its first messages).
+        """
+        waiting = list(publishers)
+        deadline = time.monotonic() + FIRST_LISTENER_S
+        while waiting and time.monotonic() < deadline and not stop.is_set():
+            unheard = [p for p in waiting if not p.heard]
+            if len(unheard) < len(waiting):  # a subscriber matched: the others' declarations came with it
+                deadline = min(deadline, time.monotonic() + OTHER_LISTENERS_S)
+            waiting = unheard
+            stop.wait(0.001)
 
     def _play(
         self, publishers: dict[str, Publisher], on_message: Callable[[int], None] | None, stop: threading.Event

@@ -198,6 +198,11 @@ class Publisher:
         self.seq += 1
         return seq
 
+    @property
+    def heard(self) -> bool:
+        """Whether a subscriber this session knows of matches the topic (a put before then reaches no one)."""
+        return self._publisher.matching_status.matching
+
     def close(self) -> None:
         self._publisher.undeclare()
 

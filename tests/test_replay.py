@@ -101,3 +101,19 @@ def test_nothing_to_replay_is_a_clear_error(source, router_and_recorder, capsys)
     code = main(["replay", str(source), "--topics", "nothing/**", "--router", endpoint])
     assert code == 2
     assert "nothing to replay" in capsys.readouterr().err
+
+
+def test_a_session_that_has_just_joined_replays_its_first_messages_to_the_recorder(source, router_and_recorder):
+    """A put from a session that does not yet know the recorder's subscription is dropped on the sending side."""
+    endpoint, node = router_and_recorder
+    recorded = _data(source)
+    node.start(EpisodeMetadata(episode_id="replayed", source="replay", task_id="synthetic"))
+    session = open_session(connect=[endpoint])  # joined a moment before the first message goes out
+    try:
+        with Replayer(session, source, ReplayOptions(as_fast_as_possible=True)) as replayer:
+            replayer.run()
+    finally:
+        session.close()
+    _wait_for(node, sum(len(v) for v in recorded.values()), timeout=5.0)
+    path, _ = node.finish("success")
+    assert _data(path) == recorded
