@@ -6,6 +6,7 @@ import argparse
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
@@ -57,7 +58,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "each stage one new task from a few demonstrations; each stage's checkpoints are evaluated on its new "
         "tasks, its best kept and evaluated on every earlier task. The scripted expert records the "
         "demonstrations (DIR/demos, shared by every run; with --perturb DIR/demos-perturbed-...). A run stopped "
-        "anywhere, even killed, goes on where it stopped and gives the same numbers. Writes "
+        "anywhere, even killed, goes on where it stopped and gives the same numbers. ER and sequential, LOTUS "
+        "and lotus_frozen differ only after the base stage: a run copies its twin's finished base stage in DIR "
+        "instead of training it again. Writes "
         "DIR/ALGO/seed-S/results.json, a heat map of its success matrix, and DIR/metrics.csv and .md. `reel "
         "lifelong metrics FILE.json` computes forward transfer (FWT), negative backward transfer (NBT: forgetting, "
         "lower is better) and the area under the success curve (AUC) of a results file.",
@@ -123,7 +126,9 @@ def run_lifelong(args: argparse.Namespace) -> int:
         config = _config(protocol)
         console.print(f"[bold]{protocol.algo}, seed {protocol.seed}[/bold]: {len(plan)} stages into {out}")
         with Progress(*_COLUMNS, console=console, transient=True) as progress:
-            results = LifelongRun(out, protocol, tasks, demos, config, args.overrides, _report(progress)).run()
+            twin = args.out / replace(protocol, algo=protocol.twin).key()
+            run = LifelongRun(out, protocol, tasks, demos, config, args.overrides, _report(progress), twin)
+            results = run.run()
         stages = parse_results(results, str(out / "results.json"))
         heat_map(stages, out / "success.png", f"{args.suite}: {protocol.algo}, seed {protocol.seed}")
         console.print(_task_table(str(out / "results.json"), metrics(stages)))

@@ -132,3 +132,23 @@ def test_a_suite_of_scenes_with_other_objects_is_refused_before_anything_is_reco
     err = " ".join(capsys.readouterr().err.split())
     assert "libero_object's tasks are scenes of other objects" in err and "objects" in err
     assert not list(out.rglob("*.mcap")), "nothing recorded"
+
+
+def test_the_frozen_ablation_copies_lotus_finished_base_stage_and_trains_its_own_when_settings_differ(
+    uninterrupted, tmp_path
+):
+    out = tmp_path / "c"
+    shutil.copytree(uninterrupted / "demos", out / "demos")
+    assert reel(["lifelong", *TINY, "--algo", "lotus,lotus_frozen", "--out", str(out)]) == 0
+    lotus, frozen = out / "lotus" / "seed-0", out / "lotus_frozen" / "seed-0"
+    assert (frozen / "stage-1" / "adopted").read_text().strip() == str((lotus / "stage-1").resolve())
+    assert (frozen / "stage-1" / "time.json").read_bytes() == (lotus / "stage-1" / "time.json").read_bytes(), (
+        "not trained or evaluated again"
+    )
+    ours, theirs = (json.loads((run / "results.json").read_text())["stages"] for run in (frozen, lotus))
+    assert ours[0] == theirs[0] and _kept_weights(frozen)[0] == _kept_weights(lotus)[0]
+    assert not (frozen / "stage-2" / "adopted").exists(), "only the base stage is shared"
+    shutil.rmtree(frozen)  # with a batch size of its own, the twin's base stage is not what this one trains
+    argv = ["lifelong", *TINY, "--set", "optim.batch_size=8", "--algo", "lotus_frozen"]
+    assert reel([*argv, "--out", str(out)]) == 0
+    assert (frozen / "stage-1" / "done").exists() and not (frozen / "stage-1" / "adopted").exists()

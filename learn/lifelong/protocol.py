@@ -29,6 +29,8 @@ from ..errors import ConfigError
 
 ALGORITHMS = ("lotus", "er", "sequential", "lotus_frozen")
 Algo = Literal["lotus", "er", "sequential", "lotus_frozen"]
+#: the algorithms that differ only after the base stage: sequential's replay and the frozen library start in stage 2
+TWINS: dict[str, Algo] = {"er": "sequential", "sequential": "er", "lotus": "lotus_frozen", "lotus_frozen": "lotus"}
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,11 @@ class Protocol:
     @property
     def replays(self) -> bool:
         return self.algo != "sequential"
+
+    @property
+    def twin(self) -> Algo:
+        """The algorithm whose base stage is this one's, trained on the same data with the same settings."""
+        return TWINS[self.algo]
 
     @property
     def hierarchical(self) -> bool:

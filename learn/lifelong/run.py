@@ -12,6 +12,12 @@ numbers: a stage trains in pieces, one a point, each resumed from the previous p
 checkpoint with its data stream restarted there (``train(until=...)``), whether or not the
 process ran in between; every evaluation is seeded, and one already saved is read back, not
 run again. The next stage starts from the kept checkpoint's weights and normalisation.
+
+A base stage is trained once for a pair of twins (``Protocol.twin``: ER and sequential, LOTUS and
+its frozen ablation): a run given its twin's folder copies the twin's finished base stage when
+that trained what this one would (the same protocol but the algorithm, the same training
+config, the same library), marking the copy ``adopted``. Seeded training on the same data gives
+the same weights, so the copy is what an hour of training would have given.
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ import os
 import shutil
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import polars as pl
@@ -72,6 +78,13 @@ def _safe(task: str) -> str:
     return task.replace("/", "__")
 
 
+def _trained_alike(config: dict) -> dict:
+    """A training config without what differs between twins that train the same weights: the folder it writes and
+    the name of its skills' sidecars (a run's own)."""
+    data = {k: v for k, v in config["data"].items() if k != "skills"}
+    return {k: v for k, v in config.items() if k != "out"} | {"data": data}
+
+
 def one_scene(suite: str, stages: list[list[str]], obs_keys: tuple[str, ...]) -> None:
     """Refuses a suite whose tasks are scenes of other objects when the observations ``obs_keys`` hold them slot by
     slot (what a dataset of their episodes would refuse at the first stage), before anything is recorded."""
@@ -100,10 +113,11 @@ class LifelongRun:
         config: Path,
         overrides: list[str] = (),
         report: Report | None = None,
+        twin: Path | None = None,
     ) -> None:
         self.out, self.protocol, self.config, self.overrides = Path(out), protocol, Path(config), list(overrides)
         self.stages = protocol.plan(tasks)
-        self.demos, self.report = demos, report or Report()
+        self.demos, self.report, self.twin = demos, report or Report(), twin
         missing = [t for stage in self.stages for t in stage if t not in demos]
         if missing:
             raise ConfigError(f"no demonstrations of {missing[0]} were given")
@@ -173,6 +187,8 @@ class LifelongRun:
         settings = self.lotus_settings(s, data) if self.protocol.hierarchical else []
         init = [] if s == 1 else [f"init={self.kept(s - 1)}"]
         config = self.train_config(root / "run", data, [*settings, *init], s)
+        if s == 1 and self.twin is not None and not (root / "done").exists():
+            self.adopt(root, config)
         during = {task: [] for task in tasks}
         points = self.protocol.checkpoints(s)
         for i, step in enumerate(points):
@@ -192,6 +208,29 @@ class LifelongRun:
                  for t in earlier}  # fmt: skip
         (root / "done").write_text("")
         return {"tasks": list(tasks), "during": during, "after": after}
+
+    def adopt(self, root: Path, config: TrainConfig) -> None:
+        """Replaces base stage folder ``root`` (begun or not) by a copy of the twin's finished one when the twin trained
+        what ``config`` would: its protocol but for the algorithm, its training config but for where it is written
+        and its skills' sidecar name, its library. Otherwise the stage is left to be trained here."""
+        theirs, twin = self.twin / "protocol.json", self.twin / root.name
+        if not (twin / "done").exists() or not theirs.exists():
+            return
+        if replace(Protocol(**json.loads(theirs.read_text())), algo=self.protocol.algo) != self.protocol:
+            return
+        if _trained_alike(json.loads((twin / "run" / "config.json").read_text())) != _trained_alike(
+            json.loads(config.to_json())
+        ):
+            return
+        library = root / "library.json"
+        if library.exists() != (twin / "library.json").exists() or (
+            library.exists() and SkillLibrary.load(library) != SkillLibrary.load(twin / "library.json")
+        ):
+            return
+        shutil.rmtree(root)
+        shutil.copytree(twin, root)
+        (root / "adopted").write_text(f"{twin.resolve()}\n")
+        self.report.line(f"stage 1: {self.protocol.twin}'s, copied from {twin} (the same training)")
 
     def kept(self, s: int) -> Path:
         root = self.stage_dir(s)
