@@ -11,7 +11,14 @@ from pathlib import Path
 
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-from roboreel.learn.lifelong.metrics import Metrics, across_seeds, load_results, metrics, parse_results
+from roboreel.learn.lifelong.metrics import (
+    Metrics,
+    across_seeds,
+    load_results,
+    metrics,
+    parse_results,
+    rollout_noise,
+)
 from roboreel.learn.lifelong.protocol import ALGORITHMS, Protocol
 from roboreel.learn.lifelong.report import Report, heat_map, metric_rows, write_tables
 from roboreel.schemas.errors import RoboreelError
@@ -218,6 +225,12 @@ def run_metrics(args: argparse.Namespace) -> int:
         return 0
     for path, run in zip(args.files, runs, strict=True):
         console.print(_task_table(str(path), run))
+        rollouts = _rollouts(path)
+        if rollouts:
+            noise = rollout_noise(load_results(path), rollouts)
+            console.print(f"rollout noise ({rollouts} rollouts an evaluation, training held fixed): AUC ± "
+                          f"{noise['auc']:.3f}, FWT ± {noise['fwt']:.3f}, NBT ± {_value(noise['nbt'], 3)} "
+                          "(one standard deviation: runs closer than it, the rollouts cannot tell apart)")  # fmt: skip
     if len(runs) > 1:
         rows = [(k.upper(), "-" if s is None else str(s)) for k, s in across_seeds(runs).items()]
         console.print(table(f"over {len(runs)} runs (mean ± standard error)", ["metric", "value"], rows))
@@ -230,5 +243,11 @@ def _task_table(title: str, run: Metrics):
     return table(title, ["task", "FWT", "NBT", "AUC"], rows, right=("FWT", "NBT", "AUC"))
 
 
-def _value(value: float | None) -> str:
-    return "-" if value is None else f"{value:.2f}"
+def _value(value: float | None, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def _rollouts(path: Path) -> int | None:
+    """The rollouts an evaluation of the run took, when its results file holds its protocol (``reel lifelong``'s)."""
+    rollouts = json.loads(Path(path).read_text()).get("protocol", {}).get("rollouts")
+    return rollouts if isinstance(rollouts, int) and not isinstance(rollouts, bool) and rollouts > 0 else None

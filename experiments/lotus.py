@@ -14,18 +14,21 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
 from common import ROOT, kept_notes, reel
 
 from roboreel.control.tasks.registry import suite_members
-from roboreel.learn.lifelong.metrics import across_seeds, load_results, metrics
+from roboreel.learn.lifelong.metrics import across_seeds, load_results, metrics, rollout_noise
 from roboreel.learn.lifelong.protocol import ALGORITHMS, Protocol
 
 NOTES = "## Reading"
 SEED = Protocol(suite="", algo="lotus")  # the seed's budget, which the flags scale down
 SCALED = ("base_demos", "lifelong_demos", "points", "rollouts")
+#: the column of what the rollouts alone move the mean AUC by (one standard deviation, training held fixed)
+NOISE = "AUC's rollout noise"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -106,8 +109,8 @@ def _budget(args: argparse.Namespace) -> str:
 
 
 def section(suite: str, work: Path, algos: list[str]) -> list[str]:
-    lines = [f"## {suite}", "", "| algorithm | FWT | NBT | AUC | seeds | LOTUS's skills after each stage |",
-             "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+    lines = [f"## {suite}", "", f"| algorithm | FWT | NBT | AUC | seeds | LOTUS's skills after each stage | {NOISE} |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
     costs = []
     for algo in algos:
         files = sorted(work.glob(f"{algo}/seed-*/results.json"))
@@ -132,12 +135,18 @@ def _row(label: str, files: list[Path]) -> str:
     after each stage; what the unfinished ones measured so far when none is finished."""
     done = [f for f in files if _finished(f)]
     if not done:
-        return f"| {label} | not measured yet{_partial(files)} | | | 0 | |"
+        return f"| {label} | not measured yet{_partial(files)} | | | 0 | | |"
     summary = across_seeds([metrics(load_results(f)) for f in done])
     sizes = json.loads(done[0].read_text()).get("skills")
     cells = ["-" if summary[k] is None else str(summary[k]) for k in ("fwt", "nbt", "auc")]
     grown = " / ".join(map(str, sizes)) if sizes else "-"
-    return f"| {label} | {' | '.join(cells)} | {len(done)} | {grown} |"
+    return f"| {label} | {' | '.join(cells)} | {len(done)} | {grown} | ± {_noise_of_mean(done):.3f} |"
+
+
+def _noise_of_mean(files: list[Path]) -> float:
+    """The rollout noise of the seeds' mean AUC: each run's (``rollout_noise``, its protocol's rollouts) over n."""
+    spreads = [rollout_noise(load_results(f), json.loads(f.read_text())["protocol"]["rollouts"])["auc"] for f in files]
+    return math.sqrt(sum(v**2 for v in spreads)) / len(spreads)
 
 
 def variants(suite: str, root: Path) -> list[str]:
@@ -146,8 +155,8 @@ def variants(suite: str, root: Path) -> list[str]:
     folders = sorted(root.glob(f"{suite}-lotus-*"))
     if not folders:
         return []
-    lines = [f"### {suite}: LOTUS's variants", "", "| variant | FWT | NBT | AUC | seeds | skills after each stage |",
-             "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+    lines = [f"### {suite}: LOTUS's variants", "", f"| variant | FWT | NBT | AUC | seeds | skills after each stage | "
+             f"{NOISE} |", "| --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
     for folder in folders:
         files = sorted(folder.glob("lotus/seed-*/results.json"))
         threshold = Protocol(**json.loads(files[0].read_text())["protocol"]).join_threshold if files else None

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from roboreel.cli.main import main as reel
-from roboreel.learn.lifelong.metrics import clamped, load_results, metrics
+from roboreel.learn.lifelong.metrics import clamped, load_results, metrics, parse_results, rollout_noise
 
 # Three stages, the first with two tasks. By hand (S = 3):
 #   a: during 0.2 0.8 0.6 0.4 -> clamped after its peak 0.2 0.8 0.8 0.8: FWT 0.65 (0.5 unclamped);
@@ -57,6 +57,27 @@ def test_reel_lifelong_metrics_prints_the_issue_format_as_json(tmp_path, capsys)
     assert set(out) == {"fwt", "nbt", "auc", "tasks"} and set(out["tasks"]) == set(BY_HAND)
     assert out["auc"] == pytest.approx(0.425) and out["tasks"]["d"]["nbt"] is None
     assert out["tasks"]["a"] == pytest.approx({"fwt": 0.65, "nbt": 0.3, "auc": 0.55})
+
+
+def test_rollout_noise_is_the_binomial_spread_of_the_rates_it_is_measured_from():
+    one = parse_results({"stages": [{"tasks": ["a"], "during": {"a": [0.5]}}]})
+    for rollouts in (10, 40):  # FWT is the one rate: sqrt(p (1 - p) / n)
+        noise = rollout_noise(one, rollouts, draws=4000)
+        assert noise["fwt"] == pytest.approx((0.25 / rollouts) ** 0.5, rel=0.05) and noise["nbt"] is None
+    sure = parse_results({"stages": [{"tasks": ["a"], "during": {"a": [0.0, 1.0]}},
+                                     {"tasks": ["b"], "during": {"b": [1.0]}, "after": {"a": 0.0}}]})  # fmt: skip
+    assert rollout_noise(sure, 10, draws=200) == {"fwt": 0.0, "nbt": 0.0, "auc": 0.0}, "0 and 1 are drawn as such"
+    three = parse_results(THREE_STAGES)
+    few, many = rollout_noise(three, 10), rollout_noise(three, 1000)
+    assert 0 < many["auc"] < few["auc"] / 5 and 0 < many["nbt"] < few["nbt"] / 5
+
+
+def test_reel_lifelong_metrics_says_the_rollout_noise_of_a_file_that_holds_its_protocol(tmp_path, capsys):
+    path = _write(tmp_path, {**THREE_STAGES, "protocol": {"rollouts": 10}})
+    assert reel(["lifelong", "metrics", str(path)]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    expected = rollout_noise(parse_results(THREE_STAGES), 10)
+    assert f"rollout noise (10 rollouts an evaluation, training held fixed): AUC ± {expected['auc']:.3f}" in out
 
 
 def test_several_files_give_the_mean_and_standard_error(tmp_path, capsys):

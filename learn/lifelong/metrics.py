@@ -20,7 +20,8 @@ c_{s(j),j} = max(during_j) and c_{τ,j} the success of stage τ's kept model on 
 - AUC_j = (FWT_j + Σ_{τ > s(j)} c_{τ,j}) / (S - s(j) + 1).
 
 FWT and AUC are means over every task, NBT over the tasks it is defined for; across seeds,
-mean and standard error.
+mean and standard error. ``rollout_noise`` says how much of a run's figures its rollouts alone
+could move: what a difference between two runs must exceed to be more than the dice.
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from ..errors import ResultsError
 
@@ -84,6 +87,25 @@ def metrics(stages: list[Stage]) -> Metrics:
         auc=_mean([t.auc for t in tasks.values()]),
         tasks=tasks,
     )
+
+
+def rollout_noise(stages: list[Stage], rollouts: int, draws: int = 2000, seed: int = 0) -> dict[str, float | None]:
+    """The standard deviation of FWT, NBT and AUC over ``draws`` success matrices with every rate drawn again as
+    Binomial(``rollouts``, rate) / ``rollouts`` (a parametric bootstrap): the spread the rollouts alone give a run's
+    figures, training held fixed. A rate of 0 or 1 is drawn as itself, so it is a lower bound of that spread."""
+    rng = np.random.default_rng(seed)
+
+    def drawn(rates: tuple[float, ...]) -> tuple[float, ...]:
+        return tuple(rng.binomial(rollouts, np.asarray(rates)) / rollouts)
+
+    runs = []
+    for _ in range(draws):
+        again = [Stage(st.tasks, {t: drawn(c) for t, c in st.during.items()},
+                       dict(zip(st.after, drawn(tuple(st.after.values())), strict=True))) for st in stages]  # fmt: skip
+        runs.append(metrics(again))
+    nbts = [m.nbt for m in runs if m.nbt is not None]
+    return {"fwt": float(np.std([m.fwt for m in runs])), "nbt": float(np.std(nbts)) if nbts else None,
+            "auc": float(np.std([m.auc for m in runs]))}  # fmt: skip
 
 
 @dataclass(frozen=True)
