@@ -59,3 +59,21 @@ def test_a_frozen_library_puts_a_new_behaviour_in_its_nearest_old_skill():
     features, bounds = _stage(rng, 6, [4], demos=2)
     library.add_stage({**base_features, **features}, bounds, settings, frozen=True)
     assert library.sizes == [3, 3] and all(library.skills[e][0] in {0, 1, 2} for e in bounds)
+
+
+def test_a_new_tasks_new_behaviours_make_a_skill_each_however_their_segments_spread():
+    rng = np.random.default_rng(2)
+    library, settings = SkillLibrary(), LibrarySettings(seed=0)
+    base_features, base_bounds = _stage(rng, 0, [0, 1, 2], demos=6)
+    library.add_stage(base_features, base_bounds, settings)
+    # ten demonstrations of a task doing behaviour 1 again, then two never seen (4, 5), each step far noisier
+    features, bounds = {}, {}
+    for d in range(6, 16):
+        rows, bounds[f"e{d}"] = _demo(rng, [1, 4, 5])
+        features[f"e{d}"] = rows + 0.25 * rng.standard_normal(rows.shape) * (np.arange(len(rows)) >= 40)[:, None]
+    library.add_stage({**base_features, **features}, bounds, settings)
+    assert library.sizes == [3, 5], "two new behaviours, two new skills: not one a segment"
+    (first, second, third), *others = {tuple(library.skills[e]) for e in bounds}
+    assert not others, "each behaviour's segments in one skill"
+    assert first == library.skills["e0"][1] and {second, third} == {3, 4}, "the repeat joins, the new two start"
+    assert len(library.origins) == 5 and set(library.origins[3:]) <= {0, 1, 2}

@@ -7,10 +7,15 @@ silhouette (cosine) over a sweep. In a later stage each new segment is scored ag
 library as it stands: the silhouette it would have in its nearest skill, (b - a) / max(a, b),
 with a its mean cosine distance to that skill's segments and b to the next nearest skill's.
 Above ``threshold`` it joins that skill (whose policy is then fine-tuned on its new data and
-its buffer); below, it is new behaviour and starts a skill of its own, which the stage's later
-segments are scored against like any other (so the segments of one new behaviour make one new
-skill, in the order the demonstrations are given). Skills that got no new segment are left
-untouched.
+its buffer); below, it is new behaviour. The stage's new-behaviour segments are partitioned
+among themselves as the base stage's are, and each part starts a skill of its own; each part
+must hold as many segments as half the stage's demonstrations (a behaviour of the task is one
+most of its demonstrations show), and a partition whose silhouette is not above ``threshold``
+either is one new behaviour, one new skill. (Scored
+one by one instead, each against the skills the segments before it had started, a new task's
+first demonstration started a skill for nearly each of its segments: eight new skills of six to
+34 segments for suite_goal's cube on the stove, where the base stage's skills hold whole phases
+of tasks, and none of them learned.) Skills that got no new segment are left untouched.
 
 The library is a JSON file (each demonstration's segment bounds and skills, each skill's origin
 and how many skills each stage ended with), written whole after a stage: a resumed run reads it back as it was.
@@ -44,9 +49,11 @@ def pooled(features: np.ndarray, bounds: list[tuple[int, int]]) -> np.ndarray:
     return np.asarray([features[a:b].mean(axis=0) for a, b in bounds], dtype=np.float64)
 
 
-def cluster(points: np.ndarray, most: int, seed: int) -> np.ndarray:
+def cluster(points: np.ndarray, most: int, seed: int, floor: float = -np.inf, smallest: int = 1) -> np.ndarray:
     """Labels 0.. of ``points`` by spectral clustering on cosine affinity, the number of clusters (2..``most``)
-    with the best silhouette; one cluster when there are too few points to compare partitions."""
+    with the best silhouette among the partitions whose every cluster holds ``smallest`` points; one cluster when
+    there are too few points to compare partitions, or when the best partition's silhouette is not above
+    ``floor`` (the points are one behaviour)."""
     if len(points) < 3 or most < 2:
         return np.zeros(len(points), dtype=np.int64)
     affinity = np.clip(1.0 - cosine_distances(points) / 2.0, 0.0, 1.0)  # cosine similarity, mapped to [0, 1]
@@ -57,11 +64,13 @@ def cluster(points: np.ndarray, most: int, seed: int) -> np.ndarray:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Graph is not fully connected")
             labels = clustering.fit_predict(affinity)
-        if len(np.unique(labels)) < 2:
+        if len(np.unique(labels)) < 2 or np.bincount(labels).min() < smallest:
             continue
         score = silhouette_score(points, labels, metric="cosine")
         if score > best_score:  # ties keep the fewer skills
             best, best_score = labels, score
+    if best_score <= floor:
+        return np.zeros(len(points), dtype=np.int64)
     _, order = np.unique(best, return_inverse=True)
     return order.astype(np.int64)
 
@@ -113,15 +122,18 @@ class SkillLibrary:
             old_ids = list(self.segments)
             members = np.concatenate([pooled(features[e], self.segments[e]) for e in old_ids])
             old_labels = np.concatenate([self.skills[e] for e in old_ids])
-            labels, size = np.zeros(len(points), dtype=np.int64), self.size
-            for i, point in enumerate(points):  # in order: a new skill is there for the segments after it
-                nearest, score = silhouettes(point[None], members, old_labels)
-                joins = frozen or size - self.size >= settings.max_new or score[0] > settings.threshold
-                labels[i] = nearest[0] if joins else size
-                if not joins:
-                    self.origins.append(self.origins[nearest[0]])
-                size += not joins
-                members, old_labels = np.concatenate([members, point[None]]), np.append(old_labels, labels[i])
+            labels, score = silhouettes(points, members, old_labels)
+            fresh = np.flatnonzero(np.zeros(len(points), bool) if frozen else score <= settings.threshold)
+            size = self.size
+            if len(fresh):
+                # a behaviour of the task is one most of its demonstrations show: a part of fewer segments is not
+                half = -(-len(new_ids) // 2)
+                parts = cluster(points[fresh], settings.max_new, settings.seed, settings.threshold, smallest=half)
+                for part in range(int(parts.max()) + 1):  # its policy starts as its segments' most common nearest's
+                    nearest = np.bincount(labels[fresh[parts == part]]).argmax()
+                    self.origins.append(self.origins[nearest])
+                labels[fresh] = size + parts
+                size += int(parts.max()) + 1
         start = 0
         for e in new_ids:
             n = len(bounds[e])
