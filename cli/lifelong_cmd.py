@@ -214,7 +214,8 @@ def _successes(folder: Path, scan) -> int:
 
 
 def run_metrics(args: argparse.Namespace) -> int:
-    runs = [metrics(load_results(path)) for path in args.files]
+    files = [load_results(path) for path in args.files]
+    runs = [metrics(stages) for stages in files]
     if args.json:
         if len(runs) == 1:
             print_json(runs[0].to_dict())
@@ -223,11 +224,11 @@ def run_metrics(args: argparse.Namespace) -> int:
                        for k, s in across_seeds(runs).items()}  # fmt: skip
             print_json({**summary, "runs": {str(p): m.to_dict() for p, m in zip(args.files, runs, strict=True)}})
         return 0
-    for path, run in zip(args.files, runs, strict=True):
+    for path, stages, run in zip(args.files, files, runs, strict=True):
         console.print(_task_table(str(path), run))
         rollouts = _rollouts(path)
         if rollouts:
-            noise = rollout_noise(load_results(path), rollouts)
+            noise = rollout_noise(stages, rollouts)
             console.print(f"rollout noise ({rollouts} rollouts an evaluation, training held fixed): AUC ± "
                           f"{noise['auc']:.3f}, FWT ± {noise['fwt']:.3f}, NBT ± {_value(noise['nbt'], 3)} "
                           "(one standard deviation: runs closer than it, the rollouts cannot tell apart)")  # fmt: skip
