@@ -97,6 +97,22 @@ def test_the_meta_controller_never_selects_a_skill_the_run_does_not_have(kitchen
     assert plan.subgoal.shape == (512, 8)
 
 
+def test_the_skill_is_classified_from_the_observation_and_only_its_omega_drawn(kitchen_demos, tmp_path):
+    """A z drawn from the prior changes omega, never the skill: decoded from z (which the posterior fills with the
+    skill), the pick was a draw among the skills, and LOTUS's earlier tasks reached for later tasks' skills."""
+    result = train(config(kitchen_demos, tmp_path / "run", skills.EXPERT))
+    model = load_actor(result.out).checkpoint.model
+    batch = {f"obs/{k}": torch.randn(256, 3, n) for k, n in model.metas[0].encoder.low_dims.items()}
+    plans = [model.plan(batch, torch.Generator().manual_seed(seed)) for seed in range(4)]
+    for plan in plans[1:]:
+        assert torch.equal(plan.skill, plans[0].skill), "the same skill whatever z is drawn"
+        assert not torch.allclose(plan.subgoal, plans[0].subgoal), "omega drawn with z"
+    meta = model.metas[0]
+    logits = meta.logits(meta.observation(batch))
+    assert torch.equal(plans[0].skill, logits.masked_fill(~model.seen.seen, float("-inf")).argmax(-1))
+    assert len(plans[0].skill.unique()) > 1, "the skill depends on the observation"
+
+
 def test_buds_without_segments_says_which_setting(kitchen_demos, tmp_path):
     with pytest.raises(ConfigError, match=r"data\.skills"):
         train(config(kitchen_demos, tmp_path / "run", ""))

@@ -9,9 +9,9 @@ skills' frozen subgoal encoders; here the controller's target omega is detached,
 the skills' training as it would be alone, and the controller's target moves only while the
 skills still learn.
 
-Acting (``hbc.actor.PlanningActor``), every ``meta_every`` steps the controller decodes a
-skill and omega with z ~ N(0, I), the skill among those the run was trained on
-(``hbc.seen.SeenSkills``), and that skill's policy acts on the window with omega.
+Acting (``hbc.actor.PlanningActor``), every ``meta_every`` steps the controller classifies the
+skill (the most likely among those the run was trained on, ``hbc.seen.SeenSkills``) and decodes
+its omega with z ~ N(0, I), and that skill's policy acts on the window with omega.
 """
 
 from __future__ import annotations
@@ -113,10 +113,13 @@ class BUDSPolicy(nn.Module):
         """The skill (among those trained on) and omega the task's meta-controller (``batch["instruction"]``, the
         first without) decodes for the window's last step."""
         task = int(batch["instruction"][0]) if "instruction" in batch else 0
-        logits, omega = self.metas[task].sample(batch, generator)
-        if (open := self.open_skills()) is not None:
-            logits = logits.masked_fill(~open, float("-inf"))
-        return Plan(self.seen.pick(logits), omega, OMEGA)
+        open = self.open_skills()
+
+        def pick(logits: torch.Tensor) -> torch.Tensor:
+            return self.seen.pick(logits if open is None else logits.masked_fill(~open, float("-inf")))
+
+        skill, omega = self.metas[task].plan(batch, pick, generator)
+        return Plan(skill, omega, OMEGA)
 
     @torch.no_grad()
     def act(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
