@@ -103,6 +103,17 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     shown.add_argument("files", type=Path, nargs="+", metavar="FILE.json", help="results.json of a run (or several)")
     shown.add_argument("--json", action="store_true", help="print the metrics as JSON")
     shown.set_defaults(run=run_metrics)
+    used = sub.add_parser(
+        "skills",
+        help="which skills a LOTUS run's kept models ran on the earlier tasks, and how those rollouts ended",
+        description="Reads the recorded rollouts of every later stage's kept model on every earlier task of a "
+        "LOTUS run (DIR/lotus/seed-S) and splits them into those that ran only the skills open when the task was "
+        "learned and those that reached for a skill opened after it (a later task's): where its forgetting comes "
+        "from, a skill fine-tuned away or a meta-controller picking another task's skill.",
+    )
+    used.add_argument("run_dir", type=Path, metavar="RUN", help="the folder of a lotus or lotus_frozen run")
+    used.add_argument("--json", action="store_true", help="print every rollout's skills and outcome as JSON")
+    used.set_defaults(run=run_skills)
 
 
 class LifelongError(RoboreelError, ValueError):
@@ -236,6 +247,37 @@ def run_metrics(args: argparse.Namespace) -> int:
         rows = [(k.upper(), "-" if s is None else str(s)) for k, s in across_seeds(runs).items()]
         console.print(table(f"over {len(runs)} runs (mean ± standard error)", ["metric", "value"], rows))
     return 0
+
+
+def run_skills(args: argparse.Namespace) -> int:
+    from roboreel.learn.lifelong.usage import usage
+
+    found = usage(args.run_dir)
+    if args.json:
+        print_json([{"stage": u.stage, "task": u.task, "learned": u.learned, "opened": u.opened,
+                     "rollouts": [{"success": r.success, "skills": list(r.skills)} for r in u.rollouts]}
+                    for u in found])  # fmt: skip
+        return 0
+    rows = []
+    for u in found:
+        later, earlier = u.later(), u.earlier_only()
+        rows.append((u.stage, u.task, u.learned, _successes_of(u.rollouts), f"{len(later)}", _successes_of(later),
+                     _successes_of(earlier)))  # fmt: skip
+    later = [r for u in found for r in u.later()]
+    earlier = [r for u in found for r in u.earlier_only()]
+    every = [r for u in found for r in u.rollouts]
+    rows.append(("all", "", "", _successes_of(every), f"{len(later)}", _successes_of(later), _successes_of(earlier)))
+    columns = ["stage", "earlier task", "learned in", "succeeded", "ran a later skill", "of those succeeded",
+               "the others succeeded"]  # fmt: skip
+    console.print(table(f"{args.run_dir}: the kept models' rollouts of earlier tasks", columns, rows))
+    return 0
+
+
+def _successes_of(rollouts) -> str:
+    if not rollouts:
+        return "-"
+    won = sum(r.success for r in rollouts)
+    return f"{won}/{len(rollouts)} ({won / len(rollouts):.0%})"
 
 
 def _task_table(title: str, run: Metrics):

@@ -24,6 +24,7 @@ from safetensors.torch import load_file
 
 from roboreel.cli.main import main as reel
 from roboreel.learn.lifelong.library import SkillLibrary
+from roboreel.learn.lifelong.usage import Rollout, TaskUsage, usage
 from roboreel.replay.index import scan
 
 TINY = ["--suite", "suite_goal", "--base-tasks", "2", "--stages", "2", "--base-demos", "2", "--lifelong-demos", "1",
@@ -123,6 +124,32 @@ def test_the_experiment_writes_its_table_from_the_runs_there(uninterrupted, tmp_
     assert f"| lotus | 0.00 ± 0.00 | 0.00 ± 0.00 | 0.00 ± 0.00 | 1 | {sizes} |" in text
     assert "| er | not measured yet |" in text and "| er | 25 | not measured yet | 0 |" in text
     assert "| lotus | 0 | 1 | 4 (" in text and "| lotus | 0 | 2 | 5 (" in text, "two a base task, one more"
+
+
+def test_the_skills_the_kept_models_ran_on_earlier_tasks_are_read_from_their_rollouts(uninterrupted, capsys):
+    run = uninterrupted / "lotus" / "seed-0"
+    results = json.loads((run / "results.json").read_text())
+    found = usage(run)
+    assert [(u.stage, u.task) for u in found] == [(2, t) for t in results["stages"][0]["tasks"]]
+    for u in found:
+        assert u.learned == 1 and u.opened == results["skills"][0] and len(u.rollouts) == 1, "one rollout each"
+        assert u.rollouts[0].success == (results["stages"][1]["after"][u.task] == 1.0)
+        ran = u.rollouts[0].skills
+        assert ran and len(set(ran)) == len(ran) and all(0 <= k < results["skills"][1] for k in ran)
+        assert (u.later() == list(u.rollouts)) == any(k >= u.opened for k in ran)
+    assert reel(["lifelong", "skills", str(run), "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert [(p["task"], p["rollouts"][0]["skills"]) for p in printed] == [(u.task, list(u.rollouts[0].skills))
+                                                                          for u in found]  # fmt: skip
+    assert reel(["lifelong", "skills", str(run)]) == 0 and "ran a later skill" in capsys.readouterr().out
+    assert reel(["lifelong", "skills", str(uninterrupted)]) == 2
+    assert "holds no results.json" in " ".join(capsys.readouterr().err.split())
+
+
+def test_an_earlier_tasks_rollouts_are_split_by_whether_they_ran_a_skill_opened_after_it():
+    rollouts = (Rollout(True, (0, 1)), Rollout(False, (0, 3)), Rollout(False, (2,)), Rollout(True, (1,)))
+    u = TaskUsage(stage=3, task="t", learned=1, opened=2, rollouts=rollouts)
+    assert u.later() == [rollouts[1], rollouts[2]] and u.earlier_only() == [rollouts[0], rollouts[3]]
 
 
 def test_a_suite_of_scenes_with_other_objects_is_refused_before_anything_is_recorded(tmp_path, capsys):
