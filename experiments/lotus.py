@@ -151,7 +151,8 @@ def _noise_of_mean(files: list[Path]) -> float:
 
 def variants(suite: str, root: Path) -> list[str]:
     """LOTUS's runs in ``root/<suite>-lotus-<variant>`` beside the table's (another join threshold, the library's
-    new skills started from nothing as before 41325b7): each with its protocol's join threshold."""
+    new skills started from nothing as before 41325b7, the skill decoded from z as before b2c0ffb): each with its
+    protocol's join threshold."""
     folders = sorted(root.glob(f"{suite}-lotus-*"))
     if not folders:
         return []
