@@ -123,7 +123,7 @@ class LifelongError(RoboreelError, ValueError):
 def run_lifelong(args: argparse.Namespace) -> int:
     from roboreel.control.tasks.registry import suite_members  # the simulator's stack: only when a run starts
     from roboreel.learn.config import TrainConfig
-    from roboreel.learn.lifelong.run import LifelongRun, one_scene
+    from roboreel.learn.lifelong.run import LifelongRun, finished, one_scene
 
     if not args.suite or not args.out:
         raise LifelongError("reel lifelong runs the protocol with --suite SUITE and --out DIR (or: reel lifelong "
@@ -152,7 +152,7 @@ def run_lifelong(args: argparse.Namespace) -> int:
         console.print(_task_table(str(out / "results.json"), metrics(stages)))
     runs: dict[str, list[Metrics]] = {}  # every finished run in DIR, this command's and earlier ones'
     sizes: dict[str, list[list[int]]] = {}
-    for path in sorted(args.out.glob("*/seed-*/results.json")):
+    for path in filter(finished, sorted(args.out.glob("*/seed-*/results.json"))):  # a stopped one is no seed
         algo = path.parent.parent.name
         runs.setdefault(algo, []).append(metrics(load_results(path)))
         sizes.setdefault(algo, []).append(json.loads(path.read_text()).get("skills", []))

@@ -20,9 +20,9 @@ from pathlib import Path
 
 from common import ROOT, kept_notes, reel
 
-from roboreel.control.tasks.registry import suite_members
 from roboreel.learn.lifelong.metrics import across_seeds, load_results, metrics, rollout_noise
 from roboreel.learn.lifelong.protocol import ALGORITHMS, Protocol
+from roboreel.learn.lifelong.run import finished
 
 NOTES = "## Reading"
 SEED = Protocol(suite="", algo="lotus")  # the seed's budget, which the flags scale down
@@ -133,7 +133,7 @@ def section(suite: str, work: Path, algos: list[str]) -> list[str]:
 def _row(label: str, files: list[Path]) -> str:
     """A table row of the finished runs among ``files``: FWT, NBT and AUC across their seeds, the skills LOTUS had
     after each stage; what the unfinished ones measured so far when none is finished."""
-    done = [f for f in files if _finished(f)]
+    done = [f for f in files if finished(f)]
     if not done:
         return f"| {label} | not measured yet{_partial(files)} | | | 0 | | |"
     summary = across_seeds([metrics(load_results(f)) for f in done])
@@ -173,7 +173,7 @@ def efficiency(suite: str, work: Path, root: Path, lotus_demos: int, demos: list
     rows = [("lotus", lotus_demos, work), ("er", lotus_demos, work)]
     rows += [("er", n, root / f"{suite}-er-{n}-demos") for n in demos]
     for algo, n, folder in rows:
-        done = [f for f in sorted(folder.glob(f"{algo}/seed-*/results.json")) if _finished(f)]
+        done = [f for f in sorted(folder.glob(f"{algo}/seed-*/results.json")) if finished(f)]
         auc = str(across_seeds([metrics(load_results(f)) for f in done])["auc"]) if done else "not measured yet"
         lines.append(f"| {algo} | {n} | {auc} | {len(done)} |")
     return [*lines, ""]
@@ -189,13 +189,6 @@ def _partial(files: list[Path]) -> str:
             nbt = "-" if m.nbt is None else f"{m.nbt:.2f}"
             parts.append(f"{f.parent.name}, stages done {len(stages)}: FWT {m.fwt:.2f}, NBT {nbt}, AUC {m.auc:.2f}")
     return f" ({'; '.join(parts)})" if parts else ""
-
-
-def _finished(results: Path) -> bool:
-    """Whether every stage of the run is there (results.json is rewritten after each stage)."""
-    data = json.loads(results.read_text())
-    protocol = Protocol(**data["protocol"])
-    return len(data["stages"]) == len(protocol.plan(suite_members(protocol.suite)))
 
 
 if __name__ == "__main__":

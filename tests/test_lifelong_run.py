@@ -24,6 +24,7 @@ from safetensors.torch import load_file
 
 from roboreel.cli.main import main as reel
 from roboreel.learn.lifelong.library import SkillLibrary
+from roboreel.learn.lifelong.run import finished
 from roboreel.learn.lifelong.usage import Rollout, TaskUsage, usage
 from roboreel.replay.index import scan
 
@@ -100,7 +101,9 @@ def test_a_killed_run_resumes_to_the_same_results(uninterrupted, tmp_path):
     os.killpg(process.pid, signal.SIGKILL)
     process.wait()
     assert marker.exists() and not (out / "lotus" / "seed-0" / "stage-2" / "done").exists(), "killed in stage 2"
+    assert not finished(out / "lotus" / "seed-0" / "results.json"), "a stopped run is no seed of the tables"
     assert reel(["lifelong", *TINY, "--algo", "lotus", "--out", str(out)]) == 0
+    assert finished(out / "lotus" / "seed-0" / "results.json")
     a, b = uninterrupted / "lotus" / "seed-0", out / "lotus" / "seed-0"
     assert (
         json.loads((a / "results.json").read_text())["stages"] == json.loads((b / "results.json").read_text())["stages"]

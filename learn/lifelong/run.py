@@ -35,7 +35,7 @@ from pathlib import Path
 
 import polars as pl
 
-from roboreel.control.tasks.registry import get_task
+from roboreel.control.tasks.registry import get_task, suite_members
 from roboreel.replay.index import scan
 from roboreel.schemas import skills
 
@@ -83,6 +83,14 @@ def _trained_alike(config: dict) -> dict:
     the name of its skills' sidecars (a run's own)."""
     data = {k: v for k, v in config["data"].items() if k != "skills"}
     return {k: v for k, v in config.items() if k != "out"} | {"data": data}
+
+
+def finished(results: Path) -> bool:
+    """Whether the run whose ``results.json`` this is has every stage of its protocol (the file is rewritten after
+    each stage, so a stopped run's holds the stages done): only finished runs are a seed of a table."""
+    data = json.loads(Path(results).read_text())
+    protocol = Protocol(**data["protocol"])
+    return len(data["stages"]) == len(protocol.plan(suite_members(protocol.suite)))
 
 
 def one_scene(suite: str, stages: list[list[str]], obs_keys: tuple[str, ...]) -> None:
