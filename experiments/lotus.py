@@ -152,17 +152,19 @@ def _noise_of_mean(files: list[Path]) -> float:
 def variants(suite: str, root: Path) -> list[str]:
     """LOTUS's runs in ``root/<suite>-lotus-<variant>`` beside the table's (another join threshold, the library's
     new skills started from nothing as before 41325b7, the skill decoded from z as before b2c0ffb): each with its
-    protocol's join threshold."""
+    protocol's join threshold, LOTUS and its frozen ablation a row each."""
     folders = sorted(root.glob(f"{suite}-lotus-*"))
     if not folders:
         return []
     lines = [f"### {suite}: LOTUS's variants", "", f"| variant | FWT | NBT | AUC | seeds | skills after each stage | "
              f"{NOISE} |", "| --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
     for folder in folders:
-        files = sorted(folder.glob("lotus/seed-*/results.json"))
-        threshold = Protocol(**json.loads(files[0].read_text())["protocol"]).join_threshold if files else None
         name = folder.name.removeprefix(f"{suite}-lotus-")
-        lines.append(_row(f"{name} (join threshold {threshold})", files))
+        for algo in ("lotus", "lotus_frozen"):  # a variant of the library or the model has the ablation's run too
+            files = sorted(folder.glob(f"{algo}/seed-*/results.json"))
+            if files:
+                threshold = Protocol(**json.loads(files[0].read_text())["protocol"]).join_threshold
+                lines.append(_row(f"{name}: {algo} (join threshold {threshold})", files))
     return [*lines, ""]
 
 
