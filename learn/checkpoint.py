@@ -85,7 +85,14 @@ def load_checkpoint(directory: str | Path) -> Checkpoint:
         instructions=tuple(meta.get("instructions", ())),
     )
     model = get_algorithm(algo).build(config, shapes)
-    model.load_state_dict(load_file(directory / "model.safetensors"))
+    try:
+        model.load_state_dict(load_file(directory / "model.safetensors"))
+    except RuntimeError as exc:  # torch's message lists every key; its first line and one of them say enough
+        detail = next((line.strip() for line in str(exc).splitlines()[1:] if line.strip()), str(exc))[:300]
+        raise CheckpointError(
+            f"{directory}: its weights do not fit the {algo} model this roboreel builds ({detail}); it was saved by a "
+            f"version whose {algo} model differs: train it again, or act with the version that wrote it"
+        ) from None
     model.eval()
     return Checkpoint(algo, model, config, stats, meta["step"], shapes)
 

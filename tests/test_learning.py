@@ -121,6 +121,22 @@ def test_a_tiny_policy_overfits_a_tiny_dataset_and_its_checkpoint_gives_the_same
     assert saved.algo == "bc" and json.loads((result.checkpoint / "meta.json").read_text())["algo"] == "bc"
 
 
+def test_a_checkpoint_whose_weights_the_model_no_longer_has_is_refused_naming_it_and_the_fix(dataset_dir, tmp_path):
+    from safetensors.torch import load_file, save_file
+
+    from roboreel.learn.errors import CheckpointError
+
+    short = {"lr": 3e-3, "steps": 20, "batch_size": 8}
+    result = train(TrainConfig.from_dict({**_as_dict(_config(dataset_dir, tmp_path / "run")), "optim": short}))
+    weights = result.checkpoint / "model.safetensors"
+    saved = load_file(weights)  # as an older version's model would have named one of its layers
+    first = next(iter(saved))
+    save_file({("old_" + k if k == first else k): v for k, v in saved.items()}, weights)
+    with pytest.raises(CheckpointError, match=r"do not fit the bc model.*train it again") as refused:
+        load_checkpoint(result.checkpoint)
+    assert str(result.checkpoint) in str(refused.value) and first in str(refused.value)
+
+
 def test_observation_noise_perturbs_the_low_dim_inputs_the_trainer_sees(dataset_dir, tmp_path):
     from roboreel.learn.data.augment import observation_noise
 
