@@ -70,7 +70,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "instead of training it again. Writes "
         "DIR/ALGO/seed-S/results.json, a heat map of its success matrix, and DIR/metrics.csv and .md. `reel "
         "lifelong metrics FILE.json` computes forward transfer (FWT), negative backward transfer (NBT: forgetting, "
-        "lower is better) and the area under the success curve (AUC) of a results file.",
+        "lower is better) and the area under the success curve (AUC) of a results file; `reel lifelong skills RUN` "
+        "which skills a LOTUS run's kept models ran on the earlier tasks.",
     )
     cmd.add_argument("--suite", help="the task suite (libero_goal, libero_object, suite_goal, ...)")
     cmd.add_argument("--algo", default="lotus", help=f"one or more of {', '.join(ALGORITHMS)}, comma-separated")
