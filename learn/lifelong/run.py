@@ -93,6 +93,11 @@ def finished(results: Path) -> bool:
     return len(data["stages"]) == len(protocol.plan(suite_members(protocol.suite)))
 
 
+def kept_checkpoint(stage: Path) -> Path:
+    """The checkpoint finished stage folder ``stage`` kept (its ``kept`` file names it)."""
+    return stage / "run" / "checkpoints" / (stage / "kept").read_text().strip()
+
+
 def one_scene(suite: str, stages: list[list[str]], obs_keys: tuple[str, ...]) -> None:
     """Refuses a suite whose tasks are scenes of other objects when the observations ``obs_keys`` hold them slot by
     slot (what a dataset of their episodes would refuse at the first stage), before anything is recorded."""
@@ -241,8 +246,7 @@ class LifelongRun:
         self.report.line(f"stage 1: {self.protocol.twin}'s, copied from {twin} (the same training)")
 
     def kept(self, s: int) -> Path:
-        root = self.stage_dir(s)
-        return root / "run" / "checkpoints" / (root / "kept").read_text().strip()
+        return kept_checkpoint(self.stage_dir(s))
 
     def train_config(self, out: Path, data: list[Episode], settings: list[str], s: int) -> TrainConfig:
         folders = sorted({str(e.path.parent) for e in data})

@@ -19,7 +19,7 @@ from roboreel.replay.episode_reader import EpisodeReader
 from roboreel.replay.index import scan
 
 from ..errors import ConfigError
-from .library import SkillLibrary
+from .run import kept_checkpoint
 
 
 @dataclass(frozen=True)
@@ -59,16 +59,12 @@ def usage(run: Path) -> list[TaskUsage]:
     saved = json.loads(results.read_text())
     stages, seed = saved["stages"], saved.get("protocol", {}).get("seed", 0)
     learned = {task: s for s, stage in enumerate(stages, start=1) for task in stage["tasks"]}
-    sizes = []
-    for s in range(1, len(stages) + 1):
-        library = run / f"stage-{s}" / "library.json"
-        if not library.exists():
-            raise ConfigError(f"{library} is missing: only a LOTUS run (lotus, lotus_frozen) has a skill library")
-        sizes.append(SkillLibrary.load(library).size)
+    sizes = saved.get("skills")  # the library's size after each stage, as the run wrote it
+    if not sizes:
+        raise ConfigError(f"{results} holds no skill library's sizes: only a LOTUS run (lotus, lotus_frozen) has one")
     found = []
     for s, stage in enumerate(stages, start=1):
-        root = run / f"stage-{s}"
-        kept = root / "run" / "checkpoints" / (root / "kept").read_text().strip()
+        kept = kept_checkpoint(run / f"stage-{s}")
         for task in stage["after"]:
             index = scan(kept / "eval" / task / f"seed-{seed}")  # learn.evaluate's folder of the run's seed
             rollouts = tuple(read_rollout(Path(row["path"]), row["robot"], row["outcome"])
