@@ -7,6 +7,11 @@ over the seeds) and LOTUS's skills after each stage, with each stage's size and 
 ``experiments/results/lotus.md``. Runs resume where they stopped (``reel lifelong`` does), so
 the script is rerun until every row is measured; the notes under "## Reading" are kept.
 
+The tables are read from ``experiments/results/lotus/``, where each run's small result files
+(``results.json``, each stage's ``data.json`` and ``time.json``) are copied from the work folder
+and committed: the work folder (demonstrations, checkpoints, rollouts) is not kept in git, and a
+machine that loses it loses no measured seed.
+
     python experiments/lotus.py --suites libero_goal --seeds 0
 """
 
@@ -15,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shutil
 import sys
 from pathlib import Path
 
@@ -53,6 +59,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--measure-only", action="store_true", help="write the table from what is there")
     parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work" / "lotus")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "lotus.md")
+    parser.add_argument("--kept", type=Path, default=ROOT / "experiments" / "results" / "lotus",
+                        help="the committed copies of the runs' result files, which the tables are read")  # fmt: skip
     args = parser.parse_args(argv)
     steps = ("base_steps", "lifelong_steps", "max_steps", "max_steps_factor", "stages")
     budget = {name: getattr(args, name) for name in (*SCALED, *steps)}
@@ -61,18 +69,18 @@ def main(argv: list[str] | None = None) -> int:
     sections = []
     for suite in args.suites:
         work = args.work / suite
+        more = [int(n) for n in args.efficiency.split(",") if n.strip()]
         if not args.measure_only:
             reel("lifelong", "--suite", suite, "--algo", args.algos, "--seeds", args.seeds, "--out", str(work), *flags)
-        sections += section(suite, work, args.algos.split(","))
-        more = [int(n) for n in args.efficiency.split(",") if n.strip()]
-        for demos in more:
-            if not args.measure_only:
+            for demos in more:
                 reel("lifelong", "--suite", suite, "--algo", "er", "--seeds", args.seeds,
                      "--out", str(args.work / f"{suite}-er-{demos}-demos"), *flags,
                      "--lifelong-demos", str(demos))  # fmt: skip
+        keep(args.work, args.kept)
+        sections += section(suite, args.kept / suite, args.algos.split(","))
         if more:
-            sections += efficiency(suite, work, args.work, args.lifelong_demos, more)
-        sections += variants(suite, args.work)
+            sections += efficiency(suite, args.kept / suite, args.kept, args.lifelong_demos, more)
+        sections += variants(suite, args.kept)
     scale = ", ".join(f"{n.replace('_', ' ')} {budget[n]} (the seed's {getattr(SEED, n)})" for n in SCALED)
     lines = [
         "# LOTUS and its lifelong baselines: LIBERO's FWT, NBT and AUC",
@@ -106,6 +114,30 @@ def _budget(args: argparse.Namespace) -> str:
     if args.max_steps_factor:
         return f"a rollout fails after {args.max_steps_factor:g} times the mean length of its task's demonstrations"
     return f"rollouts fail after {args.max_steps} steps"
+
+
+#: what a run folder's results are, relative to it: the files the tables read, a few kB a run
+RESULT_FILES = ("results.json", "stage-*/data.json", "stage-*/time.json")
+
+
+def keep(work: Path, kept: Path) -> None:
+    """Copies every run's result files under ``work`` to the same place under ``kept`` unless ``kept`` holds more
+    of that run (more stages done): a run started again from nothing in a new work folder does not overwrite the
+    finished seed it will measure again."""
+    for results in work.glob("*/*/seed-*/results.json"):  # FOLDER/ALGO/seed-S, FOLDER a suite or a variant of one
+        run = results.parent
+        copy = kept / run.relative_to(work)
+        if (copy / "results.json").exists() and _stages(copy / "results.json") > _stages(results):
+            continue
+        for pattern in RESULT_FILES:
+            for source in run.glob(pattern):
+                target = copy / source.relative_to(run)
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(source, target)
+
+
+def _stages(results: Path) -> int:
+    return len(json.loads(results.read_text())["stages"])
 
 
 def section(suite: str, work: Path, algos: list[str]) -> list[str]:

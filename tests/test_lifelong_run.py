@@ -112,14 +112,17 @@ def test_a_killed_run_resumes_to_the_same_results(uninterrupted, tmp_path):
     assert SkillLibrary.load(a / "stage-2" / "library.json") == SkillLibrary.load(b / "stage-2" / "library.json")
 
 
-def test_the_experiment_writes_its_table_from_the_runs_there(uninterrupted, tmp_path):
+def test_the_experiment_writes_its_table_from_the_result_files_it_keeps_once_the_work_folder_is_gone(
+    uninterrupted, tmp_path
+):
     work = tmp_path / "work"
     work.mkdir()
     (work / "suite_goal").symlink_to(uninterrupted)
     out = tmp_path / "lotus.md"
     script = Path(__file__).resolve().parents[1] / "experiments" / "lotus.py"
+    kept = tmp_path / "kept"
     argv = [sys.executable, str(script), "--suites", "suite_goal", "--seeds", "0", "--measure-only", "--work",
-            str(work), "--out", str(out), "--lifelong-demos", "1"]  # fmt: skip
+            str(work), "--kept", str(kept), "--out", str(out), "--lifelong-demos", "1"]  # fmt: skip
     subprocess.run(argv, check=True, capture_output=True)
     text = out.read_text()
     run = uninterrupted / "lotus" / "seed-0"
@@ -127,6 +130,12 @@ def test_the_experiment_writes_its_table_from_the_runs_there(uninterrupted, tmp_
     assert f"| lotus | 0.00 ± 0.00 | 0.00 ± 0.00 | 0.00 ± 0.00 | 1 | {sizes} |" in text
     assert "| er | not measured yet |" in text and "| er | 25 | not measured yet | 0 |" in text
     assert "| lotus | 0 | 1 | 4 (" in text and "| lotus | 0 | 2 | 5 (" in text, "two a base task, one more"
+    copied = sorted(str(p.relative_to(kept)) for p in kept.rglob("*") if p.is_file())
+    assert "suite_goal/lotus/seed-0/results.json" in copied and "suite_goal/lotus/seed-0/stage-2/time.json" in copied
+    assert not [p for p in copied if p.endswith((".mcap", ".safetensors"))], "the result files only, not the run"
+    (work / "suite_goal").unlink()  # the work folder lost: the kept copies still make the same table
+    subprocess.run(argv, check=True, capture_output=True)
+    assert out.read_text() == text
 
 
 def test_the_skills_the_kept_models_ran_on_earlier_tasks_are_read_from_their_rollouts(uninterrupted, capsys):
