@@ -76,7 +76,8 @@ def main(argv: list[str] | None = None) -> int:
                 reel("lifelong", "--suite", suite, "--algo", "er", "--seeds", args.seeds,
                      "--out", str(args.work / f"{suite}-er-{demos}-demos"), *flags,
                      "--lifelong-demos", str(demos))  # fmt: skip
-        keep(args.work, args.kept)
+        for folder in (work, *args.work.glob(f"{suite}-*")):  # the suite's runs and its variants' (ER's too)
+            keep(folder, args.kept / folder.name)
         sections += section(suite, args.kept / suite, args.algos.split(","))
         if more:
             sections += efficiency(suite, args.kept / suite, args.kept, args.lifelong_demos, more)
@@ -120,13 +121,13 @@ def _budget(args: argparse.Namespace) -> str:
 RESULT_FILES = ("results.json", "stage-*/data.json", "stage-*/time.json")
 
 
-def keep(work: Path, kept: Path) -> None:
-    """Copies every run's result files under ``work`` to the same place under ``kept`` unless ``kept`` holds more
-    of that run (more stages done): a run started again from nothing in a new work folder does not overwrite the
-    finished seed it will measure again."""
-    for results in work.glob("*/*/seed-*/results.json"):  # FOLDER/ALGO/seed-S, FOLDER a suite or a variant of one
+def keep(folder: Path, kept: Path) -> None:
+    """Copies the result files of every run in ``folder`` (``ALGO/seed-S``) to the same place under ``kept`` unless
+    ``kept`` holds more of that run (more stages done): a run started again from nothing in a new work folder does
+    not overwrite the finished seed it will measure again."""
+    for results in folder.glob("*/seed-*/results.json"):
         run = results.parent
-        copy = kept / run.relative_to(work)
+        copy = kept / run.relative_to(folder)
         if (copy / "results.json").exists() and _stages(copy / "results.json") > _stages(results):
             continue
         for pattern in RESULT_FILES:
