@@ -54,8 +54,11 @@ def missed_steps(path: str | Path, robot: str = "panda") -> int:
 
 
 def _actions(path: str | Path, topic: str) -> tuple[list[Message], EpisodeMetadata | None]:
-    """The ``roboreel.Action`` messages on ``topic`` in log-time order, and the episode's metadata."""
+    """The ``roboreel.Action`` messages on ``topic`` in log-time order (none when the episode has no such topic: an
+    expert that gave up before its first step recorded none), and the episode's metadata."""
     with EpisodeReader(path) as reader:
+        if topic not in {t.topic for t in reader.topics()}:
+            return [], reader.metadata
         return [record.message for record in reader.messages([topic])], reader.metadata
 
 

@@ -101,6 +101,23 @@ def test_late_actions_are_those_applied_a_control_period_after_what_they_answer(
     assert late_actions(writer.close("success")) == (5, 20)
 
 
+def test_an_episode_that_ended_before_its_first_action_counts_none_and_cannot_be_replayed(tmp_path):
+    """A scripted expert that gives up at its first step (LIBERO-Goal's bowl under a drawer with no room to move it)
+    records an episode without ``panda/action``: the recording's summary counts no late action for it, where it
+    used to stop the whole recording; a replay of it still fails naming the file."""
+    from roboreel.recorder.episode_writer import EpisodeWriter
+    from roboreel.replay.actions import command_counts, late_actions, recorded_actions
+    from roboreel.replay.episode_reader import MissingTopicError
+    from roboreel.schemas.episode_meta import EpisodeMetadata
+
+    writer = EpisodeWriter(tmp_path, EpisodeMetadata(episode_id="gave-up", task_id=TASK))
+    path = writer.close("failure")
+    assert late_actions(path) == (0, 0)
+    assert command_counts(path) == {}
+    with pytest.raises(MissingTopicError, match="gave-up"):
+        recorded_actions(path)
+
+
 def _assert_resimulates(path: Path, tmp_path: Path) -> None:
     """From the attached task, two consecutive sim_states: one control period of physics from the first, with the
     servo targets the second was reached under, lands bit for bit on the second. The attached MuJoCo XML
