@@ -139,9 +139,7 @@ class BenchmarkError(RuntimeError):
 def make_rgb_frames(rng: np.random.Generator, n: int) -> list[np.ndarray]:
     """Camera-like rgb8 frames: a smooth gradient, a moving highlight, sensor noise on the lower half."""
     y, x = np.mgrid[0:HEIGHT, 0:WIDTH].astype(np.float32)
-    gradient = np.stack(
-        [x / WIDTH * 200 + 20, y / HEIGHT * 180 + 30, (x + y) / (WIDTH + HEIGHT) * 150 + 60], axis=-1
-    )
+    gradient = np.stack([x / WIDTH * 200 + 20, y / HEIGHT * 180 + 30, (x + y) / (WIDTH + HEIGHT) * 150 + 60], axis=-1)
     half = HEIGHT // 2
     frames = []
     for i in range(n):
@@ -868,8 +866,9 @@ def sustained_streams(session: zenoh.Session, data: Data, published: dict[str, i
         calib = builders.calibration(camera, k, WIDTH, HEIGHT, 0)
         shift = 11 * c  # the two cameras show different frames
 
-        def publish_camera(i: int, stamp: int, pubs=pubs, topics=topics, rgb=rgb, depth=depth, calib=calib,
-                           shift=shift) -> None:
+        def publish_camera(
+            i: int, stamp: int, pubs=pubs, topics=topics, rgb=rgb, depth=depth, calib=calib, shift=shift
+        ) -> None:
             for pub, topic, msg in zip(
                 pubs, topics, (rgb[(i + shift) % len(rgb)], depth[(i + shift) % len(depth)], calib), strict=True
             ):
@@ -1060,8 +1059,9 @@ def run(sizes: Sizes, directory: Path, console: Console) -> None:
         highlight=False,
     )
     if sus.reply.get("notes") or sus.reply.get("write_errors"):
-        console.print(f"recorder notes: {sus.reply.get('notes')} errors: {sus.reply.get('write_errors')}",
-                      highlight=False)
+        console.print(
+            f"recorder notes: {sus.reply.get('notes')} errors: {sus.reply.get('write_errors')}", highlight=False
+        )
 
     console.print("\n[bold]Targets[/bold]")
     for case in pubsub:

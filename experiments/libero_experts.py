@@ -49,7 +49,7 @@ def kept_notes(out: Path) -> list[str]:
     """The reading of the results written by a person, from :data:`NOTES` to the end of the file, kept when the
     tables are written again."""
     text = out.read_text() if out.exists() else ""
-    return text[text.index(NOTES):].splitlines() if NOTES in text else []
+    return text[text.index(NOTES) :].splitlines() if NOTES in text else []
 
 
 def table(suite: str, answer: dict) -> list[str]:

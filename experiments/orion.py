@@ -27,8 +27,10 @@ from roboreel.replay.index import episodes_in, scan
 
 NOTES = "## Reading"
 #: Two multi-step rearrangements of LIBERO-10: two mugs onto two plates, two boxes into a basket.
-MUGS = ("libero_10/LIVING_ROOM_SCENE5_put_the_white_mug_on_the_left_plate_and_put_the_yellow_and_white_mug_on_the_"
-        "right_plate")
+MUGS = (
+    "libero_10/LIVING_ROOM_SCENE5_put_the_white_mug_on_the_left_plate_and_put_the_yellow_and_white_mug_on_the_"
+    "right_plate"
+)
 BOXES = "libero_10/LIVING_ROOM_SCENE2_put_both_the_cream_cheese_box_and_the_butter_in_the_basket"
 TASKS = ["pick_place_cube", "suite_goal/put_cube_in_basket", "suite_goal/put_mug_on_plate", MUGS, BOXES]
 #: Frames of a video that shows two moves: the demonstration is spread over the frames, and two moves in 60
@@ -106,8 +108,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="layouts the baselines run in: the first of ORION's")  # fmt: skip
     parser.add_argument("--frames", type=int, default=60, help="frames of each video (10 a second)")
     parser.add_argument("--views", metavar="TASK", help="film TASK from three camera poses and backgrounds too")
-    parser.add_argument("--measure-only", action="store_true",
-                        help="write the table from what is measured; start nothing (a stopped run: its layouts so far)")
+    parser.add_argument(
+        "--measure-only",
+        action="store_true",
+        help="write the table from what is measured; start nothing (a stopped run: its layouts so far)",
+    )
     parser.add_argument("--work", type=Path, default=ROOT / "experiments" / "work" / "orion")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "orion.md")
     args = parser.parse_args(argv)
@@ -129,7 +134,8 @@ def main(argv: list[str] | None = None) -> int:
             where = args.work / args.views.replace("/", "__") if same else folder / f"video-{i}"
             video = video_of(where / "video", args.views, args.frames, eye, background)
             result = imitated(video, args.views, where, args.layouts, "orion", not args.measure_only) or so_far(
-                where / "executions-orion", args.views)
+                where / "executions-orion", args.views
+            )
             apart = ", ".join(f"{_angle(eye, other):.0f}°" for other, _ in VIEWS if other != eye)
             views.append(f"| {','.join(map(str, eye))} | {background} | {apart} | {_cell(result)} | {_why(result)} |")
     command = f"python experiments/orion.py --tasks {' '.join(args.tasks)} --layouts {args.layouts}"

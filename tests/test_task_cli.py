@@ -34,8 +34,10 @@ def test_task_check_on_the_libero_example_passes(capsys):
     report = json.loads(capsys.readouterr().out)
     assert report["init_failures"] == 0 and len(report["resets"]) == 20
     assert all(all(r["init"].values()) for r in report["resets"])
-    assert set(report["resets"][0]["goal"]) == {"Open(wooden_cabinet_1_top_region)",
-                                                 "In(akita_black_bowl_1, wooden_cabinet_1_top_region)"}
+    assert set(report["resets"][0]["goal"]) == {
+        "Open(wooden_cabinet_1_top_region)",
+        "In(akita_black_bowl_1, wooden_cabinet_1_top_region)",
+    }
 
 
 def test_task_check_table_with_a_variant(capsys):

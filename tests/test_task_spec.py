@@ -102,10 +102,18 @@ def test_turnon_is_canonicalised_and_an_empty_objects_section_is_allowed():
     assert spec.region("flat_stove_1_cook_region").target == "flat_stove_1"
 
 
-@pytest.mark.parametrize("written, canonical", [
-    ("on", "On"), ("IN", "In"), ("open", "Open"), ("CLOSE", "Close"), ("Turnon", "TurnOn"), ("turnoff", "TurnOff"),
-    ("up", "Up"),
-])
+@pytest.mark.parametrize(
+    "written, canonical",
+    [
+        ("on", "On"),
+        ("IN", "In"),
+        ("open", "Open"),
+        ("CLOSE", "Close"),
+        ("Turnon", "TurnOn"),
+        ("turnoff", "TurnOff"),
+        ("up", "Up"),
+    ],
+)
 def test_any_capitalisation_of_a_predicate_maps_to_its_canonical_name(written, canonical):
     args = "bowl_1 plate_1" if ARITY[canonical] == 2 else "cabinet_1_top_region"
     spec = parse_bddl(minimal_with("(And (On bowl_1 plate_1))", f"(AND ({written} {args}))"))
@@ -124,22 +132,27 @@ def test_goal_without_and_and_shared_categories_and_comments():
     assert spec.goal == (Predicate("On", ("bowl_2", "plate_1")),)
 
 
-@pytest.mark.parametrize("ranges", [
-    "(:ranges ((-0.1 -0.1 0.1 0.1)))",
-    "(:ranges (-0.1 -0.1 0.1 0.1))",
-    "(:ranges -0.1 -0.1 0.1 0.1)",
-    "(:RANGES\n  (\n    (-0.1 -0.1 0.1 0.1)\n  )\n)",
-])
+@pytest.mark.parametrize(
+    "ranges",
+    [
+        "(:ranges ((-0.1 -0.1 0.1 0.1)))",
+        "(:ranges (-0.1 -0.1 0.1 0.1))",
+        "(:ranges -0.1 -0.1 0.1 0.1)",
+        "(:RANGES\n  (\n    (-0.1 -0.1 0.1 0.1)\n  )\n)",
+    ],
+)
 def test_ranges_read_with_or_without_their_outer_parentheses(ranges):
     spec = parse_bddl(minimal_with("(:ranges ((-0.1 -0.1 0.1 0.1)))", ranges))
     assert spec.region("table_bowl_region").ranges == ((-0.1, -0.1, 0.1, 0.1),)
 
 
 def test_several_ranges_and_yaw_ranges_are_kept_in_order():
-    spec = parse_bddl(minimal_with(
-        "(:ranges ((-0.1 -0.1 0.1 0.1)))",
-        "(:ranges ((-0.1 -0.1 0.1 0.1) (0.2 0.2 0.3 0.3))) (:yaw_rotation ((0 1.5) (2 3)))",
-    ))
+    spec = parse_bddl(
+        minimal_with(
+            "(:ranges ((-0.1 -0.1 0.1 0.1)))",
+            "(:ranges ((-0.1 -0.1 0.1 0.1) (0.2 0.2 0.3 0.3))) (:yaw_rotation ((0 1.5) (2 3)))",
+        )
+    )
     region = spec.region("table_bowl_region")
     assert region.ranges == ((-0.1, -0.1, 0.1, 0.1), (0.2, 0.2, 0.3, 0.3))
     assert region.yaw_ranges == ((0.0, 1.5), (2.0, 3.0))
@@ -186,17 +199,23 @@ def test_duplicate_names_are_an_error():
         parse_bddl(minimal_with("plate_1 - plate", "plate_1 - plate plate_1 - dish"))
 
 
-@pytest.mark.parametrize("old, new, needle", [
-    # an extra ')' closes (define ...) early: blamed on the line where it did
-    ("(:init (On bowl_1 table_bowl_region))", "(:init (On bowl_1 table_bowl_region)))", ":init"),
-    # a missing ')' swallows the next section: blamed on the section left open
-    ("(:objects bowl_1 - bowl plate_1 - plate)", "(:objects bowl_1 - bowl (plate_1 - plate)", ":objects"),
-    ("(:regions\n    (bowl_region (:target table) (:ranges ((-0.1 -0.1 0.1 0.1))))",
-     "(:regions\n    (bowl_region (:target table) (:ranges ((-0.1 -0.1 0.1 0.1)))", ":regions"),
-    # counts that only fail at the end of the file
-    ("(On bowl_1 plate_1))))", "(On bowl_1 plate_1)))))", ":goal"),
-    ("(On bowl_1 plate_1))))", "(On bowl_1 plate_1)))", "(define"),
-])
+@pytest.mark.parametrize(
+    "old, new, needle",
+    [
+        # an extra ')' closes (define ...) early: blamed on the line where it did
+        ("(:init (On bowl_1 table_bowl_region))", "(:init (On bowl_1 table_bowl_region)))", ":init"),
+        # a missing ')' swallows the next section: blamed on the section left open
+        ("(:objects bowl_1 - bowl plate_1 - plate)", "(:objects bowl_1 - bowl (plate_1 - plate)", ":objects"),
+        (
+            "(:regions\n    (bowl_region (:target table) (:ranges ((-0.1 -0.1 0.1 0.1))))",
+            "(:regions\n    (bowl_region (:target table) (:ranges ((-0.1 -0.1 0.1 0.1)))",
+            ":regions",
+        ),
+        # counts that only fail at the end of the file
+        ("(On bowl_1 plate_1))))", "(On bowl_1 plate_1)))))", ":goal"),
+        ("(On bowl_1 plate_1))))", "(On bowl_1 plate_1)))", "(define"),
+    ],
+)
 def test_unbalanced_parentheses_name_the_line(old, new, needle):
     text = minimal_with(old, new)
     with pytest.raises(TaskSpecError, match=rf"tiny.bddl:{line_of(text, needle)}: .*unbalanced"):
@@ -267,22 +286,29 @@ def bowl_task_dict() -> dict:
     return task_to_dict(load_task_file(DATA / "bowl_on_plate.yaml"))
 
 
-@pytest.mark.parametrize("change, message", [
-    ({"fixtures": ["kitchen_table"]}, "field 'fixtures' must be a mapping, got list"),
-    ({"language": 3}, "field 'language' must be a string, got int"),
-    ({"goal": "On(akita_black_bowl_1, plate_1)"}, "field 'goal' must be a list"),
-    ({"goal": ["Grasp(plate_1)"]}, r"field 'goal\[0\]': unknown predicate 'Grasp'; known predicates are On, In"),
-    ({"goal": ["In(plate_1)"]}, r"field 'goal\[0\]': In takes 2 arguments, got 1"),
-    ({"init": ["On(plate_1, table)"]}, r"field 'init\[0\]': On names 'table', which is not a declared"),
-    ({"goal": ["On plate_1 table"]}, r"field 'goal\[0\]' is 'On plate_1 table'; write a predicate as Name\(arg"),
-    ({"goal": ["On(plate_1,, table)"]}, r"field 'goal\[0\]' is .*write a predicate as"),
-    ({"regions": {"plate_init_region": {"target": "kitchen_table", "ranges": [[0, 0, 1]]}}},
-     r"field 'regions.plate_init_region.ranges\[0\]' must be a list of 4 numbers"),
-    ({"regions": {"plate_init_region": {"target": "kitchen_table", "yaw": [[0, True]]}}},
-     r"field 'regions.plate_init_region.yaw\[0\]' must hold numbers, got bool"),
-    ({"regions": {"plate_init_region": {"ranges": []}}}, "field 'regions.plate_init_region' needs 'target'"),
-    ({"goals": []}, "unknown field 'goals'"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"fixtures": ["kitchen_table"]}, "field 'fixtures' must be a mapping, got list"),
+        ({"language": 3}, "field 'language' must be a string, got int"),
+        ({"goal": "On(akita_black_bowl_1, plate_1)"}, "field 'goal' must be a list"),
+        ({"goal": ["Grasp(plate_1)"]}, r"field 'goal\[0\]': unknown predicate 'Grasp'; known predicates are On, In"),
+        ({"goal": ["In(plate_1)"]}, r"field 'goal\[0\]': In takes 2 arguments, got 1"),
+        ({"init": ["On(plate_1, table)"]}, r"field 'init\[0\]': On names 'table', which is not a declared"),
+        ({"goal": ["On plate_1 table"]}, r"field 'goal\[0\]' is 'On plate_1 table'; write a predicate as Name\(arg"),
+        ({"goal": ["On(plate_1,, table)"]}, r"field 'goal\[0\]' is .*write a predicate as"),
+        (
+            {"regions": {"plate_init_region": {"target": "kitchen_table", "ranges": [[0, 0, 1]]}}},
+            r"field 'regions.plate_init_region.ranges\[0\]' must be a list of 4 numbers",
+        ),
+        (
+            {"regions": {"plate_init_region": {"target": "kitchen_table", "yaw": [[0, True]]}}},
+            r"field 'regions.plate_init_region.yaw\[0\]' must hold numbers, got bool",
+        ),
+        ({"regions": {"plate_init_region": {"ranges": []}}}, "field 'regions.plate_init_region' needs 'target'"),
+        ({"goals": []}, "unknown field 'goals'"),
+    ],
+)
 def test_dict_errors_name_the_field_and_the_source(change, message):
     with pytest.raises(TaskSpecError, match=rf"^bowl\.yaml: {message}"):
         task_from_dict({**bowl_task_dict(), **change}, source="bowl.yaml")

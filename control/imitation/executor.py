@@ -157,7 +157,12 @@ class PlanPolicy:
         return waypoints()
 
     def _grasp(
-        self, step: Step, first: np.ndarray, seen: np.ndarray, others: np.ndarray, to_base: np.ndarray,
+        self,
+        step: Step,
+        first: np.ndarray,
+        seen: np.ndarray,
+        others: np.ndarray,
+        to_base: np.ndarray,
         down: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The grasp point in the plan's coordinates (``first`` carries them into the world) and the TCP's
@@ -181,5 +186,3 @@ class PlanPolicy:
         out[:3, :3] = quat_to_matrix([q.w, q.x, q.y, q.z])
         out[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
         return out
-
-
