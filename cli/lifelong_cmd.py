@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import fcntl
 import json
 import subprocess
 import sys
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -67,7 +70,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "demonstrations (DIR/demos, shared by every run; with --perturb DIR/demos-perturbed-...). A run stopped "
         "anywhere, even killed, goes on where it stopped and gives the same numbers. ER and sequential, LOTUS "
         "and lotus_frozen differ only after the base stage: a run copies its twin's finished base stage in DIR "
-        "instead of training it again. Writes "
+        "instead of training it again (with --base-from, also a run of another DIR with the same base stage). Writes "
         "DIR/ALGO/seed-S/results.json, a heat map of its success matrix, and DIR/metrics.csv and .md. `reel "
         "lifelong metrics FILE.json` computes forward transfer (FWT), negative backward transfer (NBT: forgetting, "
         "lower is better) and the area under the success curve (AUC) of a results file; `reel lifelong skills RUN` "
@@ -77,6 +80,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     cmd.add_argument("--algo", default="lotus", help=f"one or more of {', '.join(ALGORITHMS)}, comma-separated")
     cmd.add_argument("--seeds", default="0", help="comma-separated seeds, a run each (default 0)")
     cmd.add_argument("--out", type=Path, help="the folder of the runs (and of the demonstrations)")
+    cmd.add_argument("--demos", type=Path, metavar="DIR",
+                     help="the demonstrations' folder (default: OUT/demos, with --perturb OUT/demos-perturbed-...): "
+                     "runs given the same one learn from the same episodes, those it lacks recorded once")  # fmt: skip
+    cmd.add_argument("--base-from", type=Path, metavar="OUT",
+                     help="another --out whose runs' finished base stages (this seed, this algorithm or its twin) a "
+                     "run copies when they trained what it would: a sweep over --lifelong-demos, --lifelong-steps or "
+                     "--buffer-steps trains its base stage once (give it the same --demos)")  # fmt: skip
     budget = cmd.add_argument_group("the protocol (defaults: the seed's; scale them down alike for every algorithm)")
     for name, kind, helptext in _PROTOCOL_FLAGS:
         budget.add_argument(f"--{name.replace('_', '-')}", dest=name, type=kind, default=getattr(_DEFAULTS, name),
@@ -139,14 +149,14 @@ def run_lifelong(args: argparse.Namespace) -> int:
     plan = protocols[0].plan(tasks)
     for protocol in protocols:  # what the runs cannot learn from is refused before anything is recorded
         one_scene(args.suite, plan, TrainConfig.load(_config(protocol), args.overrides).data.obs_keys)
-    demos = _demonstrations(args.out / protocols[0].demos_folder(), plan, protocols[0])
+    demos = _demonstrations(args.demos or args.out / protocols[0].demos_folder(), plan, protocols[0])
     for protocol in protocols:
         out = args.out / protocol.key()
         config = _config(protocol)
         console.print(f"[bold]{protocol.algo}, seed {protocol.seed}[/bold]: {len(plan)} stages into {out}")
         with Progress(*_COLUMNS, console=console, transient=True) as progress:
-            twin = args.out / replace(protocol, algo=protocol.twin).key()
-            run = LifelongRun(out, protocol, tasks, demos, config, args.overrides, _report(progress), twin)
+            run = LifelongRun(out, protocol, tasks, demos, config, args.overrides, _report(progress),
+                              _bases(protocol, args.out, args.base_from))  # fmt: skip
             results = run.run()
         stages = parse_results(results, str(out / "results.json"))
         heat_map(stages, out / "success.png", f"{args.suite}: {protocol.algo}, seed {protocol.seed}")
@@ -163,6 +173,15 @@ def run_lifelong(args: argparse.Namespace) -> int:
                         "seeds", "skills after each stage"], rows))  # fmt: skip
     console.print(f"tables: {csv}, {md}; heat maps: {args.out}/*/seed-*/success.png")
     return 0
+
+
+def _bases(protocol: Protocol, out: Path, base_from: Path | None) -> list[Path]:
+    """The runs whose finished base stage ``protocol``'s run may copy, in order: its twin's in ``out``, then this
+    algorithm's and its twin's in ``base_from``."""
+    bases = [out / replace(protocol, algo=protocol.twin).key()]
+    if base_from is not None:
+        bases += [base_from / replace(protocol, algo=algo).key() for algo in (protocol.algo, protocol.twin)]
+    return bases
 
 
 def _config(protocol: Protocol) -> Path:
@@ -193,31 +212,49 @@ def _seeds(text: str) -> list[int]:
 def _demonstrations(root: Path, plan: list[list[str]], protocol: Protocol) -> dict[str, Path]:
     """A folder per task with the successful demonstrations its stage learns from, the scripted expert recording
     what is missing (seeded: the same demonstrations for every run)."""
-    from roboreel.replay.index import episodes_in, scan
+    from roboreel.replay.index import scan
 
     folders = {}
     for s, tasks in enumerate(plan, start=1):
         for task in tasks:
             folder = root / task.replace("/", "__")
             folder.mkdir(parents=True, exist_ok=True)
-            wanted, tries = protocol.demos(s), 0
-            while (have := _successes(folder, scan)) < wanted:
-                if tries == 3:
-                    raise LifelongError(f"the scripted expert recorded {have} successes of {task} in {folder} "
-                                        f"after three tries; {wanted} are needed")  # fmt: skip
-                first = len(episodes_in(folder))
-                more = (wanted - have) * 2**tries  # a task the (perturbed) expert often fails gets more tries each time
-                console.print(f"recording {more} demonstrations of {task} into {folder}")
-                # a process of its own: a stop asked of this command ends it too (in this process, the recorder's
-                # own graceful stop would take the signal and leave this loop going on)
-                argv = [sys.executable, "-m", "roboreel.cli.main", "record", "--task", task, "--device", "scripted",
-                        "--episodes", str(more), "--seed", str(first), "--out", str(folder),
-                        *protocol.record_flags()]  # fmt: skip
-                if subprocess.run(argv).returncode != 0:
-                    raise LifelongError(f"recording demonstrations of {task} into {folder} failed (above)")
-                tries += 1
+            if _successes(folder, scan) < protocol.demos(s):  # a folder that holds enough is only read
+                with _recording(folder):
+                    _record_missing(folder, task, protocol.demos(s), protocol)
             folders[task] = folder
     return folders
+
+
+@contextlib.contextmanager
+def _recording(folder: Path) -> Iterator[None]:
+    """Holds ``folder``'s recording lock: commands sharing a demonstrations' folder (--demos) record what it lacks
+    once, one after the other, instead of each recording the same seeds beside the other's."""
+    with open(folder / ".recording.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
+def _record_missing(folder: Path, task: str, wanted: int, protocol: Protocol) -> None:
+    """Records demonstrations of ``task`` into ``folder`` until it holds ``wanted`` successful ones."""
+    from roboreel.replay.index import episodes_in, scan
+
+    tries = 0
+    while (have := _successes(folder, scan)) < wanted:
+        if tries == 3:
+            raise LifelongError(f"the scripted expert recorded {have} successes of {task} in {folder} "
+                                f"after three tries; {wanted} are needed")  # fmt: skip
+        first = len(episodes_in(folder))
+        more = (wanted - have) * 2**tries  # a task the (perturbed) expert often fails gets more tries each time
+        console.print(f"recording {more} demonstrations of {task} into {folder}")
+        # a process of its own: a stop asked of this command ends it too (in this process, the recorder's
+        # own graceful stop would take the signal and leave this loop going on)
+        argv = [sys.executable, "-m", "roboreel.cli.main", "record", "--task", task, "--device", "scripted",
+                "--episodes", str(more), "--seed", str(first), "--out", str(folder),
+                *protocol.record_flags()]  # fmt: skip
+        if subprocess.run(argv).returncode != 0:
+            raise LifelongError(f"recording demonstrations of {task} into {folder} failed (above)")
+        tries += 1
 
 
 def _successes(folder: Path, scan) -> int:

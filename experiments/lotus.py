@@ -72,10 +72,11 @@ def main(argv: list[str] | None = None) -> int:
         more = [int(n) for n in args.efficiency.split(",") if n.strip()]
         if not args.measure_only:
             reel("lifelong", "--suite", suite, "--algo", args.algos, "--seeds", args.seeds, "--out", str(work), *flags)
-            for demos in more:
+            shared = ["--demos", str(work / _demos_folder(args.perturb)), "--base-from", str(work)]
+            for demos in more:  # the first demonstrations of a task and ER's base stage are the 10-demo run's
                 reel("lifelong", "--suite", suite, "--algo", "er", "--seeds", args.seeds,
                      "--out", str(args.work / f"{suite}-er-{demos}-demos"), *flags,
-                     "--lifelong-demos", str(demos))  # fmt: skip
+                     "--lifelong-demos", str(demos), *shared)  # fmt: skip
         for folder in (work, *args.work.glob(f"{suite}-*")):  # the suite's runs and its variants' (ER's too)
             keep(folder, args.kept / folder.name)
         sections += section(suite, args.kept / suite, args.algos.split(","))
@@ -99,6 +100,12 @@ def main(argv: list[str] | None = None) -> int:
     args.out.write_text("\n".join(lines).rstrip() + "\n")
     print(f"wrote {args.out}")
     return 0
+
+
+def _demos_folder(perturb: str) -> str:
+    """The name of the folder ``reel lifelong --perturb PERTURB`` records its demonstrations into."""
+    values = tuple(float(v) for v in perturb.split(",")) if perturb else (0.0, 0.0, 0.0)
+    return Protocol("", "er", perturb=values).demos_folder()
 
 
 def _flag(args: argparse.Namespace) -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import pytest
 
@@ -35,3 +36,16 @@ def test_a_malformed_perturbation_is_refused_with_its_form(text, capsys):
     with pytest.raises(SystemExit):
         reel(["lifelong", "--suite", "suite_goal", "--out", "x", "--perturb", text])
     assert "POS,ROT,CORR, e.g. 0.003,0.01,0.5" in capsys.readouterr().err
+
+
+def test_runs_that_differ_only_after_the_base_stage_share_it_and_no_others_do():
+    er = Protocol("suite_goal", "er", base_steps=100, lifelong_demos=10)
+    sweep = [replace(er, lifelong_demos=25), replace(er, lifelong_steps=7), replace(er, buffer_steps=3),
+             replace(er, stages=2)]  # fmt: skip
+    assert all(er.same_base(other) and other.same_base(er) for other in sweep)
+    assert er.same_base(Protocol("suite_goal", "sequential", base_steps=100, lifelong_demos=25)), "its twin's"
+    others = [Protocol("suite_goal", "lotus", base_steps=100), Protocol("suite_goal", "er", base_steps=50),
+              Protocol("suite_goal", "er", base_steps=100, base_demos=20), Protocol("suite_goal", "er", base_steps=100,
+              seed=1), Protocol("suite_goal", "er", base_steps=100, rollouts=3),
+              Protocol("libero_goal", "er", base_steps=100)]  # fmt: skip
+    assert not any(er.same_base(other) for other in others)

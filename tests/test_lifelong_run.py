@@ -32,6 +32,8 @@ TINY = ["--suite", "suite_goal", "--base-tasks", "2", "--stages", "2", "--base-d
         "--points", "2", "--rollouts", "1", "--max-steps-factor", "0.1", "--base-steps", "6", "--lifelong-steps", "4",
         "--set", "model.rnn_hidden=16", "--set", "model.meta_hidden=[32]", "--set", "model.goal_hidden=[16]",
         "--set", "model.max_skills=12", "--set", "optim.batch_size=16"]  # fmt: skip
+#: the same protocol for ER and sequential (a BC-RNN: no skills, no meta-controller)
+TINY_FLAT = [*TINY[: TINY.index("--set")], "--set", "model.rnn_hidden=16", "--set", "optim.batch_size=16"]
 
 
 def _kept_weights(run: Path) -> list[str]:
@@ -191,3 +193,29 @@ def test_the_frozen_ablation_copies_lotus_finished_base_stage_and_trains_its_own
     argv = ["lifelong", *TINY, "--set", "optim.batch_size=8", "--algo", "lotus_frozen"]
     assert reel([*argv, "--out", str(out)]) == 0
     assert (frozen / "stage-1" / "done").exists() and not (frozen / "stage-1" / "adopted").exists()
+
+
+def test_a_sweep_over_the_lifelong_demonstrations_copies_the_base_stage_of_another_out_given_the_same_demos(
+    uninterrupted, tmp_path, capsys
+):
+    demos = tmp_path / "demos"
+    shutil.copytree(uninterrupted / "demos", demos)
+    one, two, other = tmp_path / "one", tmp_path / "two", tmp_path / "other"
+    shared = ["lifelong", *TINY_FLAT, "--algo", "sequential", "--demos", str(demos)]
+    assert reel([*shared, "--out", str(one)]) == 0
+    assert reel([*shared, "--lifelong-demos", "2", "--out", str(two), "--base-from", str(one)]) == 0
+    a, b = one / "sequential" / "seed-0", two / "sequential" / "seed-0"
+    assert (b / "stage-1" / "adopted").read_text().strip() == str((a / "stage-1").resolve())
+    assert (b / "stage-1" / "time.json").read_bytes() == (a / "stage-1" / "time.json").read_bytes(), "not trained"
+    assert _kept_weights(b)[0] == _kept_weights(a)[0] and not (b / "stage-2" / "adopted").exists()
+    learned = [json.loads((run / "stage-2" / "data.json").read_text())["demonstrations"] for run in (a, b)]
+    assert learned == [1, 2], "the later stage learns from its own number of demonstrations"
+    new_task = json.loads((a / "stage-2" / "data.json").read_text())["tasks"][0]
+    index = scan(demos / new_task.replace("/", "__"))
+    assert (index["outcome"] == "success").sum() == 2, "the shared folder got the one demonstration it lacked"
+    assert not (one / "demos").exists() and not (two / "demos").exists(), "--demos is where they are"
+    capsys.readouterr()
+    assert reel([*shared, "--base-steps", "4", "--out", str(other), "--base-from", str(one)]) == 0
+    assert not ((other / "sequential" / "seed-0" / "stage-1") / "adopted").exists()
+    said = " ".join(capsys.readouterr().out.split())
+    assert f"not copied from {a / 'stage-1'}, whose protocol (not the same base stage)" in said

@@ -21,7 +21,7 @@ The algorithms differ in what a stage trains on and what it trains:
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Literal
 
@@ -31,6 +31,8 @@ ALGORITHMS = ("lotus", "er", "sequential", "lotus_frozen")
 Algo = Literal["lotus", "er", "sequential", "lotus_frozen"]
 #: the algorithms that differ only after the base stage: sequential's replay and the frozen library start in stage 2
 TWINS: dict[str, Algo] = {"er": "sequential", "sequential": "er", "lotus": "lotus_frozen", "lotus_frozen": "lotus"}
+#: the settings only the stages after the base stage read: runs that differ in these alone share a base stage
+LIFELONG_ONLY = ("lifelong_demos", "lifelong_steps", "buffer_steps", "stages")
 
 
 @dataclass(frozen=True)
@@ -73,6 +75,14 @@ class Protocol:
     def twin(self) -> Algo:
         """The algorithm whose base stage is this one's, trained on the same data with the same settings."""
         return TWINS[self.algo]
+
+    def same_base(self, other: Protocol) -> bool:
+        """Whether ``other``'s base stage is this one's (the same suite, seed, base budget and evaluation, by this
+        algorithm or its twin): a twin's, or that of a run of a sweep over what only the later stages read (ER
+        with 10, 15, 20 demonstrations a lifelong task) trains and evaluates the same base stage."""
+        if other.algo not in (self.algo, self.twin):
+            return False
+        return replace(other, algo=self.algo, **{name: getattr(self, name) for name in LIFELONG_ONLY}) == self
 
     @property
     def hierarchical(self) -> bool:

@@ -13,11 +13,12 @@ checkpoint with its data stream restarted there (``train(until=...)``), whether 
 process ran in between; every evaluation is seeded, and one already saved is read back, not
 run again. The next stage starts from the kept checkpoint's weights and normalisation.
 
-A base stage is trained once for a pair of twins (``Protocol.twin``: ER and sequential, LOTUS and
-its frozen ablation): a run given its twin's folder copies the twin's finished base stage when
-that trained what this one would (the same protocol but the algorithm, the same training
-config, the same library), marking the copy ``adopted``. Seeded training on the same data gives
-the same weights, so the copy is what an hour of training would have given.
+A base stage is trained once for the runs that share it (``Protocol.same_base``: twins, ER and
+sequential or LOTUS and its frozen ablation, and the runs of a sweep over what only the later
+stages read, such as the lifelong tasks' demonstrations): a run given such runs' folders copies
+the first finished base stage that trained what this one would (the same base protocol, the
+same training config, the same library), marking the copy ``adopted``. Seeded training on the
+same data gives the same weights, so the copy is what an hour of training would have given.
 """
 
 from __future__ import annotations
@@ -29,8 +30,8 @@ import math
 import os
 import shutil
 import time
-from collections.abc import Iterator
-from dataclasses import dataclass, replace
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import polars as pl
@@ -126,11 +127,11 @@ class LifelongRun:
         config: Path,
         overrides: list[str] = (),
         report: Report | None = None,
-        twin: Path | None = None,
+        bases: Sequence[Path] = (),
     ) -> None:
         self.out, self.protocol, self.config, self.overrides = Path(out), protocol, Path(config), list(overrides)
         self.stages = protocol.plan(tasks)
-        self.demos, self.report, self.twin = demos, report or Report(), twin
+        self.demos, self.report, self.bases = demos, report or Report(), [Path(b) for b in bases]
         missing = [t for stage in self.stages for t in stage if t not in demos]
         if missing:
             raise ConfigError(f"no demonstrations of {missing[0]} were given")
@@ -200,7 +201,7 @@ class LifelongRun:
         settings = self.lotus_settings(s, data) if self.protocol.hierarchical else []
         init = [] if s == 1 else [f"init={self.kept(s - 1)}"]
         config = self.train_config(root / "run", data, [*settings, *init], s)
-        if s == 1 and self.twin is not None and not (root / "done").exists():
+        if s == 1 and not (root / "done").exists():
             self.adopt(root, config)
         during = {task: [] for task in tasks}
         points = self.protocol.checkpoints(s)
@@ -223,27 +224,32 @@ class LifelongRun:
         return {"tasks": list(tasks), "during": during, "after": after}
 
     def adopt(self, root: Path, config: TrainConfig) -> None:
-        """Replaces base stage folder ``root`` (begun or not) by a copy of the twin's finished one when the twin trained
-        what ``config`` would: its protocol but for the algorithm, its training config but for where it is written
-        and its skills' sidecar name, its library. Otherwise the stage is left to be trained here."""
-        theirs, twin = self.twin / "protocol.json", self.twin / root.name
-        if not (twin / "done").exists() or not theirs.exists():
-            return
-        if replace(Protocol(**json.loads(theirs.read_text())), algo=self.protocol.algo) != self.protocol:
-            return
-        if _trained_alike(json.loads((twin / "run" / "config.json").read_text())) != _trained_alike(
-            json.loads(config.to_json())
-        ):
-            return
+        """Replaces base stage folder ``root`` (begun or not) by a copy of the first of ``bases``' finished base
+        stages that trained what ``config`` would: a protocol with the same base (``Protocol.same_base``), this
+        training config but for where it is written and its skills' sidecar name, this library. Otherwise the
+        stage is left to be trained here, and what kept each finished one from being copied is said."""
         library = root / "library.json"
-        if library.exists() != (twin / "library.json").exists() or (
-            library.exists() and SkillLibrary.load(library) != SkillLibrary.load(twin / "library.json")
-        ):
-            return
-        shutil.rmtree(root)
-        shutil.copytree(twin, root)
-        (root / "adopted").write_text(f"{twin.resolve()}\n")
-        self.report.line(f"stage 1: {self.protocol.twin}'s, copied from {twin} (the same training)")
+        for base in self.bases:
+            theirs, stage = base / "protocol.json", base / root.name
+            if not (stage / "done").exists() or not theirs.exists():
+                continue
+            if not self.protocol.same_base(Protocol(**json.loads(theirs.read_text()))):
+                differs = "protocol (not the same base stage)"
+            elif _trained_alike(json.loads((stage / "run" / "config.json").read_text())) != _trained_alike(
+                json.loads(config.to_json())
+            ):
+                differs = "training config (other settings or other demonstrations)"
+            elif library.exists() != (stage / "library.json").exists() or (
+                library.exists() and SkillLibrary.load(library) != SkillLibrary.load(stage / "library.json")
+            ):
+                differs = "library of skills"
+            else:
+                shutil.rmtree(root)
+                shutil.copytree(stage, root)
+                (root / "adopted").write_text(f"{stage.resolve()}\n")
+                self.report.line(f"stage 1: copied from {stage} (the same training)")
+                return
+            self.report.line(f"stage 1: not copied from {stage}, whose {differs} is not this run's")
 
     def kept(self, s: int) -> Path:
         return kept_checkpoint(self.stage_dir(s))
