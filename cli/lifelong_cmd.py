@@ -142,6 +142,9 @@ def run_lifelong(args: argparse.Namespace) -> int:
     tasks = suite_members(args.suite)
     if tasks is None:
         raise LifelongError(f"unknown suite {args.suite!r}; see `reel task list`")
+    if args.base_from is not None and not args.base_from.is_dir():
+        raise LifelongError(f"--base-from {args.base_from}: no such folder; give the --out of the runs whose base "
+                            "stage to copy")  # fmt: skip
     algos = [a.strip() for a in args.algo.split(",") if a.strip()]
     seeds = _seeds(args.seeds)
     settings = {name: getattr(args, name) for name, _, _ in _PROTOCOL_FLAGS}

@@ -215,6 +215,8 @@ def test_a_sweep_over_the_lifelong_demonstrations_copies_the_base_stage_of_anoth
     assert (index["outcome"] == "success").sum() == 2, "the shared folder got the one demonstration it lacked"
     assert not (one / "demos").exists() and not (two / "demos").exists(), "--demos is where they are"
     capsys.readouterr()
+    assert reel([*shared, "--out", str(other), "--base-from", str(tmp_path / "nowhere")]) == 2
+    assert f"--base-from {tmp_path / 'nowhere'}: no such folder" in " ".join(capsys.readouterr().err.split())
     assert reel([*shared, "--base-steps", "4", "--out", str(other), "--base-from", str(one)]) == 0
     assert not ((other / "sequential" / "seed-0" / "stage-1") / "adopted").exists()
     said = " ".join(capsys.readouterr().out.split())
