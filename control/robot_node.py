@@ -54,6 +54,7 @@ from ..schemas.transport import (
     UNDECODABLE,
     WRONG_ENCODING,
     WRONG_TYPE,
+    AwakeTimer,
     Publishers,
     Received,
     SchemaService,
@@ -74,6 +75,8 @@ SimState = MESSAGE_TYPES["roboreel.SimState"]
 Log = MESSAGE_TYPES["foxglove.Log"]
 #: Seconds a service request waits for the loop (which answers between control steps, after its first reset).
 ANSWER_TIMEOUT = 120.0
+#: Seconds between looks at the clock while lock-step waits for a command (a late answer wakes it at once).
+ANSWER_LOOK = 0.1
 UNSTAMPED, HOLD, SUPERSEDED, MALFORMED = "unstamped", "hold", "superseded", "malformed"
 #: Why a command was rejected: the transport's causes, then the command's own (unknown space, wrong length), then
 #: the safety filter's.
@@ -161,6 +164,8 @@ class RobotNode:
         self._publishers = Publishers(session)
         self._sim_topic = f"{config.robot}/sim_state"
         self._observed_ns = 0  # when the latest observation was published (perf counter)
+        #: the wait for the command answering it (while this process runs: a stopped one's gap is not the commander's)
+        self._answer_wait = AwakeTimer(self.config.command_timeout, ANSWER_LOOK)
         self.loop = RobotLoop(
             PandaEnv(self._task, self._env_config),
             self._emit,
@@ -203,8 +208,9 @@ class RobotNode:
         return bool(self._commanders)
 
     def _emit(self, topic: str, message) -> None:
-        if topic == self._sim_topic:  # the observation is complete: its answer's latency counts from here
+        if topic == self._sim_topic:  # the observation is complete: its answer's latency and wait count from here
             self._observed_ns = time.perf_counter_ns()
+            self._answer_wait = AwakeTimer(self.config.command_timeout, ANSWER_LOOK)
         self._publishers.put(topic, message)
 
     # --- inputs ----------------------------------------------------------------------------
@@ -411,8 +417,9 @@ class RobotNode:
         missed step); not ready when a service request or ``stop`` interrupts the wait. The timeout runs from when
         the observation was published, not from this call: a caller polling a service between the robot's steps
         would otherwise restart it with every request, and a robot whose commander never answers would wait forever
-        instead of missing a step."""
-        deadline = (self._observed_ns / 1e9 or time.perf_counter()) + self.config.command_timeout
+        instead of missing a step. It counts only while this process runs (``AwakeTimer``): a node stopped and
+        continued would otherwise miss the step its commander, stopped with it or not, was answering."""
+        wait = self._answer_wait
         with self._wake:
             while True:
                 pending = self._pending
@@ -423,11 +430,11 @@ class RobotNode:
                     return True, None
                 if not self._requests.empty() or stop.is_set():
                     return False, None
-                left = deadline - time.perf_counter()
+                left = wait.remaining()
                 if left <= 0:
                     self._missed()
                     return True, None
-                self._wake.wait(left)
+                self._wake.wait(min(left, wait.look))
 
     def _missed(self) -> None:
         self.stats.missed_steps += 1

@@ -47,7 +47,7 @@ from ..schemas import codec, skills
 from ..schemas.command import LABEL_TOPIC, ROBOT_STOPPED, Command, commander_key, hold
 from ..schemas.episode_meta import EpisodeMetadata
 from ..schemas.operator import Observation, Operator
-from ..schemas.transport import Publishers, Received, Subscriber, TransportError, call
+from ..schemas.transport import AwakeTimer, Publishers, Received, Subscriber, TransportError, call
 from .perturbation import Perturbation, Perturber
 from .recorder_node import EpisodeCounts, RecorderNode
 
@@ -162,7 +162,7 @@ class RecordingSession:
         "Not answered" is told by the publisher and its sequence number, not by the stamp: a robot
         node that restarts starts a clock of its own, which may read earlier than the old one's.
         """
-        deadline = time.monotonic() + self.config.observation_timeout
+        silence = AwakeTimer(self.config.observation_timeout, STOP_POLL)
         with self._fresh:
             while True:
                 if self._robot_stopped:
@@ -177,7 +177,7 @@ class RecordingSession:
                         return observation
                 if self.stopped:
                     return None
-                left = deadline - time.monotonic()
+                left = silence.remaining()
                 if left <= 0:
                     break
                 self._fresh.wait(min(left, STOP_POLL))

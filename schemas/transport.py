@@ -19,6 +19,8 @@ Every node talks through this module, so every node gets the same guarantees:
   counting drops, decode failures and sequence gaps per topic. A node that must account
   for every sample (the robot, for its commands) also hears of each one it could not
   deliver, and why: ``on_undelivered``.
+* A wait for a peer (``AwakeTimer``) counts only the time this process runs, so a process stopped
+  and continued (SIGSTOP, a suspended machine) does not take its own pause for the peer's silence.
 """
 
 from __future__ import annotations
@@ -496,6 +498,28 @@ class Service:
 
     def close(self) -> None:
         self._queryable.undeclare()
+
+
+#: The longest gap between two looks of an ``AwakeTimer`` that counts in full: a longer one is this process stopped.
+AWAKE_GAP = 1.0
+
+
+class AwakeTimer:
+    """A peer's silence, counted only while this process runs, looked at every ``look`` seconds. A gap between two
+    looks longer than ``AWAKE_GAP`` is the process stopped (SIGSTOP, a suspended laptop, a starved machine), not the
+    peer silent, and counts as one look: a peer in this process stopped with it, and one elsewhere has been heard
+    since. A plain deadline made a node stopped for a while give up on its peer the moment it went on."""
+
+    def __init__(self, seconds: float, look: float) -> None:
+        self.left, self.look, self._last = seconds, look, time.monotonic()
+
+    def remaining(self) -> float:
+        """The silence still to be waited for (<= 0: the peer is silent); the time until the next look is at most
+        ``min(remaining, look)``."""
+        now = time.monotonic()
+        gap, self._last = now - self._last, now
+        self.left -= gap if gap <= AWAKE_GAP else self.look
+        return self.left
 
 
 def call(session: zenoh.Session, key: str, payload: bytes = b"", timeout: float = 10.0) -> bytes:

@@ -26,7 +26,8 @@ from roboreel.replay.check import check_episode
 from roboreel.replay.episode_reader import EpisodeReader
 from roboreel.replay.index import episodes_in, scan
 from roboreel.schemas import codec
-from roboreel.schemas.transport import Subscriber, open_session
+from roboreel.schemas.command import MISSED_STEP
+from roboreel.schemas.transport import AWAKE_GAP, AwakeTimer, Subscriber, open_session
 from tests.nodes import REEL, running_router, spawn
 
 TASK = "pick_place_cube"
@@ -185,6 +186,88 @@ def _wait_for_episode_start(out: Path, then: float) -> None:
     while not list(out.glob("*.mcap.part")) and time.monotonic() < deadline:
         time.sleep(0.1)
     time.sleep(then)
+
+
+def _stopped_then_continued(process: subprocess.Popen, ready, seconds: float) -> str:
+    """``process`` stopped (SIGSTOP) once ``ready()`` returns, continued ``seconds`` later; its output to the end."""
+    try:
+        ready()
+        process.send_signal(signal.SIGSTOP)
+        time.sleep(seconds)
+        process.send_signal(signal.SIGCONT)
+        return process.communicate(timeout=120)[0]
+    finally:
+        if process.poll() is None:
+            process.kill()
+
+
+def test_a_recording_stopped_longer_than_the_robot_timeout_goes_on_when_continued(tmp_path):
+    """SIGSTOP (or a suspended laptop) stops the robot stepping in the process with the recorder: the silence that
+    follows is the process's, not the robot's, and must not end the recording when it is continued."""
+    out = tmp_path / "demos"
+    argv = [*REEL, "record", "--task", TASK, "--device", "scripted", "--episodes", "1", "--out", str(out),
+            "--max-steps", "400", "--robot-timeout", "1"]  # fmt: skip
+    record = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    output = _stopped_then_continued(record, lambda: _wait_for_episode_start(out, 0.5), 3.0)  # 3 x the timeout
+    assert record.returncode == 0, output
+    (path,) = episodes_in(out)
+    assert check_episode(path) == [] and scan(out)["outcome"].to_list() == ["success"], output
+    with EpisodeReader(path) as episode:
+        missed = [r.message for r in episode.messages(["panda/log"]) if r.message.name == MISSED_STEP]
+    assert missed == [], "the robot, stopped with its commander, waited for its answer"
+
+
+SLOW_COMMANDER = """
+import sys, threading, time
+import numpy as np
+from roboreel.control.robot_node import RobotNode, RobotNodeConfig
+from roboreel.recorder.recorder_node import RecorderNode
+from roboreel.recorder.session import RecordingSession, SessionConfig
+from roboreel.schemas.command import Command
+from roboreel.schemas.operator import Decision
+from roboreel.schemas.transport import open_session
+
+class Slow:  # a policy that thinks: a stop lands while the robot waits for its answer
+    name = source = "scripted"
+    def begin(self, seed, info):
+        pass
+    def act(self, observation):
+        if observation.step == 2:
+            print("acting", flush=True)
+        time.sleep(0.2)
+        return Decision(command=Command("ee_delta", np.zeros(6), 0.0))
+
+session = open_session()
+robot, stop = RobotNode(session, RobotNodeConfig(task=sys.argv[1])), threading.Event()
+loop = threading.Thread(target=robot.run, args=(stop,))
+loop.start()
+recorder = RecorderNode(session, sys.argv[2], ("panda/**",))
+recording = RecordingSession(session, recorder, Slow(), SessionConfig(sys.argv[1], 1, max_steps=30))
+result = recording.record_episode(0)
+recording.close(); recorder.close(); stop.set(); loop.join(10); robot.close(); session.close()
+print("missed", robot.stats.missed_steps, result.steps, flush=True)
+"""
+
+
+def test_a_robot_stopped_while_it_waits_for_its_commander_waits_for_the_answer_when_continued(tmp_path):
+    """In lock-step the robot waits ``--command-timeout`` (1 s) for the answer to its observation: a process
+    stopped longer than that (robot and commander in it) must not miss the step when it is continued."""
+    script = subprocess.Popen([sys.executable, "-c", SLOW_COMMANDER, TASK, str(tmp_path)], stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True)  # fmt: skip
+    output = _stopped_then_continued(script, lambda: script.stdout.readline(), 2.5)  # "acting": mid-answer
+    assert script.returncode == 0, output
+    assert output.split()[-3:] == ["missed", "0", "30"], output
+
+
+def test_a_peers_silence_is_counted_while_the_process_runs_and_a_stop_counts_as_one_look():
+    timer = AwakeTimer(0.5, look=0.1)
+    time.sleep(AWAKE_GAP + 0.5)  # one look after a gap this long: the process was stopped in between
+    assert timer.remaining() == pytest.approx(0.4)
+    looks = 1
+    while timer.remaining() > 0:  # a look every 0.1 s: each gap counts in full
+        time.sleep(0.1)
+        looks += 1
+    assert looks <= 6, "a silent peer still times out"
 
 
 def test_separate_processes_record_complete_episodes(tmp_path, router, robot):
