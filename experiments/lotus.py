@@ -209,15 +209,24 @@ def variants(suite: str, root: Path) -> list[str]:
 
 
 def efficiency(suite: str, work: Path, root: Path, lotus_demos: int, demos: list[int]) -> list[str]:
-    """ER's AUC with more demonstrations a lifelong task, against LOTUS's with ``lotus_demos``."""
-    lines = [f"### {suite}: data efficiency (AUC)", "", "| algorithm | demonstrations a lifelong task | AUC | seeds |",
-             "| --- | --- | --- | --- |"]  # fmt: skip
+    """ER's AUC with more demonstrations a lifelong task, against LOTUS's with ``lotus_demos``: paired, on the seeds
+    every measured row has (a sweep is run on fewer seeds than the table), with each seed's AUC beside."""
     rows = [("lotus", lotus_demos, work), ("er", lotus_demos, work)]
     rows += [("er", n, root / f"{suite}-er-{n}-demos") for n in demos]
-    for algo, n, folder in rows:
+    aucs = []  # each row's AUC by seed, of its finished runs
+    for algo, _, folder in rows:
         done = [f for f in sorted(folder.glob(f"{algo}/seed-*/results.json")) if finished(f)]
-        auc = str(across_seeds([metrics(load_results(f)) for f in done])["auc"]) if done else "not measured yet"
-        lines.append(f"| {algo} | {n} | {auc} | {len(done)} |")
+        aucs.append({int(f.parent.name.removeprefix("seed-")): metrics(load_results(f)) for f in done})
+    measured = [set(by_seed) for by_seed in aucs if by_seed]
+    seeds = sorted(set.intersection(*measured)) if measured else []
+    lines = [f"### {suite}: data efficiency (AUC)", "",
+             f"| algorithm | demonstrations a lifelong task | AUC, seeds {', '.join(map(str, seeds)) or '-'} (those "
+             "every measured row has) | AUC per seed |", "| --- | --- | --- | --- |"]  # fmt: skip
+    for (algo, n, _), by_seed in zip(rows, aucs, strict=True):
+        paired = [by_seed[s] for s in seeds if s in by_seed]
+        auc = str(across_seeds(paired)["auc"]) if by_seed and paired else "not measured yet"
+        each = ", ".join(f"{s}: {m.auc:.2f}" for s, m in sorted(by_seed.items())) or "-"
+        lines.append(f"| {algo} | {n} | {auc} | {each} |")
     return [*lines, ""]
 
 

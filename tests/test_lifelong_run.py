@@ -130,7 +130,8 @@ def test_the_experiment_writes_its_table_from_the_result_files_it_keeps_once_the
     run = uninterrupted / "lotus" / "seed-0"
     sizes = " / ".join(map(str, json.loads((run / "results.json").read_text())["skills"]))
     assert f"| lotus | 0.00 ± 0.00 | 0.00 ± 0.00 | 0.00 ± 0.00 | 1 | {sizes} |" in text
-    assert "| er | not measured yet |" in text and "| er | 25 | not measured yet | 0 |" in text
+    assert "| er | not measured yet |" in text and "| er | 25 | not measured yet | - |" in text
+    assert "| lotus | 1 | 0.00 ± 0.00 | 0: 0.00 |" in text, "data efficiency: LOTUS with 1 demonstration, seed 0"
     assert "| lotus | 0 | 1 | 4 (" in text and "| lotus | 0 | 2 | 5 (" in text, "two a base task, one more"
     copied = sorted(str(p.relative_to(kept)) for p in kept.rglob("*") if p.is_file())
     assert "suite_goal/lotus/seed-0/results.json" in copied and "suite_goal/lotus/seed-0/stage-2/time.json" in copied
