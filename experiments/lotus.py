@@ -224,7 +224,7 @@ def efficiency(suite: str, work: Path, root: Path, lotus_demos: int, demos: list
              "every measured row has) | AUC per seed |", "| --- | --- | --- | --- |"]  # fmt: skip
     for (algo, n, _), by_seed in zip(rows, aucs, strict=True):
         paired = [by_seed[s] for s in seeds if s in by_seed]
-        auc = str(across_seeds(paired)["auc"]) if by_seed and paired else "not measured yet"
+        auc = str(across_seeds(paired)["auc"]) if paired else "not measured yet"
         each = ", ".join(f"{s}: {m.auc:.2f}" for s, m in sorted(by_seed.items())) or "-"
         lines.append(f"| {algo} | {n} | {auc} | {each} |")
     return [*lines, ""]
